@@ -270,17 +270,23 @@ def _run_and_write(args: tuple[Job, str, str]) -> str:
 
 
 def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
-              jobs: int = 1, out_dir: Path | str = DEFAULT_RESULTS_DIR, progress: bool = True) -> list[str]:
+              jobs: int = 1, out_dir: Path | str = DEFAULT_RESULTS_DIR, progress: bool = True,
+              methods: tuple[str, ...] | None = None) -> list[str]:
     """Run every job of ``figures`` that has no result file yet, in ``jobs`` processes.
 
-    Returns the names of the jobs run now.
+    ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
+    between machines or to rerun one method after a change to it. Returns the names of the jobs run now.
     """
+    all_methods = METHODS + CONTROL_METHODS
+    if methods is not None and (not methods or any(m not in all_methods for m in methods)):
+        raise ValueError(f"methods must be a non-empty selection of {all_methods}, got {methods!r}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
     out_dir = Path(out_dir)
-    todo = [job for job in all_jobs(tuple(figures), budget, seeds) if not is_done(out_dir, job)]
+    todo = [job for job in all_jobs(tuple(figures), budget, seeds)
+            if (methods is None or job.method in methods) and not is_done(out_dir, job)]
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
@@ -329,13 +335,17 @@ def add_reproduce_arguments(parser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--budget", default="paper", choices=tuple(BUDGETS))
     parser.add_argument("--out", type=Path, default=DEFAULT_RESULTS_DIR, help="result folder")
+    parser.add_argument("--method", action="append", choices=METHODS + CONTROL_METHODS, dest="methods",
+                        help="run only this method's jobs (repeatable; default: every method)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
 def cmd_reproduce(args) -> int:
     figures = FIGURES if args.figure == "all" else (args.figure,)
-    total = len(all_jobs(figures, args.budget, args.seeds))
+    methods = tuple(args.methods) if args.methods else None
+    total = len([job for job in all_jobs(figures, args.budget, args.seeds)
+                 if methods is None or job.method in methods])
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, methods=methods)
     print(f"{len(ran)} job(s) run, {total - len(ran)} already done; results in {args.out}")
     return 0

@@ -227,3 +227,17 @@ def test_format_claims_digits():
     row = claim("a > b", {"a": [0.30, 0.32], "b": [0.10, 0.12]}, {"a": 1.0, "b": -1.0})
     assert "contrast +0.200 +- " in format_claims([row], unit="", digits=3)
     assert "contrast +0.2 +- " in format_claims([row])
+
+
+def test_reproduce_methods_filter_runs_only_those_jobs(tmp_path):
+    from mcs.experiments import load_results, reproduce
+
+    ran = reproduce(("5",), budget="smoke", out_dir=tmp_path, progress=False, methods=("random",))
+    expected = [j.name for j in figure_jobs("5", "smoke") if j.method == "random"]
+    assert sorted(ran) == sorted(expected) and len(expected) == 2
+    assert sorted(r["job"] for r in load_results(tmp_path)) == sorted(expected)
+    # a second call finds them done
+    assert reproduce(("5",), budget="smoke", out_dir=tmp_path, progress=False, methods=("random",)) == []
+    for bad in ((), ("ppo",)):
+        with pytest.raises(ValueError, match="methods"):
+            reproduce(("5",), budget="smoke", out_dir=tmp_path, progress=False, methods=bad)
