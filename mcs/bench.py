@@ -7,6 +7,12 @@ environment, stepped one after another, since a PettingZoo env holds one network
 drawn uniformly in [-1, 1] before the clock starts, so the table measures the environment only.
 Measure on one core: ``OMP_NUM_THREADS=1 python -m mcs.bench env``.
 
+``sb3``: the two ways to give SB3 PPO its 8 parallel copies of :class:`~mcs.centralized_env.CentralizedEnv`,
+side by side in one run: SB3's ``DummyVecEnv`` of 8 ``CentralizedEnv`` objects (stepped one by one
+in Python) against :class:`~mcs.sb3_baseline.CentralizedVecEnv` (one ``VectorUAVMCS(num_envs=8)``).
+It times random-action stepping alone, then whole PPO training runs of the same model
+(:func:`~mcs.sb3_baseline.build_ppo`, one torch thread) on each, and prints the ratios.
+
 Each subcommand is one function (``bench_env``) plus one ``_add_*_parser`` that registers it in
 :func:`build_parser`; a new benchmark adds its own pair.
 """
@@ -104,6 +110,65 @@ def bench_env(
     return rows
 
 
+def _sb3_envs(cfg: ScenarioConfig, num_envs: int, seed: int) -> dict:
+    """The two VecEnvs that ``bench_sb3`` compares, built fresh."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from mcs.centralized_env import CentralizedEnv
+    from mcs.sb3_baseline import CentralizedVecEnv
+
+    return {
+        "DummyVecEnv": make_vec_env(CentralizedEnv, n_envs=num_envs, seed=seed, env_kwargs={"cfg": cfg},
+                                    vec_env_cls=DummyVecEnv),
+        "CentralizedVecEnv": CentralizedVecEnv(cfg, num_envs=num_envs, seed=seed),
+    }
+
+
+def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_000, seed: int = 0,
+              cfg: ScenarioConfig | None = None) -> dict:
+    """Print and return env-steps per second of both SB3 environments, stepping and training."""
+    import torch
+
+    from mcs.sb3_baseline import build_ppo
+
+    torch.set_num_threads(1)
+    cfg = ScenarioConfig() if cfg is None else cfg
+    print(f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
+          f"{num_envs} copies, 1 torch thread")
+    rows: dict = {}
+    for name, env in _sb3_envs(cfg, num_envs, seed).items():
+        rng = np.random.default_rng(seed)
+        actions = rng.uniform(-1.0, 1.0, (cfg.num_slots, num_envs) + env.action_space.shape).astype(np.float32)
+        env.reset()
+        start = time.perf_counter()
+        for _ in range(step_episodes):
+            for n in range(cfg.num_slots):  # the VecEnv resets itself at the end of each episode
+                env.step(actions[n])
+        rows[name] = {"step_env_steps_per_s": step_episodes * cfg.num_slots * num_envs / (time.perf_counter() - start)}
+        env.close()
+    for name, env in _sb3_envs(cfg, num_envs, seed).items():
+        model = build_ppo(env, cfg, seed)
+        start = time.perf_counter()
+        model.learn(total_timesteps=train_steps)
+        rows[name]["train_env_steps_per_s"] = model.num_timesteps / (time.perf_counter() - start)
+        env.close()
+    for key, label in (("step_env_steps_per_s", "stepping"), ("train_env_steps_per_s", f"PPO training ({train_steps} env-steps)")):
+        dummy, vector = rows["DummyVecEnv"][key], rows["CentralizedVecEnv"][key]
+        print(f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
+              f"  ratio {vector / dummy:.2f}x", flush=True)
+    return rows
+
+
+def _add_sb3_parser(subparsers) -> None:
+    parser = subparsers.add_parser("sb3", help="SB3 PPO: DummyVecEnv of CentralizedEnv against CentralizedVecEnv")
+    parser.add_argument("--num-envs", type=int, default=8)
+    parser.add_argument("--step-episodes", type=int, default=50, help="episodes of random-action stepping")
+    parser.add_argument("--train-steps", type=int, default=32_000, help="env-steps of each PPO training run")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.set_defaults(func=lambda args: bench_sb3(args.num_envs, args.step_episodes, args.train_steps, args.seed))
+
+
 def _add_env_parser(subparsers) -> None:
     parser = subparsers.add_parser("env", help="environment-steps per second of the vector and PettingZoo envs")
     parser.add_argument("--num-envs", type=int, nargs="+", default=list(DEFAULT_NUM_ENVS))
@@ -123,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m mcs.bench", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_env_parser(subparsers)
+    _add_sb3_parser(subparsers)
     from mcs.bench_train import add_train_parser
 
     add_train_parser(subparsers)

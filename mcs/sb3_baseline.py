@@ -1,10 +1,17 @@
 """Stable-Baselines3 PPO on the centralised view of the network: the single-agent baseline (issue 5).
 
-:func:`train_sb3_ppo` trains ``stable_baselines3.PPO("MlpPolicy")`` on
+:func:`train_sb3_ppo` trains ``stable_baselines3.PPO("MlpPolicy")`` on the centralised problem of
 :class:`mcs.centralized_env.CentralizedEnv` (joint observation = ``VectorUAVMCS.state()``, joint
-action = every agent's action, users first, team reward = mean agent reward), vectorised with
-SB3's ``DummyVecEnv`` (and ``VecNormalize`` on the reward only, by default), and returns an :class:`SB3Policy`, which follows the CONTRACT's policy
-protocol so that :func:`mcs.evaluate.evaluate` treats it like any trained policy.
+action = every agent's action, users first, team reward = mean agent reward) and returns an
+:class:`SB3Policy`, which follows the policy protocol of :mod:`mcs.evaluate` so that
+:func:`mcs.evaluate.evaluate` treats it like any trained policy.
+
+The parallel copies are one :class:`CentralizedVecEnv`: an SB3 ``VecEnv`` over a single
+``VectorUAVMCS(num_envs=E)``, so one numpy call steps all E copies. Each copy is the same MDP as a
+``CentralizedEnv`` (a test checks equality step by step); SB3's usual ``DummyVecEnv`` of E
+``CentralizedEnv`` objects steps them one by one in Python and is several times slower
+(``python -m mcs.bench sb3`` measures both side by side). ``VecNormalize`` scales the reward only,
+by default.
 
 ``SB3Policy.act`` rebuilds the joint observation from the grouped observations exactly as
 ``VectorUAVMCS.state()`` builds it: all user observations (users in index order), all UAV
@@ -13,25 +20,26 @@ grouped observations, so the policy counts its ``act`` calls: ``reset(num_envs)`
 ``evaluate`` calls before every batch) sets the counter to 0, and it wraps to 0 after ``N`` calls,
 so consecutive full episodes also line up without a reset.
 
-Seeds: the training environments use seeds ``seed, seed + 1, ..., seed + num_envs - 1`` (SB3's
-``make_vec_env``); keep them below ``mcs.evaluate.EVAL_SEED`` so that evaluation is held out.
+Seeds: the training copies share one generator, ``PCG64(seed)`` (the evaluation of
+:mod:`mcs.experiments` draws its episodes from seeds 10 000 and above, so it is held out).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from numbers import Integral
 from pathlib import Path
 
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from mcs.centralized_env import CentralizedEnv
 from mcs.config import ScenarioConfig
 from mcs.evaluate import resolve_cfg
+from mcs.vector_env import VectorUAVMCS
 
 # The starting exploration std of the HAPPO actors (SPEC 7: 0.5 sigmoid(1) ~ 0.37); SB3's default
 # log_std_init = 0 (std 1.0) makes the exploring policy far worse than its own mean action.
@@ -55,6 +63,93 @@ def joint_observation(user_obs, uav_obs, slot: int, cfg: ScenarioConfig) -> np.n
     if cfg.state_time_feature:
         parts.append(np.full((E, 1), slot / cfg.num_slots, dtype=np.float32))
     return np.concatenate(parts, axis=1)
+
+
+class CentralizedVecEnv(VecEnv):
+    """E copies of :class:`CentralizedEnv` as one SB3 ``VecEnv``, stepped by one ``VectorUAVMCS``.
+
+    Observation and action spaces are those of ``CentralizedEnv(cfg)``; ``step`` returns the E team
+    rewards ``(sum_k r_k + sum_u r_u) / (K + U)``. All copies run in lockstep, so they all end
+    together after ``cfg.num_slots`` steps, by truncation: each info then carries
+    ``"terminal_observation"``, ``"TimeLimit.truncated": True`` (SB3 bootstraps the value there) and
+    ``"episode": {"r", "l", "t"}`` (what SB3's ``Monitor`` reports), and the returned observations
+    are those of the next episode, as with every SB3 ``VecEnv``. The other per-step infos of
+    ``CentralizedEnv`` are not built (training does not read them).
+
+    Seeding: ``VecEnv.seed(s)`` (called by ``PPO(seed=s)``) makes the next ``reset`` reseed the
+    shared generator with ``PCG64(s)``; with ``num_envs=1`` the episodes are then bitwise those of
+    ``CentralizedEnv.reset(seed=s)`` followed by unseeded resets.
+
+    Attributes of the copies (``get_attr``, ``set_attr``, ``env_method``) are those of the one
+    ``VectorUAVMCS``, shared by every index.
+    """
+
+    def __init__(self, cfg: ScenarioConfig | None = None, num_envs: int = 8, seed: int | None = 0):
+        self.vector = VectorUAVMCS(resolve_cfg(cfg), num_envs=num_envs, seed=seed)
+        self.cfg = self.vector.cfg
+        self.render_mode = None
+        spaces = CentralizedEnv(self.cfg)
+        super().__init__(self.vector.num_envs, spaces.observation_space, spaces.action_space)
+        v = self.vector
+        self._user_size = v.num_users * v.user_action_dim
+        self._user_shape = (v.num_envs, v.num_users, v.user_action_dim)
+        self._uav_shape = (v.num_envs, v.num_uavs, v.uav_action_dim)
+        self._num_agents = v.num_users + v.num_uavs
+        self._actions: np.ndarray | None = None
+        self._returns = np.zeros(v.num_envs)
+        self._start = time.perf_counter()
+
+    def reset(self) -> np.ndarray:
+        seed = self._seeds[0]  # SB3's seed(s) stores s, s + 1, ...; one generator needs only s
+        self.vector.reset(seed=seed)
+        self._reset_seeds()
+        self._reset_options()
+        self._returns[:] = 0.0
+        return self.vector.state()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions, dtype=np.float64)
+        expected = (self.num_envs,) + self.action_space.shape
+        if actions.shape != expected:
+            raise ValueError(f"actions must have shape {expected}, got {actions.shape}")
+        self._actions = actions
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("call step_async() before step_wait()")
+        actions, self._actions = self._actions, None
+        result = self.vector.step(actions[:, : self._user_size].reshape(self._user_shape),
+                                  actions[:, self._user_size :].reshape(self._uav_shape))
+        rewards = (result.user_rewards.sum(axis=1) + result.uav_rewards.sum(axis=1)) / self._num_agents
+        self._returns += rewards
+        observations = self.vector.state()
+        dones = np.full(self.num_envs, bool(result.done))
+        if result.done:
+            elapsed = round(time.perf_counter() - self._start, 6)
+            infos = [{"terminal_observation": observations[i], "TimeLimit.truncated": True,
+                      "episode": {"r": float(self._returns[i]), "l": self.cfg.num_slots, "t": elapsed}}
+                     for i in range(self.num_envs)]
+            observations = self.reset()
+        else:
+            infos = [{} for _ in range(self.num_envs)]
+        return observations, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        """Nothing to release: the copies live in this process."""
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        value = getattr(self, attr_name) if attr_name == "render_mode" else getattr(self.vector, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value, indices=None) -> None:
+        setattr(self.vector, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        result = getattr(self.vector, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
 
 
 class SB3Policy:
@@ -117,8 +212,8 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
         total_env_steps: environment steps (slots, summed over the parallel environments); SB3
             rounds up to whole rollouts of ``n_steps * num_envs``. The default is the paper budget's
             8000 episodes of 20 slots.
-        seed: seed of the model and of the environments (``seed + i`` for environment i).
-        num_envs: parallel ``CentralizedEnv`` copies in a ``DummyVecEnv``.
+        seed: seed of the model and of the environments' generator.
+        num_envs: parallel copies of the centralised environment (one :class:`CentralizedVecEnv`).
         normalize_reward: wrap the environments in SB3's ``VecNormalize(norm_obs=False,
             norm_reward=True)`` (rewards divided by a running std of the discounted return; the
             usual SB3 practice, the counterpart of HAPPO's value normalisation). The team reward is
@@ -139,19 +234,29 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
     torch.set_num_threads(1)
     if not isinstance(normalize_reward, bool):
         raise ValueError(f"normalize_reward must be a bool, got {normalize_reward!r}")
-    env = make_vec_env(CentralizedEnv, n_envs=int(num_envs), seed=int(seed), env_kwargs={"cfg": cfg},
-                       vec_env_cls=DummyVecEnv)
+    env = CentralizedVecEnv(cfg, num_envs=int(num_envs), seed=int(seed))
+    model = build_ppo(env, cfg, int(seed), normalize_reward, **ppo_kwargs)
+    model.learn(total_timesteps=int(total_env_steps))
+    env.close()
+    return SB3Policy(model, cfg)
+
+
+def build_ppo(env: VecEnv, cfg: ScenarioConfig, seed: int, normalize_reward: bool = True,
+              **ppo_kwargs) -> PPO:
+    """The untrained PPO model of :func:`train_sb3_ppo` on ``env`` (any ``VecEnv`` of the scenario).
+
+    ``env`` is wrapped in ``VecNormalize(norm_obs=False, norm_reward=True)`` when
+    ``normalize_reward``; ``ppo_kwargs`` override the defaults listed in :func:`train_sb3_ppo`.
+    ``mcs.bench sb3`` builds the same model on a ``DummyVecEnv`` to time both environments.
+    """
     if normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=ppo_kwargs.get("gamma", 0.99))
     options = {
         "n_steps": ROLLOUT_EPISODES_PER_ENV * cfg.num_slots,
         "policy_kwargs": {"log_std_init": DEFAULT_LOG_STD_INIT},
         "device": "cpu",
-        "seed": int(seed),
+        "seed": seed,
         "verbose": 0,
     }
     options.update(ppo_kwargs)
-    model = PPO("MlpPolicy", env, **options)
-    model.learn(total_timesteps=int(total_env_steps))
-    env.close()
-    return SB3Policy(model, cfg)
+    return PPO("MlpPolicy", env, **options)

@@ -6,7 +6,7 @@ import pytest
 from mcs.centralized_env import CentralizedEnv
 from mcs.config import ScenarioConfig
 from mcs.evaluate import RandomPolicy, evaluate
-from mcs.sb3_baseline import SB3Policy, joint_observation, train_sb3_ppo
+from mcs.sb3_baseline import CentralizedVecEnv, SB3Policy, joint_observation, train_sb3_ppo
 from mcs.vector_env import VectorUAVMCS
 
 CFG = ScenarioConfig()
@@ -42,6 +42,53 @@ def test_centralized_env_observation_is_the_state():
     vector = VectorUAVMCS(CFG, num_envs=1, seed=11)
     user_obs, uav_obs = vector.reset(seed=11)
     assert np.array_equal(obs, joint_observation(user_obs, uav_obs, 0, CFG)[0])
+
+
+def test_vec_env_of_one_copy_is_centralized_env_step_by_step():
+    """Two episodes (auto-reset included) with random joint actions: bitwise the same MDP."""
+    cfg = ScenarioConfig(num_users=6, num_uavs=2)
+    central = CentralizedEnv(cfg)
+    vec = CentralizedVecEnv(cfg, num_envs=1, seed=None)
+    vec.seed(17)
+    obs_c, _ = central.reset(seed=17)
+    obs_v = vec.reset()
+    assert obs_v.shape == (1, central.observation_space.shape[0]) and obs_v.dtype == np.float32
+    rng = np.random.default_rng(0)
+    returns = 0.0
+    for t in range(2 * cfg.num_slots):  # noqa: B007 (t is checked after the loop)
+        assert np.array_equal(obs_v[0], obs_c)
+        action = rng.uniform(-1, 1, central.action_space.shape).astype(np.float32)
+        obs_c, reward_c, terminated, truncated, _ = central.step(action)
+        returns += reward_c
+        obs_v, reward_v, done_v, infos = vec.step(action[None])
+        assert reward_v.shape == (1,) and reward_v[0] == pytest.approx(reward_c, rel=1e-6)
+        assert done_v[0] == truncated and not terminated
+        if truncated:  # the vec env has moved on to the next episode; the terminal state is in info
+            assert np.array_equal(infos[0]["terminal_observation"], obs_c)
+            assert infos[0]["TimeLimit.truncated"] is True
+            assert infos[0]["episode"]["l"] == cfg.num_slots
+            assert infos[0]["episode"]["r"] == pytest.approx(returns, rel=1e-12)
+            returns = 0.0
+            obs_c, _ = central.reset()
+        else:
+            assert infos == [{}]
+    assert t == 2 * cfg.num_slots - 1
+
+
+def test_vec_env_copies_are_independent_and_checked():
+    vec = CentralizedVecEnv(CFG, num_envs=3, seed=4)
+    obs = vec.reset()
+    assert obs.shape == (3, vec.observation_space.shape[0])
+    assert not np.array_equal(obs[0], obs[1])  # each copy draws its own users
+    _, rewards, dones, _ = vec.step(np.zeros((3,) + vec.action_space.shape, np.float32))
+    assert rewards.shape == (3,) and not dones.any() and np.isfinite(rewards).all()
+    assert vec.get_attr("num_users") == [K, K, K] and vec.env_is_wrapped(object) == [False] * 3
+    with pytest.raises(ValueError, match="actions must have shape"):
+        vec.step(np.zeros((2,) + vec.action_space.shape, np.float32))
+    bad = np.zeros((3,) + vec.action_space.shape)
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match="user_0"):
+        vec.step(bad)
 
 
 def test_training_returns_a_policy_that_acts_and_evaluates(trained):
@@ -112,3 +159,14 @@ def test_bad_arguments():
         train_sb3_ppo("paper", total_env_steps=10)
     with pytest.raises(ValueError, match="normalize_reward"):
         train_sb3_ppo(CFG, total_env_steps=10, normalize_reward="yes")
+
+
+def test_bench_sb3_times_both_environments(capsys):
+    from mcs.bench import bench_sb3
+
+    rows = bench_sb3(num_envs=2, step_episodes=1, train_steps=320, cfg=ScenarioConfig(num_users=4, num_uavs=2))
+    assert set(rows) == {"DummyVecEnv", "CentralizedVecEnv"}
+    for row in rows.values():
+        assert set(row) == {"step_env_steps_per_s", "train_env_steps_per_s"}
+        assert all(np.isfinite(v) and v > 0 for v in row.values())
+    assert "ratio" in capsys.readouterr().out
