@@ -195,11 +195,17 @@ class ScenarioConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "ScenarioConfig":
         """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"ScenarioConfig has no field(s) {unknown}")
+        check_known_fields(cls, data)
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+
+
+def check_known_fields(cls, data: dict) -> None:
+    """``ValueError`` naming the keys of ``data`` that are not fields of the dataclass ``cls``."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{cls.__name__}.from_dict needs a dict, got {type(data).__name__}")
+    unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
+    if unknown:
+        raise ValueError(f"{cls.__name__} has no field(s) {unknown}")
 
 
 def _check_real(name: str, value, lower: float | None, strict: bool) -> float:

@@ -1,6 +1,6 @@
 """Mean-action evaluation of a policy on held-out episodes, and two reference policies.
 
-A *policy* (CONTRACT "Policies") is any object with::
+A *policy* (the protocol every policy of ``mcs`` follows) is any object with::
 
     act(user_obs (E, K, du), uav_obs (E, U, dv), deterministic=True)
         -> (user_actions (E, K, 2 + U), uav_actions (E, U, 3 + 2K))   raw action units in [-1, 1]

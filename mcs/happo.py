@@ -52,6 +52,7 @@ import torch
 from torch import nn
 
 from mcs.buffer import RolloutBuffer, compute_gae
+from mcs.config import check_known_fields
 from mcs.multiagent import MultiAgentVecEnv
 from mcs.networks import ACTOR_KINDS, INIT_GAINS, ActorConfig
 from mcs.policy import GroupActors, HAPPOPolicy, RunningMeanStd
@@ -217,10 +218,7 @@ class HAPPOConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> HAPPOConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"HAPPOConfig has no field(s) {unknown}")
+        check_known_fields(cls, data)
         return cls(**data)
 
 

@@ -139,7 +139,7 @@ class ObservationLayout:
 class HeuristicPolicy:
     """Nearest-UAV association, equal splits, centroid-seeking UAVs, one fixed (xi1, xi2).
 
-    ``act`` follows the CONTRACT's policy protocol (``deterministic`` is ignored: the policy is
+    ``act`` follows the policy protocol of :mod:`mcs.evaluate` (``deterministic`` is ignored: the policy is
     deterministic). The policy is stateful across the slots of an episode (the velocity memory of the
     module docstring); ``reset(num_envs)`` clears it.
 

@@ -82,7 +82,7 @@ def bspline_basis_cox_de_boor(x: torch.Tensor, grid_size: int = 5, order: int = 
     return basis
 
 
-bspline_basis = bspline_basis_cox_de_boor  # the name CONTRACT.md uses
+bspline_basis = bspline_basis_cox_de_boor  # the general-order basis under its short name
 
 
 def _cubic_pieces(x: torch.Tensor, grid_size: int, derivative: bool = False):

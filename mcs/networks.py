@@ -19,8 +19,8 @@ Kinds:
   :func:`kan_matched_hidden`).
 
 :class:`BatchedActors` evaluates many actors of one architecture in one vectorised call (rollouts).
-The KAN layer and its bases live in :mod:`mcs.kan` and are re-exported here (CONTRACT.md names them
-in this module).
+The KAN layer and its bases live in :mod:`mcs.kan` and are re-exported here, beside the networks
+built from them.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import torch
 from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 
+from mcs.config import check_known_fields
 from mcs.kan import KAN_BASIS_MODES, KANLayer, bspline_basis, bspline_basis_closed_form
 
 __all__ = [
@@ -113,10 +114,7 @@ class ActorConfig:
     @classmethod
     def from_dict(cls, data: dict) -> ActorConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"ActorConfig.from_dict: unknown fields {unknown}")
+        check_known_fields(cls, data)
         return cls(**data)
 
 

@@ -11,7 +11,7 @@ A :class:`HAPPOPolicy` maps every group's observations ``(E, n, obs_dim)`` to ac
    one vectorised call (:class:`mcs.networks.BatchedActors`, stacked weights).
 
 For the crowdsensing environment :meth:`HAPPOPolicy.act` has the signature every policy of this
-project has (CONTRACT "Policies"): ``act(user_obs, uav_obs, deterministic=True)``.
+project has (:mod:`mcs.evaluate`): ``act(user_obs, uav_obs, deterministic=True)``.
 
 ``policy.save(path)`` writes the architectures, the weights, the normalisation statistics and the
 training configuration; :func:`load_policy` rebuilds the same policy (identical actions).
@@ -244,7 +244,7 @@ class HAPPOPolicy:
         return actions
 
     def act(self, user_obs, uav_obs, deterministic: bool = True):
-        """CONTRACT "Policies": (user_actions (E, K, 2 + U), uav_actions (E, U, 3 + 2K))."""
+        """The policy protocol of :mod:`mcs.evaluate`: (user_actions (E, K, 2 + U), uav_actions (E, U, 3 + 2K))."""
         names = [g.name for g in self.groups]
         if names != ["user", "uav"]:
             raise ValueError(f"act(user_obs, uav_obs) needs the groups ['user', 'uav'], this policy has {names}")

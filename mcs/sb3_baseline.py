@@ -153,7 +153,7 @@ class CentralizedVecEnv(VecEnv):
 
 
 class SB3Policy:
-    """A trained SB3 PPO model behind the CONTRACT's policy protocol (see the module docstring).
+    """A trained SB3 PPO model behind the policy protocol of :mod:`mcs.evaluate` (see the module docstring).
 
     Attributes:
         model: the ``stable_baselines3.PPO`` model.

@@ -193,3 +193,15 @@ def test_replace_validates():
         ScenarioConfig().replace(num_uavs=0)
     with pytest.raises(ValueError, match="tx_power_w"):
         dataclasses.replace(ScenarioConfig(), tx_power_w=-0.2)
+
+
+def test_from_dict_names_the_class_and_the_unknown_fields():
+    from mcs.happo import HAPPOConfig
+    from mcs.networks import ActorConfig
+
+    for cls in (ScenarioConfig, HAPPOConfig, ActorConfig):
+        with pytest.raises(ValueError, match=rf"{cls.__name__} has no field\(s\) \['bogus'\]"):
+            cls.from_dict({"bogus": 1})
+        with pytest.raises(ValueError, match=rf"{cls.__name__}.from_dict needs a dict"):
+            cls.from_dict([("bogus", 1)])
+        assert cls.from_dict(cls().to_dict()) == cls()

@@ -209,7 +209,7 @@ def test_config_round_trip():
     data = cfg.to_dict()
     assert data["cnn_channels"] == [4, 8]
     assert ActorConfig.from_dict(data) == cfg
-    with pytest.raises(ValueError, match="unknown fields"):
+    with pytest.raises(ValueError, match=r"ActorConfig has no field"):
         ActorConfig.from_dict({"width": 3})
     actor = make_actor("ckan", 35, 7, cfg)
     assert actor.num_parameters("trunk") == 4 * 4 + 8 * (4 * 3 + 1)
