@@ -1,5 +1,6 @@
 """Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``
-(and ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`).
+(and ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
+``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its file).
 
 ``train`` writes into ``DIR``:
 
@@ -129,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     train.set_defaults(func=cmd_train)
     _add_reproduce_parser(commands)
+    _add_rerun_parser(commands)
     return parser
 
 
@@ -139,6 +141,15 @@ def _add_reproduce_parser(commands) -> None:
     parser = commands.add_parser("reproduce", help="run the figures' experiments (resumable)")
     add_reproduce_arguments(parser)
     parser.set_defaults(func=cmd_reproduce)
+
+
+def _add_rerun_parser(commands) -> None:
+    """``rerun``: one committed job again from its result file, compared with it."""
+    from mcs.experiments import add_rerun_arguments, cmd_rerun
+
+    parser = commands.add_parser("rerun", help="rerun the job of one result file and compare its evaluation")
+    add_rerun_arguments(parser)
+    parser.set_defaults(func=cmd_rerun)
 
 
 def main(argv: list[str] | None = None) -> int:

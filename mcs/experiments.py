@@ -323,6 +323,55 @@ def load_results(out_dir: Path | str = DEFAULT_RESULTS_DIR, budget: str | None =
     return records
 
 
+def job_from_record(record: dict) -> Job:
+    """The job a result record was made by (its method, overrides, seed and budget)."""
+    missing = [key for key in ("job", "method", "seed", "budget", "scenario", "trainer") if key not in record]
+    if missing:
+        raise ValueError(f"result record lacks the key(s) {missing}")
+    job = make_job(record["method"], record["seed"], record["budget"], trainer=record["trainer"],
+                   **record["scenario"])
+    if job.name != record["job"]:
+        raise ValueError(f"result record names job {record['job']!r}, but its fields make {job.name!r}")
+    return job
+
+
+RERUN_KEYS = ("processed_mbit_mean", "processed_mbit_ci95", "violation_rate")
+
+
+def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
+    """Rerun the job of one result file from its recorded configuration and seed, and compare.
+
+    Returns (and writes atomically to ``out``, if given) a report with both runs' commit, machine,
+    wall time and headline evaluation, ``difference_mbit`` (rerun minus original processed Mbit per
+    episode), ``within_noise`` (the difference is inside the original's 95% interval over its
+    evaluation episodes) and whether the evaluation and the curves are bitwise identical.
+    """
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read result file {path}: {exc}") from exc
+    again = run_job(job_from_record(record))
+
+    def summary(r: dict) -> dict:
+        return {"commit": r["commit"], "machine": r["machine"], "wall_s": r["wall_s"],
+                **{key: r["evaluation"][key] for key in RERUN_KEYS}}
+
+    difference = again["evaluation"]["processed_mbit_mean"] - record["evaluation"]["processed_mbit_mean"]
+    report = {
+        "job": record["job"],
+        "original": summary(record),
+        "rerun": summary(again),
+        "difference_mbit": difference,
+        "within_noise": abs(difference) <= record["evaluation"]["processed_mbit_ci95"],
+        "identical_evaluation": again["evaluation"] == record["evaluation"],
+        "identical_curves": again["curves"] == record["curves"],
+    }
+    if out is not None:
+        write_json_atomic(Path(out), report)
+    return report
+
+
 # --------------------------------------------------------------------------- command line
 
 
@@ -349,3 +398,24 @@ def cmd_reproduce(args) -> int:
                     progress=not args.no_progress, methods=methods)
     print(f"{len(ran)} job(s) run, {total - len(ran)} already done; results in {args.out}")
     return 0
+
+
+def add_rerun_arguments(parser) -> None:
+    """The options of ``python -m mcs rerun``."""
+    parser.add_argument("result", type=Path, help="a result file, e.g. book/results/paper__mlp-happo__...json")
+    parser.add_argument("--out", type=Path, default=None, help="write the comparison report (JSON) here")
+
+
+def cmd_rerun(args) -> int:
+    """Exit status 0 when the rerun's processed Mbit lies within the original's 95% interval, else 1."""
+    report = rerun_check(args.result, args.out)
+    original, rerun = report["original"], report["rerun"]
+    print(f"job {report['job']}")
+    for label, run in (("original", original), ("rerun", rerun)):
+        print(f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation rate "
+              f"{run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}")
+    print(f"  difference {report['difference_mbit']:+.3f} Mbit: "
+          f"{'within' if report['within_noise'] else 'OUTSIDE'} the original's 95% interval; evaluation "
+          f"{'bitwise identical' if report['identical_evaluation'] else 'not identical'}, curves "
+          f"{'identical' if report['identical_curves'] else 'not identical'}")
+    return 0 if report["within_noise"] else 1

@@ -106,3 +106,25 @@ def test_a_job_rerun_from_its_record_reproduces_its_evaluation(smoke_results):
     assert again["config"] == record["config"]
     assert again["curves"] == record["curves"]
     assert again["evaluation"] == record["evaluation"]
+
+
+def test_rerun_command_compares_a_record_with_a_fresh_run(smoke_results, tmp_path, capsys):
+    from mcs.__main__ import main
+    from mcs.experiments import job_from_record, result_path
+
+    out, _, _ = smoke_results
+    record = next(r for r in load_results(out, budget="smoke") if r["method"] == "mlp-happo")
+    path = result_path(out, job_from_record(record))
+    report_path = tmp_path / "rerun.json"
+    assert main(["rerun", str(path), "--out", str(report_path)]) == 0
+    report = json.loads(report_path.read_text())
+    assert report["job"] == record["job"] and report["difference_mbit"] == 0.0
+    assert report["within_noise"] and report["identical_evaluation"] and report["identical_curves"]
+    assert report["original"]["processed_mbit_mean"] == record["evaluation"]["processed_mbit_mean"]
+    assert "bitwise identical" in capsys.readouterr().out
+    # a record whose fields do not make its job name is refused, naming both
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**record, "seed": record["seed"] + 7}))
+    with pytest.raises(ValueError, match="names job"):
+        job_from_record(json.loads(bad.read_text()))
+    assert main(["rerun", str(tmp_path / "missing.json")]) == 2
