@@ -323,6 +323,27 @@ def load_results(out_dir: Path | str = DEFAULT_RESULTS_DIR, budget: str | None =
     return records
 
 
+def compute_time(records: list[dict], workers: int = 2) -> dict:
+    """What the result files cost, from their own ``wall_s``: per method and in total.
+
+    Returns ``{"per_method": {method: {"jobs", "seconds", "mean_s"}}, "jobs", "seconds",
+    "hours_on_workers"}``, where ``hours_on_workers`` is the total divided among ``workers``
+    processes that are never idle: the shortest wall time the jobs can take on that many cores.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    per_method: dict[str, dict] = {}
+    for record in records:
+        row = per_method.setdefault(record["method"], {"jobs": 0, "seconds": 0.0})
+        row["jobs"] += 1
+        row["seconds"] += float(record["wall_s"])
+    for row in per_method.values():
+        row["mean_s"] = row["seconds"] / row["jobs"]
+    total = sum(row["seconds"] for row in per_method.values())
+    return {"per_method": dict(sorted(per_method.items())), "jobs": len(records), "seconds": total,
+            "hours_on_workers": total / workers / 3600}
+
+
 def job_from_record(record: dict) -> Job:
     """The job a result record was made by (its method, overrides, seed and budget)."""
     missing = [key for key in ("job", "method", "seed", "budget", "scenario", "trainer") if key not in record]

@@ -241,3 +241,17 @@ def test_reproduce_methods_filter_runs_only_those_jobs(tmp_path):
     for bad in ((), ("ppo",)):
         with pytest.raises(ValueError, match="methods"):
             reproduce(("5",), budget="smoke", out_dir=tmp_path, progress=False, methods=bad)
+
+
+def test_compute_time_sums_wall_seconds_per_method():
+    from mcs.experiments import compute_time
+
+    records = [{"method": "random", "wall_s": 1.5}, {"method": "ckan-happo", "wall_s": 100.0},
+               {"method": "ckan-happo", "wall_s": 140.0}]
+    summary = compute_time(records, workers=2)
+    assert list(summary["per_method"]) == ["ckan-happo", "random"]
+    assert summary["per_method"]["ckan-happo"] == {"jobs": 2, "seconds": 240.0, "mean_s": 120.0}
+    assert summary["jobs"] == 3 and summary["seconds"] == 241.5
+    assert summary["hours_on_workers"] == pytest.approx(241.5 / 2 / 3600)
+    with pytest.raises(ValueError, match="workers"):
+        compute_time(records, workers=0)
