@@ -170,3 +170,16 @@ def test_bench_sb3_times_both_environments(capsys):
         assert set(row) == {"step_env_steps_per_s", "train_env_steps_per_s"}
         assert all(np.isfinite(v) and v > 0 for v in row.values())
     assert "ratio" in capsys.readouterr().out
+
+
+def test_training_is_reproducible_from_the_seed():
+    cfg = ScenarioConfig(num_users=4, num_uavs=2)
+    runs = [train_sb3_ppo(cfg, total_env_steps=320, seed=seed, num_envs=2) for seed in (3, 3, 4)]
+    env = VectorUAVMCS(cfg, num_envs=2, seed=0)
+    user_obs, uav_obs = env.reset()
+    actions = []
+    for policy in runs:
+        policy.reset(2)
+        actions.append(np.concatenate([a.reshape(2, -1) for a in policy.act(user_obs, uav_obs)], axis=1))
+    assert np.array_equal(actions[0], actions[1])
+    assert not np.array_equal(actions[0], actions[2])
