@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -126,16 +127,26 @@ def _sb3_envs(cfg: ScenarioConfig, num_envs: int, seed: int) -> dict:
 
 
 def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_000, seed: int = 0,
-              cfg: ScenarioConfig | None = None) -> dict:
-    """Print and return env-steps per second of both SB3 environments, stepping and training."""
+              cfg: ScenarioConfig | None = None, out: Path | str | None = None) -> dict:
+    """Print and return env-steps per second of both SB3 environments, stepping and training.
+
+    With ``out``, the rows go to that JSON file (with the commit, the machine and the settings) and the
+    printed lines to the ``.txt`` file beside it, both written atomically.
+    """
     import torch
 
     from mcs.sb3_baseline import build_ppo
 
     torch.set_num_threads(1)
     cfg = ScenarioConfig() if cfg is None else cfg
-    print(f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
-          f"{num_envs} copies, 1 torch thread")
+    lines: list[str] = []
+
+    def say(text: str) -> None:
+        lines.append(text)
+        print(text, flush=True)
+
+    say(f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
+        f"{num_envs} copies, 1 torch thread")
     rows: dict = {}
     for name, env in _sb3_envs(cfg, num_envs, seed).items():
         rng = np.random.default_rng(seed)
@@ -155,8 +166,17 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
         env.close()
     for key, label in (("step_env_steps_per_s", "stepping"), ("train_env_steps_per_s", f"PPO training ({train_steps} env-steps)")):
         dummy, vector = rows["DummyVecEnv"][key], rows["CentralizedVecEnv"][key]
-        print(f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
-              f"  ratio {vector / dummy:.2f}x", flush=True)
+        say(f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
+            f"  ratio {vector / dummy:.2f}x")
+    if out is not None:
+        from mcs.atomic import write_json_atomic, write_text_atomic
+        from mcs.experiments import git_commit, machine_info
+
+        out = Path(out)
+        settings = {"num_envs": num_envs, "step_episodes": step_episodes, "train_steps": train_steps, "seed": seed}
+        write_json_atomic(out, {"commit": git_commit(), "machine": {**machine_info(), "threads": 1},
+                                "settings": settings, "scenario": cfg.to_dict(), "rows": rows})
+        write_text_atomic(out.with_suffix(".txt"), "\n".join(lines) + "\n")
     return rows
 
 
@@ -166,7 +186,9 @@ def _add_sb3_parser(subparsers) -> None:
     parser.add_argument("--step-episodes", type=int, default=50, help="episodes of random-action stepping")
     parser.add_argument("--train-steps", type=int, default=32_000, help="env-steps of each PPO training run")
     parser.add_argument("--seed", type=int, default=0)
-    parser.set_defaults(func=lambda args: bench_sb3(args.num_envs, args.step_episodes, args.train_steps, args.seed))
+    parser.add_argument("--out", type=Path, default=None, help="JSON report (and .txt beside it)")
+    parser.set_defaults(func=lambda args: bench_sb3(args.num_envs, args.step_episodes, args.train_steps, args.seed,
+                                                    None, args.out))
 
 
 def _add_env_parser(subparsers) -> None:

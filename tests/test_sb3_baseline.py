@@ -161,10 +161,17 @@ def test_bad_arguments():
         train_sb3_ppo(CFG, total_env_steps=10, normalize_reward="yes")
 
 
-def test_bench_sb3_times_both_environments(capsys):
+def test_bench_sb3_times_both_environments(capsys, tmp_path):
+    import json
+
     from mcs.bench import bench_sb3
 
-    rows = bench_sb3(num_envs=2, step_episodes=1, train_steps=320, cfg=ScenarioConfig(num_users=4, num_uavs=2))
+    rows = bench_sb3(num_envs=2, step_episodes=1, train_steps=320, cfg=ScenarioConfig(num_users=4, num_uavs=2),
+                     out=tmp_path / "bench_sb3.json")
+    report = json.loads((tmp_path / "bench_sb3.json").read_text())
+    assert report["rows"] == rows and report["settings"]["train_steps"] == 320
+    assert report["machine"]["threads"] == 1 and report["commit"]
+    assert (tmp_path / "bench_sb3.txt").read_text().count("ratio") == 2
     assert set(rows) == {"DummyVecEnv", "CentralizedVecEnv"}
     for row in rows.values():
         assert set(row) == {"step_env_steps_per_s", "train_env_steps_per_s"}
