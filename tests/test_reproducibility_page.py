@@ -28,6 +28,12 @@ def page() -> str:
 
 
 @pytest.fixture(scope="module")
+def flat(page) -> str:
+    """The page with every run of white space (line breaks included) as one space."""
+    return " ".join(page.split())
+
+
+@pytest.fixture(scope="module")
 def records() -> list[dict]:
     return load_results(budget="paper")
 
@@ -46,16 +52,16 @@ def rerun_reports() -> list[dict]:
     return [json.loads(path.read_text()) for path in sorted(CHECKS.glob("rerun_*.json"))]
 
 
-def test_cost_table_is_the_committed_files(page, records):
+def test_cost_table_is_the_committed_files(page, flat, records):
     assert cost_table(records) in page, "book/reproducibility.md: update the cost table:\n" + cost_table(records)
     cost = compute_time(records, workers=2)
-    assert f"The job list is {cost['seconds'] / 3600:.2f} CPU-hours" in page
-    assert f"**{cost['hours_on_workers']:.2f} hours** on the 2-core machine ({cost['hours_on_workers']:.3f} h)" in page
+    assert f"The job list is {cost['seconds'] / 3600:.2f} CPU-hours" in flat
+    assert f"**{cost['hours_on_workers']:.2f} hours** on the 2-core machine ({cost['hours_on_workers']:.3f} h)" in flat
     happo = sum(row["seconds"] for m, row in cost["per_method"].items() if m.endswith("-happo"))
-    assert f"({happo / 3600:.2f} CPU-hours of the {cost['seconds'] / 3600:.2f})" in page
+    assert f"({happo / 3600:.2f} CPU-hours of the {cost['seconds'] / 3600:.2f})" in flat
 
 
-def test_rerun_checks_are_bitwise_and_on_the_page(page, records):
+def test_rerun_checks_are_bitwise_and_on_the_page(flat, records):
     reports = rerun_reports()
     names = {r["job"] for r in records}
     assert reports and all(r["job"] in names for r in reports)
@@ -63,15 +69,16 @@ def test_rerun_checks_are_bitwise_and_on_the_page(page, records):
     original = sum(r["original"]["wall_s"] for r in reports)
     rerun = sum(r["rerun"]["wall_s"] for r in reports)
     total = compute_time(records)["seconds"] - original + rerun
-    assert f"The {len(reports)} runs of the default scenario" in page
-    assert f"in {rerun:,.0f} s against the files' {original:,.0f} s" in page
-    assert f"the job list is {total / 3600:.2f} CPU-hours, **{total / 2 / 3600:.2f} hours** on 2 cores" in page
+    assert f"The {len(reports)} runs of the default scenario" in flat
+    assert f"in {rerun:,.0f} s against the files' {original:,.0f} s" in flat
+    assert f"the job list is {total / 3600:.2f} CPU-hours, **{total / 2 / 3600:.2f} hours** on 2 cores" in flat
     example = next(r for r in reports if r["job"] == "paper__mlp-happo__default__f9065f__seed0")
-    assert page.count(f"{example['original']['processed_mbit_mean']:.2f} Mbit") == 2
+    assert example["rerun"]["processed_mbit_mean"] == example["original"]["processed_mbit_mean"]
+    assert flat.count(f"{example['original']['processed_mbit_mean']:.2f} Mbit") == 2
 
 
-def test_sb3_benchmark_ratios_are_the_committed_report(page):
+def test_sb3_benchmark_ratios_are_the_committed_report(flat):
     rows = json.loads((DEFAULT_RESULTS_DIR / "bench_sb3.json").read_text())["rows"]
     for key, words in (("step_env_steps_per_s", "faster stepping"), ("train_env_steps_per_s", "faster PPO training")):
         ratio = rows["CentralizedVecEnv"][key] / rows["DummyVecEnv"][key]
-        assert f"{ratio:.2f}x\n{words}" in page or f"{ratio:.2f}x {words}" in page
+        assert f"{ratio:.2f}x {words}" in flat
