@@ -2,7 +2,8 @@
 
 Each writer fills a temporary file in the target's folder, flushes it to disk and renames it over
 the target with ``os.replace`` (atomic on POSIX); on any error the temporary file is removed and
-the old file is left as it was.
+the old file is left as it was. The new file gets the permissions of any file the process creates
+(``0o666`` less the umask), not the owner-only mode of ``tempfile.mkstemp``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,12 @@ from pathlib import Path
 import numpy as np
 
 
+def _new_file_mode() -> int:
+    umask = os.umask(0)  # the only portable way to read the umask is to set it
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_atomic(path: Path | str, write: Callable[[object], None], binary: bool = False) -> None:
     """Create ``path`` by calling ``write(handle)`` on a temporary file, then renaming it."""
     path = Path(path)
@@ -26,6 +33,7 @@ def write_atomic(path: Path | str, write: Callable[[object], None], binary: bool
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, _new_file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

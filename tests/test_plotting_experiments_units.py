@@ -73,6 +73,18 @@ def test_atomic_write_and_is_done(tmp_path):
     assert [p for p in os.listdir(tmp_path) if p.endswith(".tmp")] == []
 
 
+def test_atomic_write_gives_the_umask_mode_not_mkstemps(tmp_path):
+    old = os.umask(0o022)
+    try:
+        write_json_atomic(tmp_path / "a.json", {"a": 1})
+        os.umask(0o077)
+        write_json_atomic(tmp_path / "b.json", {"b": 1})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.json").stat().st_mode & 0o777 == 0o600
+
+
 def test_atomic_write_keeps_old_file_when_serialisation_fails(tmp_path):
     path = tmp_path / "r.json"
     write_json_atomic(path, {"a": 1})
