@@ -191,6 +191,18 @@ def _add_sb3_parser(subparsers) -> None:
                                                     None, args.out))
 
 
+def _add_sb3_tune_parser(subparsers) -> None:
+    from mcs.sb3_tuning import SB3_CANDIDATES, TUNING_EPISODES, tune_sb3
+
+    parser = subparsers.add_parser("sb3-tune", help="the SB3 PPO baseline's tuning runs (mcs.sb3_tuning)")
+    parser.add_argument("--episodes", type=int, default=TUNING_EPISODES)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=2, help="processes")
+    parser.add_argument("--only", nargs="+", choices=list(SB3_CANDIDATES), default=None, help="a subset")
+    parser.add_argument("--out", type=Path, default=None, help="JSON report (and .txt beside it)")
+    parser.set_defaults(func=lambda args: tune_sb3(args.episodes, args.seed, args.jobs, args.out, args.only))
+
+
 def _add_env_parser(subparsers) -> None:
     parser = subparsers.add_parser("env", help="environment-steps per second of the vector and PettingZoo envs")
     parser.add_argument("--num-envs", type=int, nargs="+", default=list(DEFAULT_NUM_ENVS))
@@ -211,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_env_parser(subparsers)
     _add_sb3_parser(subparsers)
+    _add_sb3_tune_parser(subparsers)
     from mcs.bench_train import add_train_parser
 
     add_train_parser(subparsers)

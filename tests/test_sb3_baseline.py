@@ -190,3 +190,21 @@ def test_training_is_reproducible_from_the_seed():
         actions.append(np.concatenate([a.reshape(2, -1) for a in policy.act(user_obs, uav_obs)], axis=1))
     assert np.array_equal(actions[0], actions[1])
     assert not np.array_equal(actions[0], actions[2])
+
+
+def test_sb3_tuning_candidates_and_report(tmp_path):
+    import json
+
+    from mcs.sb3_baseline import DEFAULT_LOG_STD_INIT
+    from mcs.sb3_tuning import SB3_CANDIDATES, _candidate_kwargs, tune_sb3
+
+    assert len(SB3_CANDIDATES) == 11 and SB3_CANDIDATES["default"] == {}
+    assert _candidate_kwargs("hidden layers 256 x 256")["policy_kwargs"] == {
+        "log_std_init": DEFAULT_LOG_STD_INIT, "net_arch": [256, 256]}
+    assert _candidate_kwargs("SB3's initial std 1.0")["policy_kwargs"] == {"log_std_init": 0.0}
+    rows = tune_sb3(episodes=16, jobs=1, out=tmp_path / "tune.json", names=("default", "5 epochs"))
+    report = json.loads((tmp_path / "tune.json").read_text())
+    assert [r["name"] for r in report["rows"]] == ["default", "5 epochs"] == [r["name"] for r in rows]
+    assert report["best"] in ("default", "5 epochs") and all(r["processed_mbit"] > 0 for r in rows)
+    with pytest.raises(ValueError, match="unknown SB3 candidate"):
+        tune_sb3(episodes=16, names=("bogus",))
