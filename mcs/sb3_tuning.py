@@ -49,13 +49,19 @@ def run_candidate(task: tuple[str, int, int]) -> dict:
 
     name, episodes, seed = task
     cfg = ScenarioConfig()
+    row = {"name": name, "kwargs": SB3_CANDIDATES[name], "episodes": episodes, "seed": seed}
     start = time.perf_counter()
-    policy = train_sb3_ppo(cfg, total_env_steps=episodes * cfg.num_slots, seed=seed, **_candidate_kwargs(name))
+    try:
+        policy = train_sb3_ppo(cfg, total_env_steps=episodes * cfg.num_slots, seed=seed, **_candidate_kwargs(name))
+    except ValueError as exc:  # torch's Normal refuses NaN means: the run diverged, which is a result too
+        if "invalid values" not in str(exc):
+            raise
+        return {**row, "wall_s": time.perf_counter() - start, "diverged": True, "processed_mbit": None,
+                "processed_mbit_ci95": None, "violation_rate": None}
     wall = time.perf_counter() - start
     result = evaluate(policy, cfg, episodes=EVAL_EPISODES)
-    return {"name": name, "kwargs": SB3_CANDIDATES[name], "episodes": episodes, "seed": seed, "wall_s": wall,
-            "processed_mbit": result["processed_mbit_mean"], "processed_mbit_ci95": result["processed_mbit_ci95"],
-            "violation_rate": result["violation_rate"]}
+    return {**row, "wall_s": wall, "diverged": False, "processed_mbit": result["processed_mbit_mean"],
+            "processed_mbit_ci95": result["processed_mbit_ci95"], "violation_rate": result["violation_rate"]}
 
 
 def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out: Path | str | None = None,
@@ -75,13 +81,17 @@ def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out:
 
         with mp.get_context("spawn").Pool(jobs, maxtasksperchild=1) as pool:
             rows = list(pool.imap(run_candidate, tasks))
-    best = max(rows, key=lambda row: row["processed_mbit"])
+    finished = [row for row in rows if not row["diverged"]]
+    best = max(finished, key=lambda row: row["processed_mbit"]) if finished else None
     lines = [f"SB3 PPO tuning: paper scenario, {episodes} episodes ({episodes * ScenarioConfig().num_slots} "
              f"env-steps), seed {seed}, mean action on {EVAL_EPISODES} held-out episodes"]
     for row in rows:
+        if row["diverged"]:
+            lines.append(f"  {row['name']:<28} diverged (NaN policy) after {row['wall_s']:5.0f} s")
+            continue
         lines.append(f"  {row['name']:<28} {row['processed_mbit']:7.1f} +- {row['processed_mbit_ci95']:5.1f} Mbit, "
                      f"violation rate {row['violation_rate']:.3f}, {row['wall_s']:5.0f} s")
-    lines.append(f"  best: {best['name']}")
+    lines.append(f"  best: {best['name'] if best else 'none (every candidate diverged)'}")
     print("\n".join(lines), flush=True)
     if out is not None:
         from mcs.atomic import write_json_atomic, write_text_atomic
@@ -89,6 +99,7 @@ def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out:
 
         out = Path(out)
         write_json_atomic(out, {"commit": git_commit(), "machine": {**machine_info(), "threads": 1},
-                                "episodes": episodes, "seed": seed, "rows": rows, "best": best["name"]})
+                                "episodes": episodes, "seed": seed, "rows": rows,
+                                "best": best["name"] if best else None})
         write_text_atomic(out.with_suffix(".txt"), "\n".join(lines) + "\n")
     return rows
