@@ -224,7 +224,9 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
             ``n_steps = 8 N`` (8 episodes per environment per update, instead of 2048 slots),
             ``policy_kwargs = {"log_std_init": log(0.37)}`` (SPEC 7's starting std), ``device="cpu"``.
 
-    Torch runs on one thread (``torch.set_num_threads(1)``), as every trainer of the project.
+    Torch runs on one thread (``torch.set_num_threads(1)``), as every trainer of the project. These
+    defaults were compared with ten one-change variants at HAPPO's tuning budget (:mod:`mcs.sb3_tuning`,
+    ``book/results/sb3_tuning.txt``); none was better by more than the evaluation's noise.
     """
     cfg = resolve_cfg(cfg)
     for name, value, minimum in (("total_env_steps", total_env_steps, 1), ("seed", seed, 0),
