@@ -39,7 +39,8 @@ USER_CONSTRAINTS = ("user_energy", "data", "uav_idle_cpu")
 UAV_CONSTRAINTS = ("uav_energy", "area", "separation")
 
 
-def _check_int(name: str, value, minimum: int) -> int:
+def check_int(name: str, value, minimum: int) -> int:
+    """``int(value)``, or ``ValueError`` naming ``name`` unless ``value`` is an integer >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
@@ -102,11 +103,11 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
         ValueError: bad ``episodes``, ``seed``, ``num_envs``, ``cfg`` or a policy without ``act``.
     """
     cfg = resolve_cfg(cfg)
-    episodes = _check_int("episodes", episodes, 1)
-    seed = _check_int("seed", seed, 0)
+    episodes = check_int("episodes", episodes, 1)
+    seed = check_int("seed", seed, 0)
     if num_envs is None:
         num_envs = min(episodes, MAX_BATCH_ENVS)
-    num_envs = _check_int("num_envs", num_envs, 1)
+    num_envs = check_int("num_envs", num_envs, 1)
     if not callable(getattr(policy, "act", None)):
         raise ValueError(f"policy must have an act(user_obs, uav_obs, deterministic) method, got {policy!r}")
 
@@ -181,7 +182,7 @@ class RandomPolicy:
 
     def __init__(self, cfg: ScenarioConfig | None = None, seed: int = 0):
         self.cfg = resolve_cfg(cfg)
-        self.seed = _check_int("seed", seed, 0)
+        self.seed = check_int("seed", seed, 0)
         self.rng = np.random.default_rng(self.seed)
 
     def act(self, user_obs, uav_obs, deterministic: bool = True):

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import time
-from numbers import Integral
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from mcs.centralized_env import CentralizedEnv
 from mcs.config import ScenarioConfig
-from mcs.evaluate import resolve_cfg
+from mcs.evaluate import check_int, resolve_cfg
 from mcs.vector_env import VectorUAVMCS
 
 # The starting exploration std of the HAPPO actors (SPEC 7: 0.5 sigmoid(1) ~ 0.37); SB3's default
@@ -229,16 +228,15 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
     ``book/results/sb3_tuning.txt``); none was better by more than the evaluation's noise.
     """
     cfg = resolve_cfg(cfg)
-    for name, value, minimum in (("total_env_steps", total_env_steps, 1), ("seed", seed, 0),
-                                 ("num_envs", num_envs, 1)):
-        if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
-            raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    total_env_steps = check_int("total_env_steps", total_env_steps, 1)
+    seed = check_int("seed", seed, 0)
+    num_envs = check_int("num_envs", num_envs, 1)
     torch.set_num_threads(1)
     if not isinstance(normalize_reward, bool):
         raise ValueError(f"normalize_reward must be a bool, got {normalize_reward!r}")
-    env = CentralizedVecEnv(cfg, num_envs=int(num_envs), seed=int(seed))
-    model = build_ppo(env, cfg, int(seed), normalize_reward, **ppo_kwargs)
-    model.learn(total_timesteps=int(total_env_steps))
+    env = CentralizedVecEnv(cfg, num_envs=num_envs, seed=seed)
+    model = build_ppo(env, cfg, seed, normalize_reward, **ppo_kwargs)
+    model.learn(total_timesteps=total_env_steps)
     env.close()
     return SB3Policy(model, cfg)
 
