@@ -154,12 +154,17 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
     return jobs
 
 
-def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None) -> list[Job]:
-    """The union of the figures' jobs, each once, in a stable order."""
+def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
+             methods: tuple[str, ...] | None = None) -> list[Job]:
+    """The union of the figures' jobs, each once, in a stable order; only ``methods``' jobs if given."""
+    all_methods = METHODS + CONTROL_METHODS
+    if methods is not None and (not methods or any(m not in all_methods for m in methods)):
+        raise ValueError(f"methods must be a non-empty selection of {all_methods}, got {methods!r}")
     seen: dict[str, Job] = {}
     for figure in figures:
         for job in figure_jobs(figure, budget, seeds):
-            seen.setdefault(job.name, job)
+            if methods is None or job.method in methods:
+                seen.setdefault(job.name, job)
     return list(seen.values())
 
 
@@ -277,16 +282,12 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
     between machines or to rerun one method after a change to it. Returns the names of the jobs run now.
     """
-    all_methods = METHODS + CONTROL_METHODS
-    if methods is not None and (not methods or any(m not in all_methods for m in methods)):
-        raise ValueError(f"methods must be a non-empty selection of {all_methods}, got {methods!r}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
     out_dir = Path(out_dir)
-    todo = [job for job in all_jobs(tuple(figures), budget, seeds)
-            if (methods is None or job.method in methods) and not is_done(out_dir, job)]
+    todo = [job for job in all_jobs(tuple(figures), budget, seeds, methods) if not is_done(out_dir, job)]
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
@@ -413,8 +414,7 @@ def add_reproduce_arguments(parser) -> None:
 def cmd_reproduce(args) -> int:
     figures = FIGURES if args.figure == "all" else (args.figure,)
     methods = tuple(args.methods) if args.methods else None
-    total = len([job for job in all_jobs(figures, args.budget, args.seeds)
-                 if methods is None or job.method in methods])
+    total = len(all_jobs(figures, args.budget, args.seeds, methods))
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
                     progress=not args.no_progress, methods=methods)
     print(f"{len(ran)} job(s) run, {total - len(ran)} already done; results in {args.out}")
