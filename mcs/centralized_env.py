@@ -38,9 +38,23 @@ import numpy as np
 from gymnasium.spaces import Box
 
 from mcs.config import ScenarioConfig
-from mcs.vector_env import VIOLATION_NAMES, VectorUAVMCS
+from mcs.vector_env import VIOLATION_NAMES, VectorStep, VectorUAVMCS
 
 ENV_ID = "mcs/UAVMCSCentralized-v0"
+
+
+def split_joint_actions(actions: np.ndarray, num_users: int, num_uavs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Joint actions ``(E, K (2 + U) + U (3 + 2K))``, users first, as ``(E, K, 2 + U)`` and ``(E, U, 3 + 2K)``."""
+    E = actions.shape[0]
+    user_size = num_users * (2 + num_uavs)
+    return (actions[:, :user_size].reshape(E, num_users, 2 + num_uavs),
+            actions[:, user_size:].reshape(E, num_uavs, 3 + 2 * num_users))
+
+
+def team_rewards(step: VectorStep) -> np.ndarray:
+    """The team reward of every environment, ``(E,)``: the mean over all K + U agents of their rewards."""
+    num_agents = step.user_rewards.shape[1] + step.uav_rewards.shape[1]
+    return (step.user_rewards.sum(axis=1) + step.uav_rewards.sum(axis=1)) / num_agents
 
 
 class CentralizedEnv(gym.Env):
@@ -55,12 +69,10 @@ class CentralizedEnv(gym.Env):
         self.cfg = self.vector.cfg
         self.render_mode = render_mode
         v = self.vector
-        self._user_size = v.num_users * v.user_action_dim
-        self._user_shape = (1, v.num_users, v.user_action_dim)
-        self._uav_shape = (1, v.num_uavs, v.uav_action_dim)
         self.num_agents = v.num_users + v.num_uavs
         self.observation_space = Box(v.state_low, v.state_high, dtype=np.float32)
-        self.action_space = Box(-1.0, 1.0, (self._user_size + v.num_uavs * v.uav_action_dim,), dtype=np.float32)
+        joint_size = v.num_users * v.user_action_dim + v.num_uavs * v.uav_action_dim
+        self.action_space = Box(-1.0, 1.0, (joint_size,), dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; returns ``(state, info)``."""
@@ -74,12 +86,10 @@ class CentralizedEnv(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        user_actions = action[: self._user_size].reshape(self._user_shape)
-        uav_actions = action[self._user_size :].reshape(self._uav_shape)
-        result = self.vector.step(user_actions, uav_actions)
+        result = self.vector.step(*split_joint_actions(action[None], self.vector.num_users, self.vector.num_uavs))
         user_sum = float(result.user_rewards.sum())
         uav_sum = float(result.uav_rewards.sum())
-        reward = (user_sum + uav_sum) / self.num_agents
+        reward = float(team_rewards(result)[0])
         info = {
             "processed_mbit": float(result.info["processed_mbit"][0]),
             "objective_mbit": float(result.info["objective_mbit"][0]),

@@ -35,7 +35,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from mcs.centralized_env import CentralizedEnv
+from mcs.centralized_env import CentralizedEnv, split_joint_actions, team_rewards
 from mcs.config import ScenarioConfig
 from mcs.evaluate import check_int, resolve_cfg
 from mcs.vector_env import VectorUAVMCS
@@ -89,13 +89,8 @@ class CentralizedVecEnv(VecEnv):
         self.render_mode = None
         spaces = CentralizedEnv(self.cfg)
         super().__init__(self.vector.num_envs, spaces.observation_space, spaces.action_space)
-        v = self.vector
-        self._user_size = v.num_users * v.user_action_dim
-        self._user_shape = (v.num_envs, v.num_users, v.user_action_dim)
-        self._uav_shape = (v.num_envs, v.num_uavs, v.uav_action_dim)
-        self._num_agents = v.num_users + v.num_uavs
         self._actions: np.ndarray | None = None
-        self._returns = np.zeros(v.num_envs)
+        self._returns = np.zeros(self.vector.num_envs)
         self._start = time.perf_counter()
 
     def reset(self) -> np.ndarray:
@@ -117,9 +112,8 @@ class CentralizedVecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("call step_async() before step_wait()")
         actions, self._actions = self._actions, None
-        result = self.vector.step(actions[:, : self._user_size].reshape(self._user_shape),
-                                  actions[:, self._user_size :].reshape(self._uav_shape))
-        rewards = (result.user_rewards.sum(axis=1) + result.uav_rewards.sum(axis=1)) / self._num_agents
+        result = self.vector.step(*split_joint_actions(actions, self.vector.num_users, self.vector.num_uavs))
+        rewards = team_rewards(result)
         self._returns += rewards
         observations = self.vector.state()
         dones = np.full(self.num_envs, bool(result.done))
@@ -163,8 +157,7 @@ class SB3Policy:
         self.model = model
         self.cfg = resolve_cfg(cfg)
         K, U = self.cfg.num_users, self.cfg.num_uavs
-        self._user_size = K * (2 + U)
-        expected = self._user_size + U * (3 + 2 * K)
+        expected = K * (2 + U) + U * (3 + 2 * K)
         if model.action_space.shape != (expected,):
             raise ValueError(f"model's action space {model.action_space.shape} does not match cfg "
                              f"(K={K}, U={U}: ({expected},))")
@@ -186,9 +179,7 @@ class SB3Policy:
         actions, _ = self.model.predict(state, deterministic=deterministic)
         self._slot = (self._slot + 1) % self.cfg.num_slots
         actions = np.asarray(actions, dtype=np.float64).reshape(state.shape[0], -1)
-        user_actions = actions[:, : self._user_size].reshape(-1, K, 2 + U)
-        uav_actions = actions[:, self._user_size :].reshape(-1, U, 3 + 2 * K)
-        return user_actions, uav_actions
+        return split_joint_actions(actions, K, U)
 
     def save(self, path) -> None:
         """SB3's own zip file; the scenario travels inside it (the model attribute ``mcs_scenario``)."""
