@@ -135,17 +135,13 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
     """
     import torch
 
+    from mcs.bench_train import say
     from mcs.sb3_baseline import build_ppo
 
     torch.set_num_threads(1)
     cfg = ScenarioConfig() if cfg is None else cfg
     lines: list[str] = []
-
-    def say(text: str) -> None:
-        lines.append(text)
-        print(text, flush=True)
-
-    say(f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
+    say(lines, f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
         f"{num_envs} copies, 1 torch thread")
     rows: dict = {}
     for name, env in _sb3_envs(cfg, num_envs, seed).items():
@@ -166,17 +162,13 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
         env.close()
     for key, label in (("step_env_steps_per_s", "stepping"), ("train_env_steps_per_s", f"PPO training ({train_steps} env-steps)")):
         dummy, vector = rows["DummyVecEnv"][key], rows["CentralizedVecEnv"][key]
-        say(f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
+        say(lines, f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
             f"  ratio {vector / dummy:.2f}x")
     if out is not None:
-        from mcs.atomic import write_json_atomic, write_text_atomic
-        from mcs.experiments import git_commit, machine_info
+        from mcs.experiments import write_report
 
-        out = Path(out)
         settings = {"num_envs": num_envs, "step_episodes": step_episodes, "train_steps": train_steps, "seed": seed}
-        write_json_atomic(out, {"commit": git_commit(), "machine": {**machine_info(), "threads": 1},
-                                "settings": settings, "scenario": cfg.to_dict(), "rows": rows})
-        write_text_atomic(out.with_suffix(".txt"), "\n".join(lines) + "\n")
+        write_report(out, {"settings": settings, "scenario": cfg.to_dict(), "rows": rows}, lines)
     return rows
 
 

@@ -62,7 +62,8 @@ def convergence_change(curve, window: int = CONVERGENCE_WINDOW, tail: float = CO
     return float((curve[n - window :].mean() - before) / abs(before))
 
 
-def _say(lines: list[str], text: str = "") -> None:
+def say(lines: list[str], text: str = "") -> None:
+    """Print ``text`` and keep it in ``lines`` (the report's .txt)."""
     print(text, flush=True)
     lines.append(text)
 
@@ -203,9 +204,9 @@ def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds:
     results: dict = {"machine": {**machine_info(), "threads": 1},
                      "budget_episodes": episodes}
     try:
-        _say(lines, f"training benchmark: paper scenario (K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}), "
+        say(lines, f"training benchmark: paper scenario (K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}), "
                     f"1 torch thread, figures' budget {episodes} episodes")
-        _say(lines, "\n1. one training iteration (rollout of num_envs episodes + update):")
+        say(lines, "\n1. one training iteration (rollout of num_envs episodes + update):")
         iteration = {}
         for algo in variants:
             t = time_iterations(algo, cfg)
@@ -213,36 +214,36 @@ def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds:
             t["budget_wall_s"] = t["wall_s"] * iterations
             t["budget_cpu_s"] = t["cpu_s"] * iterations
             iteration[algo] = t
-            _say(lines, f"  {algo:<18} wall {t['wall_s']:.3f} s (cpu {t['cpu_s']:.3f} s; rollout {t['rollout_s']:.3f}, "
+            say(lines, f"  {algo:<18} wall {t['wall_s']:.3f} s (cpu {t['cpu_s']:.3f} s; rollout {t['rollout_s']:.3f}, "
                         f"update {t['update_s']:.3f}) -> {episodes} episodes: {t['budget_wall_s']:.0f} s wall, "
                         f"{t['budget_cpu_s']:.0f} s cpu")
         results["iteration"] = iteration
         ckan = iteration.get("ckan-happo")
         if ckan is not None:
             verdict = "PASS" if ckan["budget_cpu_s"] <= TIME_LIMIT_S else "FAIL"
-            _say(lines, f"  CKAN-HAPPO budget run: {ckan['budget_cpu_s']:.0f} CPU-s (bound {TIME_LIMIT_S:.0f} s): "
+            say(lines, f"  CKAN-HAPPO budget run: {ckan['budget_cpu_s']:.0f} CPU-s (bound {TIME_LIMIT_S:.0f} s): "
                         f"{verdict}")
 
-        _say(lines, "\n2. actor training step at the update's batch sizes (fastest of 5, microseconds):")
+        say(lines, "\n2. actor training step at the update's batch sizes (fastest of 5, microseconds):")
         actors = time_actor_steps(cfg)
         results["actor_steps"] = actors
         for label, row in actors.items():
-            _say(lines, f"  {label}, batch {row['batch']}, obs {row['obs_dim']} -> act {row['act_dim']}: "
+            say(lines, f"  {label}, batch {row['batch']}, obs {row['obs_dim']} -> act {row['act_dim']}: "
                  + ", ".join(f"{k} {v:,.0f} us ({row['params'][k]} params)" for k, v in row["us"].items()))
-            _say(lines, f"    ckan / cnn {row['ckan_over_cnn']:.2f}x, ckan / parameter-matched MLP head "
+            say(lines, f"    ckan / cnn {row['ckan_over_cnn']:.2f}x, ckan / parameter-matched MLP head "
                         f"{row['ckan_over_matched']:.2f}x")
         try:
             from mcs.networks_bench import bench_networks
         except ImportError:
             bench_networks = None
         if bench_networks is not None:
-            _say(lines, "  networks benchmark (mcs.networks_bench, default ActorConfig, batch 320):")
+            say(lines, "  networks benchmark (mcs.networks_bench, default ActorConfig, batch 320):")
             nets = bench_networks(verbose=False)
             results["networks_bench"] = {"ratios": nets["ratios"], "heads": nets["heads"], "pass": nets["pass"]}
             for key, ratio in nets["ratios"].items():
                 heads = nets["heads"][key]
                 names = list(heads)
-                _say(lines, f"    {key}: ckan / cnn {ratio['ckan']:.2f}x, cnn-kanmatched / cnn "
+                say(lines, f"    {key}: ckan / cnn {ratio['ckan']:.2f}x, cnn-kanmatched / cnn "
                             f"{ratio['cnn-kanmatched']:.2f}x; KAN head / matched MLP head "
                             f"{heads[names[0]] / heads[names[1]]:.2f}x")
 
@@ -263,12 +264,12 @@ def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds:
             happo = env_steps_per_second("ckan-happo", run_episodes)
         results["env_steps"] = {"ckan-happo": happo, "sb3-ppo": sb3,
                                 "happo_over_sb3": happo["env_steps_per_s"] / sb3["env_steps_per_s"]}
-        _say(lines, "\n3. environment steps per second of whole training runs:")
-        _say(lines, f"  CKAN-HAPPO ({happo['episodes']} episodes): {happo['env_steps_per_s']:,.0f} env-steps/s")
-        _say(lines, f"  SB3 PPO on CentralizedEnv ({steps} env-steps): {sb3['env_steps_per_s']:,.0f} env-steps/s"
+        say(lines, "\n3. environment steps per second of whole training runs:")
+        say(lines, f"  CKAN-HAPPO ({happo['episodes']} episodes): {happo['env_steps_per_s']:,.0f} env-steps/s")
+        say(lines, f"  SB3 PPO on CentralizedEnv ({steps} env-steps): {sb3['env_steps_per_s']:,.0f} env-steps/s"
              + (f", {sb3['processed_mbit']:.1f} Mbit per episode (violations {sb3['violation_rate']:.3f})"
                 if "processed_mbit" in sb3 else ""))
-        _say(lines, f"  ratio HAPPO / SB3: {results['env_steps']['happo_over_sb3']:.2f}x")
+        say(lines, f"  ratio HAPPO / SB3: {results['env_steps']['happo_over_sb3']:.2f}x")
     finally:
         torch.set_num_threads(previous_threads)
     if out is not None:
@@ -283,7 +284,7 @@ def _learning_report(lines, results, variants, seeds, episodes, jobs, sb3) -> No
     from mcs.evaluate import RandomPolicy, evaluate
     from mcs.heuristic import heuristic_policy
 
-    _say(lines, f"\n4. learning report: {len(variants)} variants x {seeds} seeds x {episodes} episodes, "
+    say(lines, f"\n4. learning report: {len(variants)} variants x {seeds} seeds x {episodes} episodes, "
                 f"{jobs} processes; evaluation: {EVAL_EPISODES} held-out episodes, mean actions")
     start = time.perf_counter()
     runs = _run_jobs([(algo, seed, episodes) for algo in variants for seed in range(seeds)], jobs)
@@ -294,15 +295,15 @@ def _learning_report(lines, results, variants, seeds, episodes, jobs, sb3) -> No
                  "random": {"processed_mbit": random["processed_mbit_mean"], "violation_rate": random["violation_rate"]},
                  "sb3-ppo": sb3}
     results["learning"] = {"runs": runs, "baselines": baselines, "wall_s": time.perf_counter() - start}
-    _say(lines, "  baselines: " + ", ".join(f"{k} {v['processed_mbit']:.1f} Mbit (violations {v['violation_rate']:.3f})"
+    say(lines, "  baselines: " + ", ".join(f"{k} {v['processed_mbit']:.1f} Mbit (violations {v['violation_rate']:.3f})"
                                              for k, v in baselines.items()))
-    _say(lines, f"  {'variant':<18}{'seed':>5}{'Mbit':>9}{'untrained':>10}{'viol.':>7}{'x heur.':>8}"
+    say(lines, f"  {'variant':<18}{'seed':>5}{'Mbit':>9}{'untrained':>10}{'viol.':>7}{'x heur.':>8}"
                 f"{'conv.':>8}{'wall s':>8}{'cpu s':>7}")
     summary = {}
     for algo in variants:
         rows = [r for r in runs if r["algo"] == algo]
         for r in rows:
-            _say(lines, f"  {algo:<18}{r['seed']:>5}{r['processed_mbit']:>9.1f}{r['untrained_mbit']:>10.1f}"
+            say(lines, f"  {algo:<18}{r['seed']:>5}{r['processed_mbit']:>9.1f}{r['untrained_mbit']:>10.1f}"
                         f"{r['violation_rate']:>7.3f}{r['processed_mbit'] / baselines['heuristic']['processed_mbit']:>8.3f}"
                         f"{r['convergence_change']:>+8.3f}{r['wall_s']:>8.0f}{r['cpu_s']:>7.0f}")
         mbit = np.array([r["processed_mbit"] for r in rows])
@@ -316,15 +317,15 @@ def _learning_report(lines, results, variants, seeds, episodes, jobs, sb3) -> No
                          "over_heuristic": float(mbit.mean() / baselines["heuristic"]["processed_mbit"]),
                          "violation_rate_mean": float(np.mean([r["violation_rate"] for r in rows])), **checks}
     results["learning"]["summary"] = summary
-    _say(lines, "  summary (mean over seeds):")
+    say(lines, "  summary (mean over seeds):")
     for algo, s in summary.items():
         flags = ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in s.items() if isinstance(v, bool))
-        _say(lines, f"    {algo:<18} {s['processed_mbit_mean']:.1f} Mbit = {s['over_heuristic']:.3f}x heuristic, "
+        say(lines, f"    {algo:<18} {s['processed_mbit_mean']:.1f} Mbit = {s['over_heuristic']:.3f}x heuristic, "
                     f"violations {s['violation_rate_mean']:.3f}; {flags}")
     best = max(summary, key=lambda a: summary[a]["processed_mbit_mean"])
     target = summary[best]["processed_mbit_mean"] >= baselines["heuristic"]["processed_mbit"]
     results["learning"]["best"] = {"algo": best, "reaches_heuristic": bool(target)}
-    _say(lines, f"  best variant {best}: {'reaches' if target else 'does NOT reach'} the heuristic")
+    say(lines, f"  best variant {best}: {'reaches' if target else 'does NOT reach'} the heuristic")
 
 
 def add_train_parser(subparsers) -> None:

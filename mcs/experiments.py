@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcs.atomic import write_json_atomic
+from mcs.atomic import write_json_atomic, write_text_atomic
 from mcs.config import ScenarioConfig
 from mcs.train import PAPER_EPISODES
 
@@ -197,6 +197,14 @@ def machine_info() -> dict:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
             "python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__}
+
+
+def write_report(out: Path | str, data: dict, lines: list[str]) -> None:
+    """A benchmark report, atomically: ``data`` after the commit and the machine (one torch thread) as
+    JSON at ``out``, and the printed ``lines`` as the ``.txt`` file beside it."""
+    out = Path(out)
+    write_json_atomic(out, {"commit": git_commit(), "machine": {**machine_info(), "threads": 1}, **data})
+    write_text_atomic(out.with_suffix(".txt"), "\n".join(lines) + "\n")
 
 
 # --------------------------------------------------------------------------- running

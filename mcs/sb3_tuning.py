@@ -94,12 +94,8 @@ def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out:
     lines.append(f"  best: {best['name'] if best else 'none (every candidate diverged)'}")
     print("\n".join(lines), flush=True)
     if out is not None:
-        from mcs.atomic import write_json_atomic, write_text_atomic
-        from mcs.experiments import git_commit, machine_info
+        from mcs.experiments import write_report
 
-        out = Path(out)
-        write_json_atomic(out, {"commit": git_commit(), "machine": {**machine_info(), "threads": 1},
-                                "episodes": episodes, "seed": seed, "rows": rows,
-                                "best": best["name"] if best else None})
-        write_text_atomic(out.with_suffix(".txt"), "\n".join(lines) + "\n")
+        write_report(out, {"episodes": episodes, "seed": seed, "rows": rows, "best": best["name"] if best else None},
+                     lines)
     return rows
