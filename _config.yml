@@ -46,6 +46,12 @@ sphinx:
     # the figure, table and equation numbers that {numref} and {eq} print
     numfig: true
     math_numfig: true
+    # "Figure 10.2" for the book's own figures (numbered per chapter), "Fig. 5" for the paper's
+    numfig_format:
+      figure: "Figure %s"
+      table: "Table %s"
+      code-block: "Listing %s"
+      section: "Section %s"
     # myst-nb: keep stderr outputs visible (the browser check fails a page that shows one)
     nb_output_stderr: show
 
