@@ -2,7 +2,8 @@
 # installed into .venv from requirements.txt on first use.
 #
 #   make book       build the book into _build/html (fails on any Sphinx warning)
-#   make test       the whole suite: ruff, unit tests, nbval, the book build, the browser check
+#   make test       the whole suite: ruff, unit tests, nbval, the book build, the browser checks
+#                   (installs Debian's chromium first when /usr/bin/chromium is missing)
 #   make notebooks  re-execute every notebook in notebooks/ in place (fresh kernel, no timing data)
 
 SHELL := /bin/bash
@@ -16,6 +17,10 @@ PYTHON := $(BIN)/python
 # Written after a successful install; newer requirements or project metadata trigger a reinstall.
 INSTALLED := $(VENV)/.installed
 
+# The browser the browser checks drive (Playwright, Debian's package); `make browser` installs it.
+CHROMIUM ?= /usr/bin/chromium
+APT_GET ?= apt-get
+
 BOOK_HTML := _build/html
 JB_FLAGS := -W -n --keep-going
 # The same hash seed as scripts/execute_notebooks.py gives its kernels, so nbval reruns match.
@@ -24,11 +29,11 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 NBVAL_FLAGS := --nbval --nbval-current-env --nbval-cell-timeout=1800 \
 	--nbval-sanitize-with notebooks/nbval_sanitize.cfg -p no:cacheprovider
 
-.PHONY: help venv book test lint unit nbval book-check notebooks clean
+.PHONY: help venv browser book test lint unit nbval book-check notebooks clean
 
 help:
 	@echo "make book       build the book into $(BOOK_HTML) (warnings are errors)"
-	@echo "make test       ruff + unit tests + nbval + book build + browser check"
+	@echo "make test       ruff + unit tests + nbval + book build + browser checks"
 	@echo "make notebooks  re-execute every notebook in notebooks/ in place"
 	@echo "make clean      remove _build"
 
@@ -41,6 +46,26 @@ $(INSTALLED): requirements.txt pyproject.toml | $(PYTHON)
 	touch $@
 
 venv: $(INSTALLED)
+
+# Debian's chromium for the browser checks, installed with apt-get when missing (needs root, or sudo
+# without a password). Where it cannot be installed, one line says what to run, and make stops.
+browser:
+	@if [ -x "$(CHROMIUM)" ]; then exit 0; fi; \
+	if [ "$$(id -u)" -eq 0 ]; then sudo=""; \
+	elif command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then sudo="sudo"; \
+	else sudo="none"; fi; \
+	if ! command -v $(APT_GET) >/dev/null 2>&1; then why="there is no apt-get"; \
+	elif [ "$$sudo" = none ]; then why="this user is not root and has no password-less sudo"; \
+	else why=""; fi; \
+	if [ -n "$$why" ]; then \
+		echo "make: the browser checks need Chromium at $(CHROMIUM), and $$why to install it: run 'sudo apt-get install -y chromium' (Debian's package) and then 'make test' again" >&2; \
+		exit 1; \
+	fi; \
+	echo "=== installing Debian's chromium for the browser checks ==="; \
+	export DEBIAN_FRONTEND=noninteractive; \
+	$$sudo $(APT_GET) update -qq; \
+	$$sudo $(APT_GET) install -y -qq chromium >/dev/null; \
+	test -x "$(CHROMIUM)" || { echo "make: apt-get installed chromium, but $(CHROMIUM) is still missing" >&2; exit 1; }
 
 book: $(INSTALLED)
 	$(BIN)/jupyter-book build . $(JB_FLAGS) --all
@@ -59,12 +84,12 @@ nbval: $(INSTALLED)
 	$(BIN)/pytest $(NBVAL_FLAGS) notebooks
 
 # The browser check of the built HTML; it needs `make book` first (make test runs them in order).
-book-check: $(INSTALLED)
+book-check: $(INSTALLED) browser
 	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest tests/test_book.py -p no:cacheprovider
 
 test: $(INSTALLED)
 	@start=$$(date +%s); \
-	for step in lint unit nbval book book-check; do \
+	for step in browser lint unit nbval book book-check; do \
 		echo "=== make $$step ==="; \
 		step_start=$$(date +%s); \
 		$(MAKE) --no-print-directory $$step; \
