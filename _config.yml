@@ -39,6 +39,8 @@ sphinx:
   extra_extensions:
     - sphinx_proof
     - sphinx_exercise
+    # MathJax 3 shipped inside the built HTML (no CDN): maths renders offline
+    - sphinx-mathjax-offline
   config:
     bibtex_reference_style: author_year
     bibtex_default_style: plain
