@@ -19,7 +19,7 @@ Timing:
 4. Learning report (``--report``, long: every variant x ``--seeds`` seeds at the figures' budget, in
 ``--jobs`` processes): mean-action evaluation on held-out seeds (:data:`mcs.evaluate.EVAL_SEED`)
 of the trained policy against the untrained policy, the random policy, the heuristic and SB3 PPO;
-the violation rate; and the convergence check of issue 3 (averaged over windows of 200 episodes,
+the violation rate; and the convergence check (averaged over windows of 200 episodes,
 the processed-Mbit training curve changes by less than 2% over the last 20% of training).
 
 Results go to ``book/results/bench_train.json`` and ``.txt`` (written atomically).
@@ -39,7 +39,7 @@ from mcs.experiments import machine_info
 
 VARIANTS = ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo")
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_train.json"
-TIME_LIMIT_S = 180.0  # issue 3: a CKAN-HAPPO run of the figures' budget in at most 3 minutes on one core
+TIME_LIMIT_S = 180.0  # a CKAN-HAPPO run of the figures' budget in at most 3 minutes on one core
 CONVERGENCE_WINDOW = 200  # episodes per averaging window
 CONVERGENCE_TAIL = 0.2  # the last 20% of training
 CONVERGENCE_TOLERANCE = 0.02  # relative change allowed over the tail

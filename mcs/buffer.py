@@ -6,7 +6,8 @@ the rollout policy, and the rewards; for the critics it holds the global states 
 where an episode ended, the state that ended it. Everything is preallocated once as float32
 tensors with a leading time axis and filled in place.
 
-GAE (SPEC section 8, with the paper's erratum corrected)::
+GAE, with the paper's sign corrected
+(book: Errata, 'E11. The advantage estimator adds the value it should subtract')::
 
     delta_t = r_t + gamma * (1 - terminal_t) * V(s'_t) - V(s_t)
     A_t     = delta_t + gamma * lambda * (1 - done_t) * A_{t+1},     A_T = 0

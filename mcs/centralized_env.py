@@ -13,7 +13,7 @@ Observation space
 Action space
     ``Box(-1, 1, (K (2 + U) + U (3 + 2K),), float32)``: all agents' actions concatenated, users first
     (user 0's 2 + U entries, then user 1's, ...), then the UAVs (3 + 2K each), in the raw units of
-    SPEC section 3.
+    (book: Modelling decisions, 'From actions to decisions').
 
 Reward
     The team reward: the mean over all K + U agents of their per-agent rewards (Mbit per slot with
@@ -24,7 +24,8 @@ Episode end
     after the end raises ``RuntimeError``.
 
 Info
-    ``processed_mbit`` (SPEC section 6), ``objective_mbit``, ``violations`` (name -> count),
+    ``processed_mbit`` (book: Modelling decisions, 'The processed-data metric'), ``objective_mbit``,
+    ``violations`` (name -> count),
     ``violating_agents``, ``user_reward`` and ``uav_reward`` (the means over each agent type).
 
 Seeding follows Gymnasium: ``reset(seed=s)`` seeds ``self.np_random`` (PCG64, the same stream as

@@ -1,4 +1,5 @@
-"""The user -> UAV channel: distance, large-scale gain, Rician fading and the uplink rate (SPEC 4).
+"""The user -> UAV channel: distance, large-scale gain, Rician fading and the uplink rate
+(book: chapter 2, 'The OFDMA uplink rate').
 
 Every function broadcasts over leading batch dimensions and works in float64 SI units.
 """
@@ -45,7 +46,7 @@ def large_scale_gain(distance_m, cfg: ScenarioConfig):
 
 
 def rician_power_gain(rng: np.random.Generator, shape, cfg: ScenarioConfig, los_phase=None):
-    """Samples of the small-scale power gain |g_hat|^2 (dimensionless, E|g_hat|^2 = 1), SPEC 4.
+    """Samples of the small-scale power gain |g_hat|^2 (dimensionless, E|g_hat|^2 = 1).
 
     g_hat = sqrt(K_a / (K_a + 1)) e^{j phi} + sqrt(1 / (K_a + 1)) g_tilde,  g_tilde ~ CN(0, 1),
 
@@ -79,7 +80,7 @@ def rician_power_gain(rng: np.random.Generator, shape, cfg: ScenarioConfig, los_
 
 
 def uplink_rate(bandwidth_hz, channel_power_gain, cfg: ScenarioConfig):
-    """Uplink rate R = B log2(1 + p |g|^2 / (N0 B)) in bit/s, and R = 0 where B = 0 (SPEC 4).
+    """Uplink rate R = B log2(1 + p |g|^2 / (N0 B)) in bit/s, and R = 0 where B = 0.
 
     Args:
         bandwidth_hz: B_{k,u} in Hz, >= 0.

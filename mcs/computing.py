@@ -1,4 +1,5 @@
-"""Data sensed, offloaded and computed in one slot, in bits (paper Sec. II-C, SPEC section 4).
+"""Data sensed, offloaded and computed in one slot, in bits (paper Sec. II-C;
+book: chapter 3, 'Data in one slot').
 
 A slot of length delta = ``cfg.slot_s`` (s) is split by user k as: xi1 delta for sensing, then of
 the rest (1 - xi1) xi2 delta for the uplink and (1 - xi1)(1 - xi2) delta for the UAV's computing;

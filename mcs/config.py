@@ -1,9 +1,11 @@
 """The scenario: every constant of the system model, in SI units.
 
-``ScenarioConfig()`` with no arguments is the paper's scenario as ``SPEC.md`` section 1 settles it.
-Quantities drawn at reset (sensing rates, cycles per bit, energy budgets) are given as ``(low, high)``
-ranges of a uniform distribution. Penalty factors of the rewards (SPEC section 5) live here too, so
-that one object describes one experiment.
+``ScenarioConfig()`` with no arguments is the paper's scenario, with the constants the paper leaves
+open settled as the book says (book: Modelling decisions, 'Constants taken from a source' and
+'Chosen constants of the default scenario'). Quantities drawn at reset (sensing rates, cycles per
+bit, energy budgets) are given as ``(low, high)`` ranges of a uniform distribution. Penalty factors
+of the rewards (book: Modelling decisions, 'Penalty factors') live here too, so that one object
+describes one experiment.
 
 Every field is validated on construction; a bad value raises ``ValueError`` naming the field.
 """
@@ -30,7 +32,7 @@ def dbm_to_watt(dbm: float) -> float:
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """One scenario of the UAV-assisted crowdsensing network (SPEC section 1)."""
+    """One scenario of the UAV-assisted crowdsensing network."""
 
     # --- network and time ---
     num_users: int = 20  # K
@@ -83,7 +85,8 @@ class ScenarioConfig:
     gm_speed_noise_mps: float = 1.0  # std of Psi'
     gm_direction_noise_rad: float = 0.5  # std of Psi
 
-    # --- rewards (SPEC section 5): data in Mbit, energy in J, distance in m ---
+    # --- rewards: data in Mbit, energy in J, distance in m ---
+    # (book: Modelling decisions, 'The rewards' and 'Penalty factors')
     user_reward: str = "objective"  # "objective" (D_loc only when scheduled) or "paper"
     penalty_user_energy: float = 200.0  # mu^e, Mbit per J over budget
     penalty_user_data: float = 2.0  # mu^c, per Mbit processed beyond sensed
@@ -93,13 +96,14 @@ class ScenarioConfig:
     penalty_area: float = 1.0  # mu_bar^r, per m outside the area
     penalty_separation: float = 1.0  # mu_bar^c, per m closer than d_min
 
-    # --- observations (SPEC section 5 and 8) ---
+    # --- observations (book: Modelling decisions, 'Observations and state') ---
     user_relative_features: bool = False  # add (dx, dy, distance) to each UAV in the user observation
     uav_sees_association: bool = False  # add "user k chose me last slot" to the UAV observation
     state_time_feature: bool = True  # append slot / N to the global state
 
     # --- numerics ---
-    energy_tolerance_j: float = 1e-9  # budgets are compared with this slack (SPEC section 5)
+    # budgets are compared with this slack (book: Modelling decisions, 'Numerics')
+    energy_tolerance_j: float = 1e-9
 
     # names of the fields of each kind, for validation
     _COUNTS = ("num_users", "num_uavs", "num_slots")

@@ -1,4 +1,5 @@
-"""Energy of users and UAVs in one slot, and the rotary-wing flight power (SPEC section 4).
+"""Energy of users and UAVs in one slot, and the rotary-wing flight power
+(book: chapter 3, 'The rotary-wing flight power').
 
 Energies in J, powers in W, speeds in m/s, CPU frequencies in Hz, delta = ``cfg.slot_s`` in s.
 Every function broadcasts over leading batch dimensions, float64 in and out.
@@ -66,7 +67,7 @@ def _horizontal_terms(velocity, cfg: ScenarioConfig):
 
 
 def flight_power(velocity, cfg: ScenarioConfig):
-    """Flight power P(v) in W of a rotary-wing UAV with velocity v = (v_x, v_y, v_z) in m/s (SPEC 4):
+    """Flight power P(v) in W of a rotary-wing UAV with velocity v = (v_x, v_y, v_z) in m/s:
 
     P = P0 (1 + 3 V^2 / U_tip^2) + P_i (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)
         + d0 rho s A V^3 / 2 + G max(v_z, 0),     V = sqrt(v_x^2 + v_y^2).

@@ -15,8 +15,9 @@ held out is the caller's choice. :func:`evaluate` runs its episodes in batches o
 lockstep environments; batch ``b`` is ``VectorUAVMCS(cfg, num_envs, seed=seed + b)``, so the
 episodes depend only on ``(seed, num_envs)`` and the same call gives the same numbers.
 
-The numbers are the metric of SPEC section 6 (processed Mbit per episode, with the physical caps),
-the paper-literal objective, and the constraint-violation rates.
+The numbers are the processed-data metric (Mbit per episode, with the physical caps), the
+paper-literal objective, and the constraint-violation rates
+(book: Modelling decisions, 'The processed-data metric' and 'The violation rate').
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ EVAL_SEED = 10_000  # first evaluation seed; training uses seeds below it
 MAX_BATCH_ENVS = 64  # default cap on the environments of one evaluation batch
 
 # Constraints counted per agent: user constraints over K user-slots, UAV constraints over U UAV-slots.
-# ``uav_idle_cpu`` (more UAV CPU than the uplink fed, SPEC 6; not a hard constraint) is counted per user.
+# ``uav_idle_cpu`` (more UAV CPU than the uplink fed; not a hard constraint) is counted per user.
 USER_CONSTRAINTS = ("user_energy", "data", "uav_idle_cpu")
 UAV_CONSTRAINTS = ("uav_energy", "area", "separation")
 
@@ -87,13 +88,13 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
 
         - ``processed_mbit_mean``, ``processed_mbit_std`` (sample std, ddof = 1; 0 for one episode),
           ``processed_mbit_ci95`` (half-width of the 95% t-interval of the mean; NaN for one episode):
-          the SPEC-6 metric, Mbit per episode, summed over slots, users and UAVs;
+          the processed-data metric, Mbit per episode, summed over slots, users and UAVs;
         - ``objective_mbit_mean``: the paper-literal objective (no caps), Mbit per episode;
         - ``violation_rate``: agent-slots that break a hard constraint (user or UAV energy, data, area,
           separation), ``sum violating_agents / (episodes * N * (K + U))``;
         - ``violation_rate_<name>`` for every constraint: per user-slot, ``sum count / (episodes * N * K)``,
           for ``user_energy``, ``data`` and ``uav_idle_cpu`` (users given more UAV CPU than their uplink
-          fed; not a hard constraint, SPEC 6); per UAV-slot, ``sum count / (episodes * N * U)``, for
+          fed; not a hard constraint); per UAV-slot, ``sum count / (episodes * N * U)``, for
           ``uav_energy``, ``area`` and ``separation``;
         - ``user_reward_mean`` / ``uav_reward_mean``: the episode return (sum over slots) of one agent,
           averaged over the agents of that type and the episodes;
@@ -201,7 +202,7 @@ class ConstantPolicy:
     """The same raw action every slot: ``user_action`` broadcast to (E, K, 2 + U), ``uav_action`` to
     (E, U, 3 + 2K). Scalars, per-dimension vectors or per-agent arrays are accepted.
 
-    ``ConstantPolicy()`` is the all-zero action (SPEC 1: xi = (0.5, 0.5), every beta = 0.5 so every
+    ``ConstantPolicy()`` is the all-zero action (xi = (0.5, 0.5), every beta = 0.5 so every
     user goes to UAV 0 by the argmax tie rule of the environment, no acceleration, equal weights).
     """
 

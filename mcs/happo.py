@@ -1,4 +1,5 @@
-"""HAPPO: heterogeneous-agent PPO with the sequential update (Kuba et al. 2022; SPEC section 8).
+"""HAPPO: heterogeneous-agent PPO with the sequential update (Kuba et al. 2022;
+book: Modelling decisions, 'The order of the agent updates').
 
 The pieces, HARL-style: the runner (:meth:`HAPPOTrainer.collect`, rollouts of a
 :class:`~mcs.multiagent.MultiAgentVecEnv` into a :class:`~mcs.buffer.RolloutBuffer`), the actors
@@ -76,13 +77,13 @@ class HAPPOConfig:
     Measured at the paper scenario, mean-action evaluation on 64 held-out episodes (the heuristic
     processes 1000.8 Mbit per episode): the defaults reach 1061-1067 Mbit with every actor kind
     (3 seeds, 8000 episodes; ``book/results/bench_train.txt``). MLP-HAPPO, seed 0, 4000 episodes:
-    ``harl()`` 722, ``paper()`` 843; the SPEC-8 starting point (std 0.37, 5 epochs) 1022; initial std
-    0.25 / 0.134 1058 / 1057 (and the training curve flattens sooner); 3 instead of 5 epochs -5 Mbit
+    ``harl()`` 722, ``paper()`` 843; the defaults with the authors' initial std 0.37 and 5 epochs
+    1022; initial std 0.25 / 0.134 1058 / 1057 (and the training curve flattens sooner); 3 instead of 5 epochs -5 Mbit
     at 0.8x the cost; no relative features -32; UAV actor lr 3e-4 -2; user actor lr 2e-3 +5 (more
     violations); agent one-hot and critic width 32 vs 64: no difference.
     """
 
-    # --- actors (SPEC section 7)
+    # --- actors (book: Modelling decisions, 'The networks')
     actor_kind: str = "ckan"  # mcs.networks.make_actor kind: "ckan", "cnn", "mlp", "cnn-kanmatched"
     actor_overrides: dict = field(default_factory=lambda: dict(TUNED_ACTOR))  # mcs.networks.ActorConfig fields
     share_actor_types: tuple[str, ...] = ("user",)  # agent types with one network for all their agents

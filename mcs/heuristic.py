@@ -1,12 +1,14 @@
-"""The heuristic baseline (issue 3 item 5): the bar a learned policy has to clear.
+"""The heuristic baseline: the bar a learned policy has to clear.
 
-Every agent acts on its own observation only (SPEC 5), like a trained actor:
+Every agent acts on its own observation only, like a trained actor
+(book: Modelling decisions, 'Observations and state'):
 
-- **Users** associate with the nearest UAV (3-D distance, the one the channel sees, SPEC 4) and use
-  one fixed time partition (xi1, xi2). Raw actions: xi encoded by the inverse of SPEC 3's map, beta
+- **Users** associate with the nearest UAV (3-D distance, the one the channel sees) and use one fixed
+  time partition (xi1, xi2). Raw actions: xi encoded by the inverse of the environment's map
+  (book: Modelling decisions, 'From actions to decisions'), beta
   one-hot on the nearest UAV (raw 1.0 for it, -1.0 for the others).
 - **UAVs** split bandwidth and CPU equally among their associated users (all weights raw 1.0; the
-  environment normalises the weights among the associated users, SPEC 3). A UAV does not see which
+  environment normalises the weights among the associated users). A UAV does not see which
   users chose it, but it sees every user position and every UAV position, so it recomputes the users'
   nearest-UAV rule itself, from the same float32 numbers and with the same arithmetic, hence exactly
   the users' choice. It flies towards the centroid of its users (a UAV nobody chose: towards its
@@ -20,7 +22,8 @@ Every agent acts on its own observation only (SPEC 5), like a trained actor:
   propagates them through the known kinematics (``mcs.mobility.uav_kinematics_step``), which gives
   the velocity exactly. A new episode is detected by the observed positions jumping away from the
   prediction (or by ``reset(num_envs)``, which :func:`mcs.evaluate.evaluate` calls); the velocity then
-  starts at 0 (SPEC 1).
+  starts at 0, as at every reset
+  (book: Modelling decisions, 'Chosen constants of the default scenario').
 
 The fixed partition is chosen by :func:`grid_search_partition` on training seeds (below
 ``mcs.evaluate.EVAL_SEED``): a coarse grid, then hill climbs on finer and finer lattices until no
@@ -41,7 +44,7 @@ from mcs.config import ScenarioConfig
 from mcs.energy import flight_power
 from mcs.evaluate import evaluate, resolve_cfg
 from mcs.mobility import uav_kinematics_step
-from mcs.vector_env import XI_EPS  # SPEC 3: xi = eps + (1 - 2 eps) x keeps xi in (0, 1)
+from mcs.vector_env import XI_EPS  # xi = eps + (1 - 2 eps) x keeps xi in (0, 1)
 
 NEW_EPISODE_JUMP_M = 0.5  # an observed position this far from the prediction starts a new episode
 BRAKING_FRACTION = 0.85  # plan the braking with this fraction of a_max (slack: a_max is shared by the axes)
@@ -74,7 +77,7 @@ def _limit_norm_each(vectors: np.ndarray, limits: np.ndarray) -> np.ndarray:
 
 
 def xi_to_raw(xi) -> np.ndarray:
-    """Raw action entries a in [-1, 1] whose SPEC-3 image is ``xi``: a = 2 (xi - eps)/(1 - 2 eps) - 1."""
+    """Raw action entries a in [-1, 1] that the environment maps to ``xi``: a = 2 (xi - eps)/(1 - 2 eps) - 1."""
     xi = np.asarray(xi, dtype=np.float64)
     return 2.0 * (xi - XI_EPS) / (1.0 - 2.0 * XI_EPS) - 1.0
 
@@ -98,7 +101,7 @@ def nearest_uav(user_xy: np.ndarray, uav_xyz: np.ndarray) -> np.ndarray:
 
 @dataclass
 class ObservationLayout:
-    """Where the heuristic reads positions and budgets in the SPEC-5 observations."""
+    """Where the heuristic reads positions and budgets in the observations."""
 
     cfg: ScenarioConfig
 
@@ -233,7 +236,7 @@ class HeuristicPolicy:
         BRAKING_FRACTION a_max still stops there (:meth:`_stoppable_speed`), at most v_max; plus a
         repulsion from UAVs about to come closer than SEPARATION_MARGIN d_min; limited near the walls
         so the UAV can brake before the area's edge; scaled down to fit the energy budget. The
-        acceleration reaches it in one slot if a_max allows (SPEC 3 rescales longer ones).
+        acceleration reaches it in one slot if a_max allows (the environment rescales longer ones).
         """
         cfg = self.cfg
         K, U = cfg.num_users, cfg.num_uavs

@@ -1,4 +1,5 @@
-"""Kolmogorov-Arnold network layer with cubic B-splines on a fixed grid (SPEC section 7).
+"""Kolmogorov-Arnold network layer with cubic B-splines on a fixed grid
+(book: Modelling decisions, 'The networks').
 
 The layer computes, for every output ``o``,
 
@@ -211,7 +212,7 @@ class _CubicKANFunction(torch.autograd.Function):
 
 
 class KANLayer(nn.Module):
-    """One KAN layer ``in_features -> out_features`` (SPEC section 7); input expected in [-1, 1].
+    """One KAN layer ``in_features -> out_features`` ; input expected in [-1, 1].
 
     Parameters: ``base_weight`` (out, in), the SiLU branch w_b, and ``spline_coeff`` (out, in, G+k),
     the spline coefficients c: ``in * out * (G + k + 1)`` numbers, no bias.

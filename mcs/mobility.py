@@ -1,4 +1,5 @@
-"""Mobility: Gauss-Markov users with reflecting walls, and UAV kinematics (SPEC sections 1-3).
+"""Mobility: Gauss-Markov users with reflecting walls, and UAV kinematics
+(book: Modelling decisions, 'Clamps at the limits of the flight space').
 
 Every function broadcasts over leading batch dimensions (environments, users or UAVs) and works in
 float64 SI units: positions in m, speeds in m/s, directions in rad, accelerations in m/s^2.
@@ -25,7 +26,7 @@ def gauss_markov_step(position, speed, direction, mean_direction, rng: np.random
         alpha[n] = c2 alpha[n-1] + (1 - c2) alpha_bar_k + sqrt(1 - c2^2) Psi,  Psi ~ N(0, sigma_a^2), rad
         x[n]     = x[n-1] + v[n-1] cos(alpha[n-1]) delta,   y[n] = y[n-1] + v[n-1] sin(alpha[n-1]) delta
 
-    The old speed and direction move the user; the speed is clipped at >= 0 (SPEC 1). A user that
+    The old speed and direction move the user; the speed is clipped at >= 0. A user that
     leaves ``[0, X_max] x [0, Y_max]`` is reflected back inside (folded, so even a step longer than
     the area lands inside); an odd number of crossings of an x-wall maps alpha -> pi - alpha, of a
     y-wall alpha -> -alpha, and the user's mean direction alpha_bar_k is reflected the same way.
@@ -52,7 +53,7 @@ def gauss_markov_step(position, speed, direction, mean_direction, rng: np.random
         raise ValueError(f"position must have shape (..., 2), got {position.shape}")
     c1, c2 = cfg.gm_speed_memory, cfg.gm_direction_memory
     noise = rng.standard_normal((2,) + np.broadcast_shapes(speed.shape, direction.shape))
-    # paper eq. (1)-(2), speed clipped at 0 (SPEC 1)
+    # paper eq. (1)-(2), speed clipped at 0
     new_speed = c1 * speed + (1.0 - c1) * cfg.gm_mean_speed_mps \
         + (math.sqrt(1.0 - c1 * c1) * cfg.gm_speed_noise_mps) * noise[0]
     np.maximum(new_speed, 0.0, out=new_speed)
@@ -113,7 +114,7 @@ def _limit_norm(vectors: np.ndarray, limit: float) -> np.ndarray:
 
 
 def uav_kinematics_step(position, velocity, accel_action, cfg: ScenarioConfig):
-    """One slot of UAV motion under a commanded acceleration (paper Sec. II-A, SPEC section 3).
+    """One slot of UAV motion under a commanded acceleration (paper Sec. II-A).
 
     Equations (delta = ``cfg.slot_s`` in s)::
 

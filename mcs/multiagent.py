@@ -126,7 +126,7 @@ class UAVMCSVecEnv(MultiAgentVecEnv):
     index is in the state (``cfg.state_time_feature``), so the horizon is part of the task.
     Per-step metrics for the learning curves: ``processed_mbit`` and ``objective_mbit`` (summed over
     the episode) and ``violation_rate`` (agents breaking a hard constraint / (K + U), averaged over
-    the episode: the fraction of agent-slots, SPEC section 6).
+    the episode: the fraction of agent-slots, book: Modelling decisions, 'The violation rate').
     """
 
     metric_kinds = {"processed_mbit": "sum", "objective_mbit": "sum", "violation_rate": "mean"}

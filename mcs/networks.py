@@ -1,11 +1,11 @@
-"""Actors and critics of CKAN-, CNN- and MLP-HAPPO (SPEC section 7).
+"""Actors and critics of CKAN-, CNN- and MLP-HAPPO (book: Modelling decisions, 'The networks').
 
 Actors (built by :func:`make_actor`) map an observation ``(B, obs_dim)`` to the mean ``(B, act_dim)``
 of a diagonal Gaussian policy in the raw action units; the environment clips actions to [-1, 1].
 The mean is left unsquashed by default, as in the HAPPO authors' code (``ActorConfig.tanh_mean``
 squashes it instead); the last layer starts near zero, so the first policy's mean is about 0.
 The standard deviation is one learned vector per actor, independent of the state:
-``std = 0.5 * sigmoid(theta)`` with ``theta`` starting at 1, i.e. std ~ 0.3655 (SPEC 7).
+``std = 0.5 * sigmoid(theta)`` with ``theta`` starting at 1, i.e. std ~ 0.3655.
 
 Kinds:
 
@@ -50,7 +50,7 @@ INIT_GAINS = {"relu": math.sqrt(2.0), "tanh": 5.0 / 3.0, "silu": 1.0}
 
 @dataclass(frozen=True)
 class ActorConfig:
-    """Sizes and initialisation of the actors (SPEC section 7). Every field is validated."""
+    """Sizes and initialisation of the actors. Every field is validated."""
 
     mlp_hidden: tuple[int, ...] = (64, 64)  # "mlp" actor: obs -> 64 -> 64 -> act
     cnn_channels: tuple[int, ...] = (8, 16)  # Conv1d output channels, one entry per layer
@@ -177,7 +177,7 @@ class MLP(nn.Module):
 
 
 class CNNTrunk(nn.Module):
-    """1-D CNN over the observation as a 1-channel signal of length ``obs_dim`` (SPEC section 7).
+    """1-D CNN over the observation as a 1-channel signal of length ``obs_dim``.
 
     Conv1d layers with ``channels`` outputs, kernel ``kernel_size``, "same" padding and the
     activation after each; the output is flattened to ``out_features = channels[-1] * obs_dim``.
@@ -211,7 +211,7 @@ class CNNTrunk(nn.Module):
 
 
 class KANHead(nn.Module):
-    """Linear bottleneck -> tanh(LayerNorm) -> one KAN layer (SPEC section 7).
+    """Linear bottleneck -> tanh(LayerNorm) -> one KAN layer.
 
     The tanh(LayerNorm) keeps the KAN input inside its grid (-1, 1); LayerNorm normalises each
     sample over its own features only, so nothing depends on the batch. Parameters:
@@ -257,7 +257,7 @@ def kan_matched_hidden(in_features: int, out_features: int, target_parameters: i
 
 
 class Actor(nn.Module):
-    """Gaussian policy: ``trunk`` -> ``head`` gives the mean; state-independent std (SPEC 7).
+    """Gaussian policy: ``trunk`` -> ``head`` gives the mean; state-independent std.
 
     ``std_logit`` is theta of std = std_scale * sigmoid(theta) (one value per action dimension).
     """

@@ -1,4 +1,4 @@
-"""Speed of the actor networks on one CPU thread (SPEC section 7; issue 3 acceptance).
+"""Speed of the actor networks on one CPU thread (book: Modelling decisions, 'The networks').
 
 :func:`bench_networks` prints (and returns) the time of one training step (forward + backward +
 Adam step of a PPO-style surrogate ``-mean(log_prob * advantage)``) at batch 320 for the four actor
@@ -32,7 +32,7 @@ from mcs.networks import (
 
 USER_SHAPE = (20, 7)  # paper scenario, K = 20, U = 5: user obs 5 + 3U, action 2 + U
 UAV_SHAPE = (76, 43)  # UAV obs 3U + 1 + 3K, action 3 + 2K
-ACCEPTANCE_RATIO = 1.5  # issue 3: CKAN actor forward+backward at most 1.5x the CNN actor's
+CKAN_CNN_TIME_BOUND = 1.5  # the CKAN actor's training step may cost at most 1.5x the CNN actor's
 
 
 def time_interleaved(candidates: dict[str, Callable[[], object]], steps: int, rounds: int,
@@ -87,7 +87,7 @@ def bench_networks(batch: int = 320, steps: int = 40, rounds: int = 5, rollout_a
     Returns a dict with ``"actors"`` {shape: {kind: us}}, ``"ratios"`` {shape: {kind: t/t_cnn}},
     ``"params"`` {shape: {kind: count}}, ``"heads"`` {shape: {name: us}}, ``"kan_layer"``
     {shape: {mode: us}}, ``"batched"`` {kind: {"batched": us, "loop": us}} and ``"pass"`` (the
-    ckan/cnn acceptance ratio holds at both shapes).
+    ckan/cnn time ratio is within :data:`CKAN_CNN_TIME_BOUND` at both shapes).
     """
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -158,9 +158,9 @@ def bench_networks(batch: int = 320, steps: int = 40, rounds: int = 5, rollout_a
                 f"({times['loop'] / times['batched']:.1f}x faster), refresh {times['refresh']:.0f} us")
 
         ratios = {key: r["ckan"] for key, r in out["ratios"].items()}
-        out["pass"] = all(r <= ACCEPTANCE_RATIO for r in ratios.values())
+        out["pass"] = all(r <= CKAN_CNN_TIME_BOUND for r in ratios.values())
         say("\nckan / cnn actor step: " + ", ".join(f"{k} {r:.2f}x" for k, r in ratios.items())
-            + f" (bound {ACCEPTANCE_RATIO}x): " + ("PASS" if out["pass"] else "FAIL"))
+            + f" (bound {CKAN_CNN_TIME_BOUND}x): " + ("PASS" if out["pass"] else "FAIL"))
     finally:
         torch.set_num_threads(previous_threads)
     return out

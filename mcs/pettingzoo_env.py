@@ -3,7 +3,7 @@
 Agents
     ``user_0 ... user_{K-1}`` then ``uav_0 ... uav_{U-1}`` (all act every slot).
 
-Observation spaces (float32 ``Box``, heterogeneous sizes; SPEC section 5)
+Observation spaces (float32 ``Box``, heterogeneous sizes; book: Modelling decisions, 'Observations and state')
     user: ``Box(0, 1, (5 + 3U,))`` = own ``[x/X, y/Y, 0]``, ``E_k^max/E_hi``, ``o_k/o_hi``, every
     UAV's ``[x/X, y/Y, z/Z_max]`` (+ 3U relative features ``[dx/X, dy/Y, d_h/X]`` with
     ``cfg.user_relative_features``, bounds [-1, 1] and [0, diagonal/X]).
@@ -12,7 +12,7 @@ Observation spaces (float32 ``Box``, heterogeneous sizes; SPEC section 5)
     ``state()`` / ``state_space``: the concatenation of all observations (users, then UAVs), then
     ``slot / N`` when ``cfg.state_time_feature``.
 
-Action spaces (float32 ``Box(-1, 1)``; SPEC section 3)
+Action spaces (float32 ``Box(-1, 1)``; book: Modelling decisions, 'From actions to decisions')
     user: ``(2 + U,)`` = raw xi_1, xi_2 and the relaxed association to each UAV.
     UAV: ``(3 + 2K,)`` = acceleration, bandwidth weights per user, CPU weights per user.
 
@@ -25,7 +25,8 @@ Episode end
     agent list empties; terminations are always False. ``step`` after that raises ``RuntimeError``.
 
 Info (every agent, for the slot just played)
-    ``processed_mbit`` (SPEC section 6, the whole network), ``objective_mbit`` (paper-literal),
+    ``processed_mbit`` (the whole network; book: Modelling decisions, 'The processed-data metric'),
+    ``objective_mbit`` (paper-literal),
     ``violations`` (constraint name -> count of the slot), ``violating_agents``; users also get
     ``scheduled``, ``association`` (UAV index or -1), ``xi`` and ``local_cpu_hz``.
 

@@ -4,7 +4,8 @@ A :class:`HAPPOPolicy` maps every group's observations ``(E, n, obs_dim)`` to ac
 ``(E, n, act_dim)`` in the raw action units (the environment clips to [-1, 1]). Per group:
 
 1. optional input features computed from the observation (:class:`UserRelativeFeatures`: per UAV,
-   the user's offset and horizontal distance to it, SPEC section 8),
+   the user's offset and horizontal distance to it,
+   (book: Modelling decisions, 'Observations and state')),
 2. running observation normalisation, frozen in a saved policy (:class:`RunningMeanStd`),
 3. the actors (:class:`GroupActors`): either one network shared by the group's agents, with the
    agent's one-hot index appended to its input, or one network per agent, evaluated together in
@@ -81,7 +82,7 @@ class UserRelativeFeatures:
     """Append, per UAV u, ``[(x_u - x_k)/X, (y_u - y_k)/Y, d_h/X]`` to a user's observation.
 
     Computed from the observation itself (its first two entries are the user's scaled position and
-    entries ``5 + 3u, 5 + 3u + 1`` the UAV's, SPEC section 5), so a policy with these features runs on
+    entries ``5 + 3u, 5 + 3u + 1`` the UAV's), so a policy with these features runs on
     the paper's observation; the same numbers as ``ScenarioConfig.user_relative_features`` puts
     into the environment's observation instead. ``aspect`` is Y / X.
     """

@@ -1,4 +1,4 @@
-"""Stable-Baselines3 PPO on the centralised view of the network: the single-agent baseline (issue 5).
+"""Stable-Baselines3 PPO on the centralised view of the network: the single-agent baseline.
 
 :func:`train_sb3_ppo` trains ``stable_baselines3.PPO("MlpPolicy")`` on the centralised problem of
 :class:`mcs.centralized_env.CentralizedEnv` (joint observation = ``VectorUAVMCS.state()``, joint
@@ -40,7 +40,8 @@ from mcs.config import ScenarioConfig
 from mcs.evaluate import check_int, resolve_cfg
 from mcs.vector_env import VectorUAVMCS
 
-# The starting exploration std of the HAPPO actors (SPEC 7: 0.5 sigmoid(1) ~ 0.37); SB3's default
+# The starting exploration std of the HAPPO actors, 0.5 sigmoid(1) ~ 0.37
+# (book: Modelling decisions, 'The networks'); SB3's default
 # log_std_init = 0 (std 1.0) makes the exploring policy far worse than its own mean action.
 DEFAULT_LOG_STD_INIT = math.log(0.5 / (1.0 + math.exp(-1.0)))
 ROLLOUT_EPISODES_PER_ENV = 8  # n_steps = 8 episodes per environment per PPO update by default
@@ -212,7 +213,7 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
             Observations are not normalised (they are already in [0, 1]), so acting needs no wrapper.
         **ppo_kwargs: passed to ``PPO``; they override the defaults: SB3's PPO defaults except
             ``n_steps = 8 N`` (8 episodes per environment per update, instead of 2048 slots),
-            ``policy_kwargs = {"log_std_init": log(0.37)}`` (SPEC 7's starting std), ``device="cpu"``.
+            ``policy_kwargs = {"log_std_init": log(0.37)}`` (the HAPPO actors' starting std), ``device="cpu"``.
 
     Torch runs on one thread (``torch.set_num_threads(1)``), as every trainer of the project. These
     defaults were compared with ten one-change variants at HAPPO's tuning budget (:mod:`mcs.sb3_tuning`,

@@ -1,4 +1,5 @@
-"""Theorem 1: the optimal local CPU frequency of a user in closed form (SPEC section 4).
+"""Theorem 1: the optimal local CPU frequency of a user in closed form
+(book: chapter 5, 'The theorem and a proof').
 
 Given the slot's other decisions, user k maximises D_loc = f (1 - xi1) delta / C_k over
 0 <= f <= f_k^max subject to

@@ -45,7 +45,8 @@ class TrainResult:
 
     ``curves``: name -> per-episode array: ``user_reward`` / ``uav_reward`` (the episode return of
     one agent, averaged over the agents of that type), ``processed_mbit`` and ``objective_mbit``
-    (SPEC section 6, per episode) and ``violation_rate`` (fraction of agent-slots breaking a hard
+    (per episode; book: Modelling decisions, 'The processed-data metric') and ``violation_rate``
+    (fraction of agent-slots breaking a hard
     constraint). ``policy``: the trained :class:`~mcs.policy.HAPPOPolicy`. ``config``: the
     :class:`~mcs.happo.HAPPOConfig` used; ``scenario``: the :class:`~mcs.config.ScenarioConfig`.
     """

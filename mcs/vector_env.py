@@ -1,13 +1,14 @@
 """A batch of UAV-assisted mobile crowdsensing networks, stepped together in numpy.
 
-``VectorUAVMCS(cfg, num_envs, seed)`` holds ``E = num_envs`` independent copies of the network of
-``SPEC.md`` (K users, U UAVs) in arrays with a leading environment axis, and advances all of them
+``VectorUAVMCS(cfg, num_envs, seed)`` holds ``E = num_envs`` independent copies of the network
+(K users, U UAVs) in arrays with a leading environment axis, and advances all of them
 with one call. It is the only implementation of the dynamics: the PettingZoo view
 (:mod:`mcs.pettingzoo_env`) and the single-agent view (:mod:`mcs.centralized_env`) wrap it with
 ``num_envs=1``. The physics is composed from :mod:`mcs.mobility`, :mod:`mcs.channel`,
 :mod:`mcs.computing`, :mod:`mcs.energy` and :mod:`mcs.theorem1`; nothing here re-derives a formula.
 
-Observation (float32, SPEC section 5; every entry scaled into about [0, 1])
+Observation (float32, every entry scaled into about [0, 1];
+book: Modelling decisions, 'Observations and state')
     ``user_obs (E, K, 5 + 3U)``: user k sees
     ``[x_k/X, y_k/Y, 0, E_k^max/E_hi, o_k/o_hi]`` then, per UAV u, ``[x_u/X, y_u/Y, z_u/Z_max]``
     (E_hi, o_hi the upper ends of the ranges they are drawn from). With
@@ -19,7 +20,8 @@ Observation (float32, SPEC section 5; every entry scaled into about [0, 1])
     :meth:`state` ``(E, state_dim)``: all user observations, all UAV observations, then ``slot / N``
     when ``cfg.state_time_feature``.
 
-Action (raw units, clipped to [-1, 1] and mapped by x = (a + 1) / 2; SPEC section 3)
+Action (raw units, clipped to [-1, 1] and mapped by x = (a + 1) / 2;
+book: Modelling decisions, 'From actions to decisions')
     ``user_actions (E, K, 2 + U)``: ``xi_1 = eps + (1 - 2 eps) x_0``, ``xi_2 = eps + (1 - 2 eps) x_1``
     (eps = 0.01); relaxed association ``x_{2+u}``: the user joins ``argmax_u`` when that maximum is
     >= 0.5 (ties go to the lowest index), otherwise it is not scheduled this slot. The local CPU
@@ -30,13 +32,13 @@ Action (raw units, clipped to [-1, 1] and mapped by x = (a + 1) / 2; SPEC sectio
     NaN or inf raises ``ValueError`` naming the agent (``"user_3"``, ``"uav_1"``), a wrong shape
     raises ``ValueError`` naming the array and the expected shape.
 
-Reward (float64, Mbit, SPEC section 5; penalty factors from ``cfg.penalty_*``)
+Reward (float64, Mbit; penalty factors from ``cfg.penalty_*``; book: Modelling decisions, 'The rewards')
     User k: ``D_loc + sum_u beta D^comp + P^e_k + P^c_k + P^t_k``. With the default
     ``cfg.user_reward == "objective"`` the data term counts only when the user is scheduled (as the
     objective does); ``"paper"`` counts ``D_loc`` always (the paper's printed reward).
     UAV u: ``sum_k beta_{k,u} (D_loc + D^comp) + P^e_u + P^t_u + P^r_u + P^c_u``; the area term uses
     the distance by which the slot's unclamped motion left the area, the separation term
-    ``-mu sum_{u'} max(d_min - ||q_u - q_u'||, 0)`` (SPEC erratum) the positions the slot's motion
+    ``-mu sum_{u'} max(d_min - ||q_u - q_u'||, 0)`` (an erratum) the positions the slot's motion
     produced, so both are consequences of this slot's action. Flight energy uses the velocity
     during the slot (its value at the start of the slot, ``E^p = P(v[n]) delta``).
 
@@ -45,7 +47,8 @@ Episode end
     all environments run in lockstep. Stepping after the end raises ``RuntimeError``.
 
 Info (per step, arrays over environments)
-    ``processed_mbit (E,)`` the metric of SPEC section 6 (D^t capped at what was sensed, D^comp at
+    ``processed_mbit (E,)`` the processed-data metric (book: Modelling decisions, 'The processed-data
+    metric'; D^t capped at what was sensed, D^comp at
     what was transmitted, a user over its energy budget contributes 0, a UAV over its budget
     computes 0), ``objective_mbit (E,)`` the paper-literal objective, ``user_processed_mbit (E, K)``,
     ``violations`` (name -> ``(E,)`` int counts: ``user_energy``, ``data``, ``uav_energy``, ``area``,
@@ -56,7 +59,8 @@ Info (per step, arrays over environments)
     ``sensed_mbit``, ``transmitted_mbit``, ``local_mbit``, ``computed_mbit`` (per user),
     ``uav_acceleration (E, U, 3)`` and ``out_of_area_m (E, U)``.
 
-Slot order (SPEC section 2): observe; actions -> decisions; channels from the positions at the
+Slot order (book: Modelling decisions, 'One slot, in order'): observe; actions -> decisions; channels
+from the positions at the
 start of the slot with fresh small-scale fading; rates, data, f_k*, energies, rewards, metric;
 then the UAVs move by their acceleration and the users by Gauss-Markov.
 """
@@ -74,8 +78,9 @@ from mcs.energy import flight_power, local_cpu_energy, sensing_energy, transmit_
 from mcs.mobility import gauss_markov_stationary_speed, gauss_markov_step, uav_kinematics_step
 from mcs.theorem1 import optimal_local_cpu
 
-XI_EPS = 0.01  # xi in [eps, 1 - eps]: the paper's open interval (0, 1) (SPEC section 3)
-ASSOCIATION_THRESHOLD = 0.5  # a user is scheduled when max_u beta_{k,u} >= 0.5 (SPEC section 3)
+# xi in [eps, 1 - eps], the paper's open interval (0, 1) (book: Modelling decisions, 'From actions to decisions')
+XI_EPS = 0.01
+ASSOCIATION_THRESHOLD = 0.5  # a user is scheduled when max_u beta_{k,u} >= 0.5
 BITS_PER_MBIT = 1e6
 # D_loc + D^t may exceed D^s by rounding when Theorem 1's data bound is active (~1e-9 bit at 1e7 bits);
 # a data violation is counted only above this slack.
@@ -220,7 +225,8 @@ class VectorUAVMCS:
         if seed is not None:
             self.rng = np.random.Generator(np.random.PCG64(seed))
         cfg, rng, E, K, U = self.cfg, self.rng, self.num_envs, self.num_users, self.num_uavs
-        # initial positions: users and UAVs uniform in the area, UAV altitude uniform (SPEC section 1)
+        # initial positions: users and UAVs uniform in the area, UAV altitude uniform
+        # (book: Modelling decisions, 'Chosen constants of the default scenario')
         self.user_position = rng.uniform(0.0, 1.0, (E, K, 2)) * np.array([cfg.area_x_m, cfg.area_y_m])
         low = np.array([0.0, 0.0, cfg.altitude_min_m])
         high = np.array([cfg.area_x_m, cfg.area_y_m, cfg.altitude_max_m])
@@ -252,7 +258,7 @@ class VectorUAVMCS:
 
     # ------------------------------------------------------------------ observations
     def _observe(self) -> None:
-        """Build the observations of the current positions (SPEC section 5).
+        """Build the observations of the current positions.
 
         The moving entries are written into the source row, then each observation is one gather.
         """
@@ -313,7 +319,7 @@ class VectorUAVMCS:
 
     # ------------------------------------------------------------------ step
     def step(self, user_actions, uav_actions) -> VectorStep:
-        """Advance every environment by one slot (SPEC section 2); see the module docstring."""
+        """Advance every environment by one slot; see the module docstring ("Slot order")."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
         cfg = self.cfg
@@ -323,7 +329,7 @@ class VectorUAVMCS:
         user_raw = self._as_actions(user_actions, "user_actions", self._user_shape, "user")
         uav_raw = self._as_actions(uav_actions, "uav_actions", self._uav_shape, "uav")
 
-        # --- 2. actions -> decisions (SPEC section 3)
+        # --- 2. actions -> decisions
         # action entry first: (2 + U, E, K), so the reductions over UAVs run over the leading axis
         user_x = np.array(user_raw.transpose(2, 0, 1), order="C")
         np.clip(user_x, -1.0, 1.0, out=user_x)
@@ -359,14 +365,14 @@ class VectorUAVMCS:
         bandwidth = cfg.bandwidth_hz * bw_share  # B_{k,u}, (E, K)
         uav_cpu = cfg.uav_cpu_hz * cpu_share  # f_{k,u}, (E, K)
 
-        # --- 3. channels from the positions at the start of the slot, fresh fading (SPEC section 4)
+        # --- 3. channels from the positions at the start of the slot, fresh fading
         uav_of_user = self.uav_position.reshape(n_slots, 3)[user_uav].reshape(E, K, 1, 3)
         distance = link_distance(self.user_position[:, :, None, :], uav_of_user)[..., 0, 0]  # (E, K)
         fading = rician_power_gain(self.rng, (E, K), cfg)
         channel_gain = large_scale_gain(distance, cfg) * fading  # |g|^2 = G |g_hat|^2
         rate = uplink_rate(bandwidth, channel_gain, cfg)  # 0 for unscheduled users (B = 0)
 
-        # --- 4. data, Theorem 1, energies (SPEC section 4)
+        # --- 4. data, Theorem 1, energies
         sensing_rate = self.sensing_rate_bps
         user_cycles = self.user_cycles_per_bit
         d_sensed = sensed_bits(xi1, sensing_rate, cfg)
@@ -409,7 +415,7 @@ class VectorUAVMCS:
             self.user_position, self.user_speed, self.user_direction, self.user_mean_direction, self.rng, cfg
         )
 
-        # --- metric (SPEC section 6)
+        # --- metric (book: Modelling decisions, 'The processed-data metric')
         tolerance = cfg.energy_tolerance_j
         user_over = user_energy > self.user_energy_budget_j + tolerance
         uav_over = uav_energy > self.uav_energy_budget_j + tolerance
@@ -433,7 +439,7 @@ class VectorUAVMCS:
             uav_over | area_violation | separation_violation
         ).sum(axis=1)
 
-        # --- rewards (SPEC section 5), Mbit; F(x, 0, b) = -max(x - b, 0) for x >= 0
+        # --- rewards, Mbit; F(x, 0, b) = -max(x - b, 0) for x >= 0
         local_mbit = d_local / BITS_PER_MBIT
         computed_mbit = d_computed / BITS_PER_MBIT
         sent_mbit = d_sent / BITS_PER_MBIT

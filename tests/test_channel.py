@@ -1,4 +1,4 @@
-"""Distances, large-scale gain, Rician fading and the uplink rate (mcs.channel, SPEC section 4)."""
+"""Distances, large-scale gain, Rician fading and the uplink rate (mcs.channel)."""
 
 import math
 
@@ -44,7 +44,7 @@ def test_large_scale_gain():
 
 @pytest.mark.parametrize("distance_m, spec_mbps", [(100.0, 13.0), (200.0, 8.7), (400.0, 4.5), (800.0, 1.8)])
 def test_rate_at_known_distance(distance_m, spec_mbps):
-    """SPEC 1's sizing: 2.5 MHz per user, |g_hat|^2 = 1 (the mean fading gain)."""
+    """The sizing of the book's scenario: 2.5 MHz per user, |g_hat|^2 = 1 (the mean fading gain)."""
     bandwidth = 2.5e6
     gain = large_scale_gain(distance_m, CFG) * 1.0
     rate = uplink_rate(bandwidth, gain, CFG)

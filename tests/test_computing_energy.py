@@ -22,7 +22,7 @@ from mcs.energy import (
 
 CFG = ScenarioConfig()
 HALF_SLOT = ScenarioConfig(slot_s=0.5)
-# Zeng et al. constants of SPEC section 1
+# the constants of Zeng et al. (book: Modelling decisions, 'Constants taken from a source')
 P0, PI, V0, U_TIP, D0, RHO, S, A, G = 79.86, 88.63, 3.6, 120.0, 0.6, 1.225, 0.05, 0.503, 20.0
 
 
@@ -114,7 +114,7 @@ def test_energy_consistent_with_data():
 
 
 def _zeng_by_hand(v_h, v_z):
-    """The SPEC 4 formula written out term by term, printed (cancelling) form of the induced term."""
+    """The flight power written out term by term, printed (cancelling) form of the induced term."""
     profile = P0 * (1 + 3 * v_h**2 / U_TIP**2)
     induced = PI * math.sqrt(math.sqrt(1 + v_h**4 / (4 * V0**4)) - v_h**2 / (2 * V0**2))
     parasite = 0.5 * D0 * RHO * S * A * v_h**3
@@ -134,7 +134,8 @@ def test_power_at_30_mps_by_hand():
     induced = 88.63 * math.sqrt(math.sqrt(1 + x * x) - x)
     parasite = 0.5 * 0.6 * 1.225 * 0.05 * 0.503 * 27000.0
     by_hand = profile + induced + parasite
-    assert by_hand == pytest.approx(355.02, abs=0.01)  # SPEC: "P(30 m/s) is about 355 W"
+    # P(30 m/s) is about 355 W (book: Modelling decisions, 'Chosen constants of the default scenario')
+    assert by_hand == pytest.approx(355.02, abs=0.01)
     for v in ([30.0, 0.0, 0.0], [0.0, -30.0, 0.0], [18.0, 24.0, 0.0]):  # any horizontal direction
         assert flight_power(np.array(v), CFG) == pytest.approx(by_hand, rel=1e-12)
 

@@ -1,4 +1,4 @@
-"""ScenarioConfig: the defaults are SPEC section 1, variants are valid, bad values name the field."""
+"""ScenarioConfig: the defaults are the book's scenario, variants are valid, bad values name the field."""
 
 import dataclasses
 import math
@@ -8,8 +8,9 @@ import pytest
 
 from mcs.config import ScenarioConfig, db_to_linear, dbm_to_watt
 
-# SPEC section 1, value by value
-SPEC_DEFAULTS = {
+# the default scenario, value by value: the paper's values, and the book's
+# (book: Modelling decisions, 'Constants taken from a source' and 'Chosen constants of the default scenario')
+SCENARIO_DEFAULTS = {
     "num_users": 20,
     "num_uavs": 5,
     "area_x_m": 1000.0,
@@ -49,7 +50,7 @@ SPEC_DEFAULTS = {
     "gm_mean_speed_mps": 2.0,
     "gm_speed_noise_mps": 1.0,
     "gm_direction_noise_rad": 0.5,
-    # SPEC section 5 penalty factors and the default user reward
+    # penalty factors and the default user reward (book: Modelling decisions, 'Penalty factors')
     "user_reward": "objective",
     "penalty_user_energy": 200.0,
     "penalty_user_data": 2.0,
@@ -62,9 +63,9 @@ SPEC_DEFAULTS = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(SPEC_DEFAULTS))
+@pytest.mark.parametrize("name", sorted(SCENARIO_DEFAULTS))
 def test_default_equals_spec(name):
-    assert getattr(ScenarioConfig(), name) == SPEC_DEFAULTS[name]
+    assert getattr(ScenarioConfig(), name) == SCENARIO_DEFAULTS[name]
 
 
 def test_derived_quantities():

@@ -1,21 +1,26 @@
-"""The numbers of the errata page, recomputed with ``mcs`` (``book/errata.md`` is plain text, not executed).
+"""The numbers of the errata and decisions pages, recomputed with ``mcs``.
 
-How the page and this file agree:
+``book/errata.md`` and ``book/decisions.md`` are plain text, not executed. How the pages and this
+file agree:
 
-- Every number the page prints in **bold** is a key of :func:`computed_numbers`, which maps the
+- Every number either page prints in **bold** is a key of :func:`computed_numbers`, which maps the
   exact bold text (for example ``"168.49 W"``) to the value(s) it stands for, computed here with
   ``mcs``. The printed number must be the computed value rounded to the printed digits. A bold
-  number without an entry fails, and so does an entry whose text is no longer on the page.
-- The decision tables name a default in their second column (``ScenarioConfig.min_separation_m``,
-  ``HAPPOConfig.gamma_users``, ``ActorConfig.kan_grid_size``, ``mcs.vector_env.XI_EPS``); the
-  value column must print exactly that default.
-- Notes that begin "Measured by a prototype (SPEC)." quote training results from the project
-  specification; where the specification is reachable (``../shared/SPEC.md``), every number in such
-  a note must occur in it.
+  number without an entry fails, and so does an entry whose text is on neither page.
+- The tables of the decisions page name a default in their second column
+  (``ScenarioConfig.min_separation_m``, ``HAPPOConfig.gamma_users``, ``ActorConfig.kan_grid_size``,
+  ``mcs.vector_env.XI_EPS``); the value column must print exactly that default, and every field of
+  ``ScenarioConfig`` that the page describes as a choice or a source is in a table.
+- The boxes "Measured with an earlier prototype" quote training results of a prototype that is not
+  in the repository, so their numbers cannot be recomputed: they stay on the decisions page (none on
+  the errata page), contain no bold number, say that the prototype is not in the repository, and
+  point at the chapter that measures the same thing with the committed code.
 """
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 import functools
 import math
 import re
@@ -46,14 +51,16 @@ from mcs.vector_env import VectorUAVMCS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PAGE = REPO_ROOT / "book" / "errata.md"
-SPEC_CANDIDATES = (REPO_ROOT / "shared" / "SPEC.md", REPO_ROOT.parent / "shared" / "SPEC.md")
+DECISIONS_PAGE = REPO_ROOT / "book" / "decisions.md"
 
 BOLD = re.compile(r"\*\*(.+?)\*\*")
 PRINTED_NUMBER = re.compile(r"-?\d+(?:\.(\d+))?")
 TABLE_NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
 DEFAULT_NAME = re.compile(r"^`(ScenarioConfig|HAPPOConfig|ActorConfig|mcs\.vector_env)\.(\w+)`$")
-PROTOTYPE_NOTE = re.compile(r"```\{note\}\n(Measured by a prototype \(SPEC\)\..*?)\n```", re.DOTALL)
-NOTE_NUMBER = re.compile(r"\d+(?:\.\d+)?(?:e-\d+)?")
+PROTOTYPE_NOTE = re.compile(
+    r"```\{admonition\} Measured with an earlier prototype\n:class: note\n(.*?)\n```", re.DOTALL
+)
+PROTOTYPE_OPENING = "While the model was designed, an earlier prototype of this code (not in the repository)"
 
 # The reference user of the page (its section "A reference user").
 REF_SENSING_BPS = 8e6
@@ -68,6 +75,11 @@ THEOREM1_INSTANCES = 1000  # the page: "repeats the search on 1000 random instan
 @functools.lru_cache(maxsize=1)
 def page_text() -> str:
     return PAGE.read_text(encoding="utf-8")
+
+
+@functools.lru_cache(maxsize=1)
+def decisions_text() -> str:
+    return DECISIONS_PAGE.read_text(encoding="utf-8")
 
 
 def bold_numbers(text: str) -> set[str]:
@@ -311,6 +323,7 @@ def computed_numbers() -> dict[str, tuple[float, ...]]:
         "0.42": (float(fading.std()),),
         "173 Mbit": (best_mbit_per_joule,),
         "0.37": (ActorConfig().initial_std,),
+        "0.134": (HAPPOConfig().actor_config().initial_std,),
     }
 
 
@@ -325,7 +338,7 @@ def printed_value(text: str) -> tuple[float, int]:
 
 
 def test_every_bold_number_is_recomputed_and_every_entry_is_printed():
-    printed = bold_numbers(page_text())
+    printed = bold_numbers(page_text()) | bold_numbers(decisions_text())
     known = set(computed_numbers())
     assert printed - known == set(), f"bold numbers on the page that this test does not compute: {printed - known}"
     assert known - printed == set(), f"entries of this test no longer on the page: {known - printed}"
@@ -463,13 +476,15 @@ def decision_rows(text: str) -> list[tuple[str, str, str]]:
 
 
 def test_decision_tables_print_the_package_defaults():
-    rows = decision_rows(page_text())
-    assert len(rows) >= 50, f"only {len(rows)} rows name a default"
+    rows = decision_rows(decisions_text())
+    assert len(rows) >= 60, f"only {len(rows)} rows name a default"
     assert len({(owner, name) for owner, name, _ in rows}) == len(rows), "a default is listed twice"
     for owner, name, cell in rows:
         value = default_value(owner, name)
         where = f"{owner}.{name}: page prints {cell!r}, default is {value!r}"
-        if isinstance(value, bool):
+        if value is None or isinstance(value, dict):
+            assert ast.literal_eval(cell.strip("`")) == value, where
+        elif isinstance(value, bool):
             assert cell == str(value), where
         elif isinstance(value, str):
             assert cell == f'`"{value}"`', where
@@ -482,17 +497,46 @@ def test_decision_tables_print_the_package_defaults():
             assert all(math.isclose(p, e, rel_tol=1e-12) for p, e in zip(printed, expected, strict=True)), where
 
 
-# ------------------------------------------------------------------ quotes from the specification
+def test_errata_page_has_no_decision_tables():
+    assert decision_rows(page_text()) == [], "the decision tables belong on book/decisions.md"
 
 
-def test_prototype_notes_quote_the_specification():
-    notes = PROTOTYPE_NOTE.findall(page_text())
+# fields of ScenarioConfig that the paper prints (listed in book/notation.md), and switches of
+# experiments rather than modelling decisions
+PAPER_FIELDS = {
+    "num_users", "num_uavs", "area_x_m", "area_y_m", "num_slots", "slot_s", "sensing_rate_bps",
+    "user_cycles_per_bit", "uav_cycles_per_bit", "user_cpu_hz", "uav_cpu_hz", "bandwidth_hz",
+    "altitude_min_m", "altitude_max_m", "max_speed_mps", "max_accel_mps2", "blade_profile_power_w",
+    "induced_power_w", "rotor_solidity",
+}
+
+
+def test_every_chosen_or_sourced_scenario_field_is_on_the_decisions_page():
+    listed = {name for owner, name, _ in decision_rows(decisions_text()) if owner == "ScenarioConfig"}
+    fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    assert PAPER_FIELDS <= fields
+    assert listed | PAPER_FIELDS == fields, f"fields on neither list: {fields - listed - PAPER_FIELDS}"
+    assert not listed & PAPER_FIELDS
+
+
+def test_every_trainer_and_actor_field_is_on_the_decisions_page():
+    rows = decision_rows(decisions_text())
+    for owner, cls in (("HAPPOConfig", HAPPOConfig), ("ActorConfig", ActorConfig)):
+        listed = {name for o, name, _ in rows if o == owner}
+        fields = {f.name for f in dataclasses.fields(cls)}
+        missing = fields - listed
+        assert not missing, f"{owner} fields without a row on book/decisions.md: {sorted(missing)}"
+
+
+# ------------------------------------------------------------------ results of the earlier prototype
+
+
+def test_prototype_results_are_marked_and_point_at_a_remeasurement():
+    assert "prototype" not in page_text().lower(), "training results of the prototype belong on book/decisions.md"
+    notes = PROTOTYPE_NOTE.findall(decisions_text())
     assert len(notes) >= 7
-    spec_path = next((path for path in SPEC_CANDIDATES if path.is_file()), None)
-    if spec_path is None:
-        pytest.skip("the project specification (shared/SPEC.md) is not reachable from this checkout")
-    spec = spec_path.read_text(encoding="utf-8")
+    assert decisions_text().count("Measured with an earlier prototype") == len(notes) + 1  # + the page's note
     for note in notes:
-        for number in NOTE_NUMBER.findall(note):
-            pattern = r"(?<![\d.])" + re.escape(number) + r"(?!\d)"
-            assert re.search(pattern, spec), f"{number!r} of the note {note[:60]!r}... is not in {spec_path}"
+        assert note.startswith(PROTOTYPE_OPENING), note[:80]
+        assert not bold_numbers(note), f"a bold number would claim a recomputation: {note[:80]!r}"
+        assert re.search(r"[Cc]hapters? \d+|tests/test_\w+\.py", note), f"no re-measurement named: {note[:80]!r}"

@@ -20,7 +20,7 @@ K, U, N = CFG.num_users, CFG.num_uavs, CFG.num_slots
 
 
 def _manual(policy, cfg, batches):
-    """The SPEC-6 sums by hand: ``batches`` = [(seed, num_envs), ...]."""
+    """The metric's sums by hand: ``batches`` = [(seed, num_envs), ...]."""
     processed, objective, user_ret, uav_ret = [], [], [], []
     counts = {name: 0 for name in ("user_energy", "data", "uav_energy", "area", "separation", "uav_idle_cpu")}
     violating = 0

@@ -75,7 +75,8 @@ def test_bandwidth_and_cpu_are_split_equally_among_a_uavs_users(tuned):
 
 
 def test_time_partition_is_the_chosen_one(tuned):
-    mapped = XI_EPS + (1 - 2 * XI_EPS) * (xi_to_raw(tuned.xi) + 1) / 2  # SPEC 3's map of the raw action
+    # the action map (book: Modelling decisions, 'From actions to decisions')
+    mapped = XI_EPS + (1 - 2 * XI_EPS) * (xi_to_raw(tuned.xi) + 1) / 2
     np.testing.assert_allclose(mapped, tuned.xi, rtol=1e-14)
     _, _, _, _, _, step = next(_rollout(tuned, num_envs=2))
     np.testing.assert_allclose(step.info["xi"], np.broadcast_to(tuned.xi, (2, K, 2)), rtol=1e-12)

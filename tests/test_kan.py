@@ -1,4 +1,4 @@
-"""The KAN layer and its B-spline bases (mcs/kan.py, SPEC section 7)."""
+"""The KAN layer and its B-spline bases (mcs/kan.py; book: Modelling decisions, 'The networks')."""
 
 import math
 

@@ -1,4 +1,5 @@
-"""Gauss-Markov users with reflection and UAV kinematics (mcs.mobility, SPEC sections 1-3)."""
+"""Gauss-Markov users with reflection and UAV kinematics (mcs.mobility;
+book: Modelling decisions, 'Clamps at the limits of the flight space')."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Actors, critics and BatchedActors (mcs/networks.py, SPEC section 7)."""
+"""Actors, critics and BatchedActors (mcs/networks.py; book: Modelling decisions, 'The networks')."""
 
 import math
 

@@ -308,7 +308,8 @@ def test_optimal_and_feasible_property(xi1, xi2, rate, budget, cycles, sensing_r
 
 
 def test_physics_chain_spends_at_most_the_budget():
-    """SPEC 5 numerics: with f* from float64 physics, E_k = E^s + E^t + E_loc(f*) stays within 1 nJ of
+    """Numerics (book: Modelling decisions, 'Numerics'): with f* from float64 physics,
+    E_k = E^s + E^t + E_loc(f*) stays within 1 nJ of
     E^max for every user that can meet its budget (float32 here overspent by ~1e-9 J)."""
     cfg = ScenarioConfig()
     rng = np.random.default_rng(9)

@@ -201,7 +201,7 @@ def test_constraints_hold_for_random_actions(user, uav, seed):
         assoc, sched = info["association"], info["scheduled"]
         one_hot = assoc[..., None] == np.arange(cfg.num_uavs)  # (E, K, U)
         has_users = one_hot.any(axis=1)
-        # bandwidth and CPU: sums to B_u and f_u^max over the associated users, 0 elsewhere (SPEC 3)
+        # bandwidth and CPU: sums to B_u and f_u^max over the associated users, 0 elsewhere
         for alloc, total in ((info["bandwidth_hz"], cfg.bandwidth_hz), (info["uav_cpu_hz"], cfg.uav_cpu_hz)):
             per_uav = (one_hot * alloc[..., None]).sum(axis=1)
             np.testing.assert_allclose(per_uav, np.where(has_users, total, 0.0), rtol=1e-12)
@@ -209,7 +209,7 @@ def test_constraints_hold_for_random_actions(user, uav, seed):
         assert ((assoc >= 0) == sched).all()
         xi = info["xi"]
         assert (xi >= XI_EPS - 1e-15).all() and (xi <= 1 - XI_EPS + 1e-15).all()
-        # UAV kinematics limits (SPEC 3)
+        # UAV kinematics limits (book: Modelling decisions, 'Clamps at the limits of the flight space')
         assert (np.linalg.norm(info["uav_acceleration"], axis=-1) <= cfg.max_accel_mps2 * (1 + 1e-12)).all()
         assert (np.linalg.norm(env.uav_velocity, axis=-1) <= cfg.max_speed_mps * (1 + 1e-12)).all()
         z = env.uav_position[..., 2]
@@ -218,7 +218,8 @@ def test_constraints_hold_for_random_actions(user, uav, seed):
         assert (xy >= 0).all() and (xy[..., 0] <= cfg.area_x_m).all() and (xy[..., 1] <= cfg.area_y_m).all()
         users = env.user_position
         assert (users >= 0).all() and (users[..., 0] <= cfg.area_x_m).all() and (users[..., 1] <= cfg.area_y_m).all()
-        # the metric's caps (SPEC 6): computed <= transmitted <= sensed, nothing from outside the schedule
+        # the metric's caps (book: Modelling decisions, 'The processed-data metric'):
+        # computed <= transmitted <= sensed, nothing from outside the schedule
         processed = info["user_processed_mbit"]
         slack = 1e-9
         local, sent, computed = info["local_mbit"], info["transmitted_mbit"], info["computed_mbit"]

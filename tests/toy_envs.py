@@ -15,14 +15,14 @@ from gymnasium.spaces import Box
 from pettingzoo import ParallelEnv
 
 # agent name -> (observation size, weight matrix of target(o) = W @ o)
-AGENT_SPECS = {
+AGENT_SPACES = {
     "alpha": (3, np.array([[0.4, 0.4, 0.0], [0.0, 0.4, -0.4]])),
     "beta": (5, np.array([[0.25, 0.25, 0.25, 0.0, 0.0]])),
 }
 
 
 class TargetEnv(ParallelEnv):
-    """See the module docstring. ``agents``: which of :data:`AGENT_SPECS` take part."""
+    """See the module docstring. ``agents``: which of :data:`AGENT_SPACES` take part."""
 
     metadata = {"name": "target_v0", "render_modes": []}
 
@@ -31,8 +31,8 @@ class TargetEnv(ParallelEnv):
         self.agents: list[str] = []
         self.episode_length = episode_length
         self._spaces = {
-            a: (Box(-1.0, 1.0, (AGENT_SPECS[a][0],), dtype=np.float32),
-                Box(-1.0, 1.0, (AGENT_SPECS[a][1].shape[0],), dtype=np.float32))
+            a: (Box(-1.0, 1.0, (AGENT_SPACES[a][0],), dtype=np.float32),
+                Box(-1.0, 1.0, (AGENT_SPACES[a][1].shape[0],), dtype=np.float32))
             for a in agents
         }
         self.rng = np.random.default_rng(0)
@@ -47,10 +47,10 @@ class TargetEnv(ParallelEnv):
 
     def target(self, agent: str, obs: np.ndarray) -> np.ndarray:
         """The optimal action of ``agent`` for observation(s) ``obs`` (..., d)."""
-        return obs @ AGENT_SPECS[agent][1].T
+        return obs @ AGENT_SPACES[agent][1].T
 
     def _draw(self) -> dict:
-        self._obs = {a: self.rng.uniform(-1.0, 1.0, AGENT_SPECS[a][0]).astype(np.float32) for a in self.agents}
+        self._obs = {a: self.rng.uniform(-1.0, 1.0, AGENT_SPACES[a][0]).astype(np.float32) for a in self.agents}
         return dict(self._obs)
 
     def reset(self, seed=None, options=None):
