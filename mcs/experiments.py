@@ -1,4 +1,4 @@
-"""The paper's experiments (SPEC section 9) as independent, resumable jobs.
+"""The paper's experiments as independent, resumable jobs (book: Modelling decisions, 'Figures and intervals').
 
 A *job* is one (method, scenario, seed, budget): configuration and seed in, one JSON result file out.
 Figures expand into jobs; jobs shared by several figures (the default scenario appears in Fig. 3-6)
@@ -43,7 +43,8 @@ ABLATIONS = {
     "lr-x3": {"actor_lr_users": 3e-3, "actor_lr_uavs": 3e-4},
 }
 
-# Fig. 5: the number of UAVs at K = 20; Fig. 6: the UAV CPU frequency at K = 20, U = 5 (SPEC 9).
+# Fig. 5: the number of UAVs at K = 20; Fig. 6: the UAV CPU frequency at K = 20, U = 5 (the paper's text
+# for Fig. 6 swaps the two counts; book: Modelling decisions, "Figures and intervals").
 FIG5_NUM_UAVS = (1, 2, 3, 4, 5, 6)
 FIG6_UAV_CPU_HZ = (2e9, 4e9, 6e9, 8e9, 10e9)
 DEFAULT_RESULTS_DIR = Path(__file__).resolve().parent.parent / "book" / "results"
@@ -330,6 +331,15 @@ def load_results(out_dir: Path | str = DEFAULT_RESULTS_DIR, budget: str | None =
         if budget is None or record["budget"] == budget:
             records.append(record)
     return records
+
+
+def load_report(name: str, out_dir: Path | str = DEFAULT_RESULTS_DIR) -> dict:
+    """A benchmark report beside the result files, e.g. ``load_report("bench_train.json")`` (chapters 9
+    and 10 read ``bench_train.json`` and ``sb3_tuning.json``)."""
+    path = Path(out_dir) / name
+    if path.suffix != ".json" or not path.is_file():
+        raise ValueError(f"name must be a .json report under {out_dir}, got {name!r}")
+    return json.loads(path.read_text())
 
 
 def compute_time(records: list[dict], workers: int = 2) -> dict:

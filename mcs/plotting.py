@@ -1,7 +1,9 @@
-"""Figures 3-6 of the paper and the violation table, drawn from result files (``mcs.experiments``).
+"""The paper's Fig. 3-6, the book's other results figures and the statistics behind them, drawn from
+result files (``mcs.experiments``).
 
 Every learned curve and point is the mean over seeds with a 95% confidence interval from the
-t-distribution (SPEC section 9). Nothing here trains or evaluates: it only reads records.
+t-distribution (book: Modelling decisions, 'Figures and intervals'). Nothing here trains or
+evaluates: it only reads records. The tables of chapters 9 and 10 are in :mod:`mcs.report`.
 """
 
 from __future__ import annotations
@@ -9,16 +11,22 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from mcs.bench_train import CONVERGENCE_TAIL
+from mcs.config import ScenarioConfig
 from mcs.experiments import LEARNED_METHODS, METHODS
 
 METHOD_LABELS = {
     "ckan-happo": "CKAN-HAPPO", "cnn-happo": "CNN-HAPPO", "mlp-happo": "MLP-HAPPO",
     "random": "random", "heuristic": "heuristic", "sb3-ppo": "SB3 PPO (centralised)",
+    "cnnmatched-happo": "CNN + matched MLP head",
 }
+# the labels under the bars of chapter 10's default-scenario figure
+SHORT_LABELS = {**METHOD_LABELS, "cnnmatched-happo": "CNN + matched\nMLP head", "sb3-ppo": "SB3 PPO"}
 METHOD_STYLES = {
     "ckan-happo": dict(color="C3", marker="o"), "cnn-happo": dict(color="C0", marker="s"),
     "mlp-happo": dict(color="C2", marker="^"), "random": dict(color="0.5", marker="x", ls=":"),
     "heuristic": dict(color="k", marker="D", ls="--"), "sb3-ppo": dict(color="C4", marker="v", ls="-."),
+    "cnnmatched-happo": dict(color="C1", marker="P"),
 }
 
 
@@ -263,3 +271,134 @@ def draw_not_measured(ax, message: str) -> None:
             bbox=dict(boxstyle="round", facecolor="0.95", edgecolor="0.6"))
     ax.set_xticks([])
     ax.set_yticks([])
+
+
+# --------------------------------------------------------------------------- the figures of chapters 9 and 10
+
+
+def plot_live_run(ax, curve: np.ndarray, iterations: int, tail: float = CONVERGENCE_TAIL) -> np.ndarray:
+    """Chapter 9, "A small training run, live": every training episode's processed data, its mean per
+    iteration and the tail of the convergence check shaded. Returns the means per iteration."""
+    curve = np.asarray(curve, dtype=float)
+    if iterations < 1 or curve.size % iterations:
+        raise ValueError(f"iterations must divide the {curve.size} episodes of the curve, got {iterations}")
+    if not 0 < tail < 1:
+        raise ValueError(f"tail must be in (0, 1), got {tail}")
+    per_iteration = curve.reshape(iterations, -1).mean(axis=1)
+    size = curve.size // iterations
+    ax.plot(np.arange(1, curve.size + 1), curve, ".", color="C3", alpha=0.25, ms=3,
+            label="training episodes (exploring policy)")
+    ax.plot(np.arange(1, iterations + 1) * size, per_iteration, "-o", color="C3", ms=4,
+            label=f"mean per iteration ({size} episodes)")
+    ax.axvspan(int(round((1 - tail) * curve.size)), curve.size, color="0.85", zorder=0,
+               label=f"last {tail:.0%} of training")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("processed data per episode (Mbit)")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return per_iteration
+
+
+def plot_reward_panel(ax, records: list[dict], key: str, title: str = "", window: int = 200) -> dict[str, tuple]:
+    """Chapter 9, "Fig. 3 and Fig. 4": :func:`plot_reward_curves`, or a panel that says the curves are
+    not measured yet when no record has them. Returns the curves drawn (``{}`` for none)."""
+    if key not in ("user_reward", "uav_reward"):
+        raise ValueError(f"key must be 'user_reward' or 'uav_reward', got {key!r}")
+    data = curve_stats(records, key, window)
+    if data:
+        plot_reward_curves(ax, records, key, window)
+    else:
+        draw_not_measured(ax, "not yet measured:\nno committed curve run")
+    ax.set_title(title, fontsize=10)
+    return data
+
+
+def plot_processed_curves(ax, records: list[dict], window: int = 200, tail: float = CONVERGENCE_TAIL) -> dict:
+    """Chapter 9, "Fig. 3 and Fig. 4": the training episodes' processed data of the curve runs, mean
+    and 95% band over seeds, with the tail of the convergence check shaded. Returns the curves."""
+    data = curve_stats(records, "processed_mbit", window)
+    if not data:
+        draw_not_measured(ax, "no committed curve run yet")
+        return data
+    for method, (episodes, mean, half, n) in data.items():
+        color = METHOD_STYLES[method]["color"]
+        ax.plot(episodes, mean, color=color, label=f"{METHOD_LABELS[method]} (n={n})")
+        ax.fill_between(episodes, mean - half, mean + half, color=color, alpha=0.2)
+    length = max(v[0][-1] for v in data.values())
+    ax.axvspan((1 - tail) * length, length, color="0.9", zorder=0, label="tail of the convergence check")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel(f"processed data per episode (Mbit)\n(trailing mean over {window} episodes)")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return data
+
+
+BAR_ORDER = ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo", "heuristic", "sb3-ppo", "random")
+
+
+def benchmark_bars(bench: dict, order: tuple[str, ...] = BAR_ORDER) -> list[tuple[str, float, float, int]]:
+    """Chapter 10, "The default scenario": ``(method, mean, ci95, seeds)`` of the benchmark report
+    (``bench_train.json``); a baseline evaluated once has no interval."""
+    learning = bench["learning"]
+    bars = []
+    for method in order:
+        runs = [r["processed_mbit"] for r in learning["runs"] if r["algo"] == method]
+        if runs:
+            mean, half = mean_ci95(np.asarray(runs))
+            bars.append((method, float(mean), float(half), len(runs)))
+        elif method in learning["baselines"]:
+            bars.append((method, float(learning["baselines"][method]["processed_mbit"]), 0.0, 1))
+    return bars
+
+
+def record_bars(records: list[dict], order: tuple[str, ...] = BAR_ORDER) -> list[tuple[str, float, float, int]]:
+    """Chapter 10, "The default scenario": ``(method, mean, ci95, seeds)`` of the processed data of the
+    records at the default scenario and trainer, every method of ``order`` that has any."""
+    bars = []
+    for method in order:
+        runs = select_records(records, method)
+        if runs:
+            mean, half = mean_ci95(np.asarray([r["evaluation"]["processed_mbit_mean"] for r in runs]))
+            bars.append((method, float(mean), float(half), len(runs)))
+    return bars
+
+
+def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "") -> None:
+    """Chapter 10, "The default scenario": one bar per method with its 95% interval, the mean and the
+    number of seeds above it (``bars`` from :func:`benchmark_bars` or :func:`record_bars`)."""
+    if not bars:
+        draw_not_measured(ax, "no committed run\nat the default scenario yet")
+        ax.set_title(title, fontsize=10)
+        return
+    xs = np.arange(len(bars))
+    ax.bar(xs, [b[1] for b in bars], yerr=[b[2] for b in bars], capsize=4,
+           color=[METHOD_STYLES[b[0]]["color"] for b in bars], alpha=0.85)
+    for x, (_, mean, half, n) in zip(xs, bars, strict=True):
+        ax.text(x, mean + half + 15, f"{mean:.0f}\nn={n}", ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(xs, [SHORT_LABELS[b[0]] for b in bars], rotation=35, ha="right", fontsize=8)
+    ax.set_ylabel("processed data per episode (Mbit)")
+    ax.set_title(title, fontsize=10)
+    ax.set_ylim(0, 1.2 * max(b[1] + b[2] for b in bars))
+    ax.grid(alpha=0.3, axis="y")
+
+
+def plot_sweep(ax, records: list[dict], parameter: str, values: tuple, xscale: float = 1.0, xlabel: str = "",
+               title: str = "") -> dict[str, tuple]:
+    """Chapter 10, "Fig. 5" (``parameter='num_uavs'``) and "Fig. 6" (``'uav_cpu_hz'``, ``xscale=1e-9``):
+    :func:`plot_processed_vs` with every planned point ``values`` as a tick, measured or not, or a panel
+    that says the sweep is not measured yet. Returns :func:`point_stats` of the sweep."""
+    if not values:
+        raise ValueError("values must list the planned points of the sweep")
+    default_value = getattr(ScenarioConfig(), parameter)
+    data = point_stats(records, parameter, default_value)
+    if data:
+        plot_processed_vs(ax, records, parameter, default_value, xscale=xscale, xlabel=xlabel)
+    else:
+        draw_not_measured(ax, "not yet measured:\nno committed run of this sweep")
+        ax.set_xlabel(xlabel or parameter)
+    planned = np.asarray(values, dtype=float) * xscale
+    step = np.diff(planned).min() if planned.size > 1 else 1.0
+    ax.set_xticks(planned)
+    ax.set_xlim(planned.min() - 0.5 * step, planned.max() + 0.5 * step)
+    ax.set_title(title, fontsize=10)
+    return data

@@ -1,0 +1,660 @@
+"""Tables, claims and verdicts of the results chapters (chapters 9 and 10), computed from result files.
+
+Every table is a :class:`Table`: the book renders its HTML, and its text form (at most ``width``
+characters a line, wide tables wrapped or split into column blocks) carries the same numbers, so
+nbval checks them in both forms. The statistics come from :mod:`mcs.plotting` (``mean_ci95``,
+``claim``, ``select_records``, ...); this module only selects, counts and formats
+(book: Modelling decisions, 'Figures and intervals').
+"""
+
+from __future__ import annotations
+
+import html
+import textwrap
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcs.bench_train import CONVERGENCE_TAIL, CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, convergence_change
+from mcs.config import ScenarioConfig
+from mcs.experiments import ABLATIONS, BUDGETS, LEARNED_METHODS, METHODS, compute_time, figure_jobs
+from mcs.plotting import (
+    HELD,
+    METHOD_LABELS,
+    NOT_HELD,
+    NOT_MEASURED,
+    claim,
+    evaluation_summary,
+    job_status,
+    mean_ci95,
+    select_records,
+    violation_table,
+)
+
+PM = "\u00b1"  # the plus-minus sign of every interval in a table
+REPRODUCED, NOT_REPRODUCED, REFUTED = "reproduced", "not reproduced", "refuted"
+
+
+# --------------------------------------------------------------------------- the table object
+
+
+@dataclass
+class Table:
+    """A table of strings shown as HTML in the book and as monospace text in ``text/plain``.
+
+    ``align`` has one letter per column, ``"l"`` or ``"r"`` (default: the first column left, the others
+    right). The text form wraps headers and long cells at spaces and, when the columns still do not fit
+    in ``width`` characters, repeats the first column in blocks of the others. Book: chapter 9,
+    "The committed runs", and every table of chapters 9 and 10.
+    """
+
+    columns: tuple[str, ...]
+    rows: list[tuple[str, ...]]
+    title: str = ""
+    notes: tuple[str, ...] = ()
+    align: str = ""
+    width: int = 88
+
+    def __post_init__(self) -> None:
+        self.columns = tuple(str(c) for c in self.columns)
+        if not self.columns:
+            raise ValueError("Table.columns must name at least one column")
+        self.rows = [tuple(str(cell) for cell in row) for row in self.rows]
+        bad = [i for i, row in enumerate(self.rows) if len(row) != len(self.columns)]
+        if bad:
+            raise ValueError(f"Table.rows {bad} do not have one cell per column ({len(self.columns)})")
+        self.align = self.align or "l" + "r" * (len(self.columns) - 1)
+        if len(self.align) != len(self.columns) or set(self.align) - {"l", "r"}:
+            raise ValueError(f"Table.align must be one 'l' or 'r' per column, got {self.align!r}")
+        if self.width < 20:
+            raise ValueError(f"Table.width must be at least 20 characters, got {self.width}")
+        self.notes = tuple(self.notes)
+
+    # ---- text
+    def _column_widths(self) -> list[int]:
+        """Each column as wide as its header and its longest cell; while the table is wider than
+        ``width``, first headers wrap (down to their longest word or the column's longest cell), then
+        the widest column's cells wrap at spaces (down to 12 characters or their longest word)."""
+        def longest_word(texts) -> int:
+            return max([len(w) for text in texts for w in text.split()] + [1])
+
+        cells = [max([len(row[i]) for row in self.rows] + [0]) for i in range(len(self.columns))]
+        widths = [max(len(c), w) for c, w in zip(self.columns, cells, strict=True)]
+        excess = sum(widths) + 2 * (len(widths) - 1) - self.width
+        floors = [max(cells[i], longest_word([c])) for i, c in enumerate(self.columns)]
+        for i in sorted(range(len(widths)), key=lambda i: floors[i] - widths[i]):
+            if excess <= 0:
+                break
+            cut = min(widths[i] - floors[i], excess)
+            widths[i] -= cut
+            excess -= cut
+        floors = [max(min(12, w), longest_word([c, *(row[i] for row in self.rows)]))
+                  for i, (c, w) in enumerate(zip(self.columns, widths, strict=True))]
+        while excess > 0:  # one character at a time from the widest column that can still wrap
+            shrinkable = [i for i in range(len(widths)) if widths[i] > floors[i]]
+            if not shrinkable:
+                break
+            widths[max(shrinkable, key=lambda i: widths[i])] -= 1
+            excess -= 1
+        return widths
+
+    def _render_block(self, columns: list[int], widths: list[int]) -> list[str]:
+        def wrap(text: str, width: int) -> list[str]:
+            return textwrap.wrap(text, width, break_long_words=False, break_on_hyphens=False) or [""]
+
+        def line(cells: list[str], heading: bool = False) -> list[str]:
+            parts = [wrap(cell, widths[i]) for cell, i in zip(cells, columns, strict=True)]
+            height = max(len(p) for p in parts)
+            out = []
+            for k in range(height):
+                pieces = []
+                for p, i in zip(parts, columns, strict=True):
+                    text = p[k] if k < len(p) else ""
+                    right = self.align[i] == "r" and not heading
+                    pieces.append(text.rjust(widths[i]) if right else text.ljust(widths[i]))
+                out.append("  ".join(pieces).rstrip())
+            return out
+
+        head = line([self.columns[i] for i in columns], heading=True)
+        rule = "  ".join("-" * widths[i] for i in columns)
+        return head + [rule] + [text for row in self.rows for text in line([row[i] for i in columns])]
+
+    def text(self) -> str:
+        """The monospace text form (what ``repr`` and nbval's ``text/plain`` show)."""
+        widths = self._column_widths()
+        blocks, current = [], [0]
+        for i in range(1, len(self.columns)):
+            if current != [0] and sum(widths[j] + 2 for j in current) + widths[i] > self.width:
+                blocks.append(current)
+                current = [0]
+            current.append(i)
+        blocks.append(current)
+        lines = textwrap.wrap(self.title, self.width) if self.title else []
+        for k, block in enumerate(blocks):
+            if k:
+                lines.append("")
+            lines += self._render_block(block, widths)
+        for note in self.notes:
+            lines += textwrap.wrap(note, self.width, break_long_words=False, break_on_hyphens=False)
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return self.text()
+
+    def __str__(self) -> str:
+        return self.text()
+
+    # ---- HTML
+    def _repr_html_(self) -> str:
+        def cell(tag: str, text: str, i: int) -> str:
+            style = ' style="text-align: right"' if self.align[i] == "r" and tag == "td" else ""
+            return f"<{tag}{style}>{html.escape(text)}</{tag}>"
+
+        head = "".join(cell("th", c, i) for i, c in enumerate(self.columns))
+        body = "".join("<tr>" + "".join(cell("td", c, i) for i, c in enumerate(row)) + "</tr>" for row in self.rows)
+        title = f"<p><strong>{html.escape(self.title)}</strong></p>" if self.title else ""
+        notes = "".join(f"<p>{html.escape(n)}</p>" for n in self.notes)
+        return (f'<div class="mcs-table">{title}<table class="dataframe" style="font-size: 0.85em">'
+                f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{notes}</div>")
+
+
+def interval(mean: float, half: float, digits: int = 1) -> str:
+    """``"mean ± half"`` rounded to ``digits`` decimals (chapter 9, "Statistics over seeds")."""
+    if digits < 0:
+        raise ValueError(f"digits must be >= 0, got {digits}")
+    return f"{mean:.{digits}f} {PM} {half:.{digits}f}"
+
+
+def mean_interval(values, digits: int = 1) -> str:
+    """Mean and 95% t-interval of ``values``, ``"27.3 ± 0.5"``, or ``"not yet measured"`` for no values
+    (chapter 9, "Statistics over seeds", eq. eq-ch9-ci; ``mcs.plotting.mean_ci95``)."""
+    values = np.asarray(values, dtype=float)
+    if values.size == 0:
+        return NOT_MEASURED
+    mean, half = mean_ci95(values)
+    return interval(float(mean), float(half), digits)
+
+
+def label(method: str) -> str:
+    """The display name of a method (``mcs.plotting.METHOD_LABELS``), the method itself if unknown."""
+    return METHOD_LABELS.get(method, method)
+
+
+# --------------------------------------------------------------------------- chapter 9: runs and their cost
+
+
+def budget_summary(records: list[dict], budget: str = "paper") -> str:
+    """What the committed files are and what the budget means (chapter 9, first cell)."""
+    if budget not in BUDGETS:
+        raise ValueError(f"budget must be one of {tuple(BUDGETS)}, got {budget!r}")
+    spec = BUDGETS[budget]
+    return (f"{len(records)} result files of the {budget!r} budget are committed under book/results\n"
+            f"budget {budget!r}: {spec.episodes} training episodes per run ({spec.num_envs} environments), "
+            f"{spec.eval_episodes} held-out\nevaluation episodes; seeds planned: {spec.curve_seeds} per curve, "
+            f"{spec.point_seeds} per study")
+
+
+def trainer_label(trainer: dict | None) -> str:
+    """The name of a trainer override in ``mcs.experiments.ABLATIONS``; ``"default"`` for none
+    (chapter 9, "The committed runs")."""
+    if not trainer:
+        return "default"
+    return next((name for name, overrides in ABLATIONS.items() if overrides == trainer), "default")
+
+
+def job_status_table(title: str, jobs: list, records: list[dict]) -> Table:
+    """Which planned jobs have a committed result file, per method and trainer override
+    (chapter 9, "The committed runs"; ``mcs.plotting.job_status``)."""
+    status = job_status(jobs, records)
+    done = sum(len(s["done"]) for s in status)
+    rows = [(label(s["method"]), trainer_label(s["trainer"]), ", ".join(map(str, s["done"])) or "-",
+             ", ".join(map(str, s["missing"])) or "none") for s in status]
+    return Table(("method", "trainer", "seeds done", "seeds missing"), rows,
+                 title=f"{title}: {done} of {len(jobs)} runs committed", align="llll")
+
+
+def cost_table(records: list[dict], workers: int = 2) -> Table:
+    """What the result files cost, per method and in total, from their ``wall_s``
+    (chapter 9, "The committed runs"; ``mcs.experiments.compute_time``)."""
+    cost = compute_time(records, workers=workers)
+    rows = [(label(m), str(r["jobs"]), f"{r['seconds'] / 3600:.2f}", f"{r['mean_s']:.0f}")
+            for m, r in cost["per_method"].items()]
+    rows.append(("all", str(cost["jobs"]), f"{cost['seconds'] / 3600:.2f}", ""))
+    return Table(("method", "jobs", "CPU-hours", "s per job"), rows,
+                 notes=(f"shared between {workers} workers that are never idle: "
+                        f"{cost['hours_on_workers']:.2f} hours",))
+
+
+# --------------------------------------------------------------------------- chapter 9: curves
+
+
+def live_run_summary(curve: np.ndarray, iterations: int) -> str:
+    """A short training run in two lines: the mean processed data of its first and last iteration
+    (rounded to 10 Mbit) and its convergence check (chapter 9, "A small training run, live")."""
+    curve = np.asarray(curve, dtype=float)
+    if iterations < 1 or curve.size % iterations:
+        raise ValueError(f"iterations must divide the {curve.size} episodes of the curve, got {iterations}")
+    per_iteration = curve.reshape(iterations, -1).mean(axis=1)
+    change = convergence_change(curve)
+    return (f"processed data of the exploring policy (Mbit per episode): first iteration "
+            f"{10 * round(per_iteration[0] / 10):.0f},\n  last iteration {10 * round(per_iteration[-1] / 10):.0f}\n"
+            f"convergence check (windows of {CONVERGENCE_WINDOW} episodes, last {CONVERGENCE_TAIL:.0%}): "
+            f"change {100 * change:+.0f}%,\n  converged (|change| < {CONVERGENCE_TOLERANCE:.0%}): "
+            f"{abs(change) < CONVERGENCE_TOLERANCE}")
+
+
+def start_mean(record: dict, key: str, window: int = CONVERGENCE_WINDOW) -> float:
+    """The mean of a run's curve ``key`` over its first ``window`` episodes (chapter 9, "Fig. 3 and Fig.
+    4: the reward curves")."""
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    return float(np.asarray(record["curves"][key])[:window].mean())
+
+
+def final_mean(record: dict, key: str, fraction: float = 0.1) -> float:
+    """The mean of a run's curve ``key`` over its last ``fraction`` of episodes (at least one)
+    (chapter 9, "Fig. 3 and Fig. 4: the reward curves")."""
+    if not 0 < fraction <= 1:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    curve = np.asarray(record["curves"][key])
+    return float(curve[-max(1, int(round(fraction * curve.size))):].mean())
+
+
+def run_convergence(record: dict) -> float | None:
+    """The convergence change (eq. eq-ch9-conv) of a run's processed-data curve, or ``None`` when the
+    run is too short for its windows (chapter 9, "A small training run, live")."""
+    curve = np.asarray(record["curves"]["processed_mbit"])
+    if int(round((1 - CONVERGENCE_TAIL) * curve.size)) < CONVERGENCE_WINDOW:
+        return None
+    return convergence_change(curve)
+
+
+def by_label(groups: dict[str, list]) -> dict[str, list]:
+    """The same groups keyed by the methods' display names (chapter 9, the tables of the curve runs)."""
+    return {label(m): runs for m, runs in groups.items()}
+
+
+def curve_runs(records: list[dict], methods: tuple[str, ...] = LEARNED_METHODS) -> dict[str, list[dict]]:
+    """Per method, its default-scenario, default-trainer runs that have training curves, by seed
+    (chapter 9, the curve runs of the paper's Fig. 3 and Fig. 4)."""
+    return {m: [r for r in select_records(records, m) if r["curves"].get("processed_mbit")] for m in methods}
+
+
+def reward_table(runs: dict[str, list[dict]]) -> Table:
+    """Per method, the user and UAV reward over the first episodes and over the last 10% of training,
+    mean and 95% interval over seeds (chapter 9, "Fig. 3 and Fig. 4: the reward curves")."""
+    rows = []
+    for m, rs in runs.items():
+        cells = []
+        for key in ("user_reward", "uav_reward"):
+            cells += [mean_interval([start_mean(r, key) for r in rs]), mean_interval([final_mean(r, key) for r in rs])]
+        rows.append((label(m), str(len(rs)), *cells))
+    return Table(("method", "seeds", f"user: first {CONVERGENCE_WINDOW}", "user: last 10%",
+                  f"UAV: first {CONVERGENCE_WINDOW}", "UAV: last 10%"), rows,
+                 title=f"episode reward, first {CONVERGENCE_WINDOW} episodes and last 10% of training, "
+                       f"mean {PM} 95% CI over seeds")
+
+
+def convergence_table(groups: dict[str, list[dict]]) -> Table:
+    """Per group of runs, the convergence change (eq. eq-ch9-conv) of every seed and whether all are
+    below the tolerance (chapter 9, "Fig. 3 and Fig. 4" and the studies)."""
+    rows = []
+    for name, rs in groups.items():
+        changes = [(r["seed"], run_convergence(r)) for r in rs]
+        measured = [(s, c) for s, c in changes if c is not None]
+        if not measured:
+            rows.append((name, NOT_MEASURED, ""))
+            continue
+        per_seed = ", ".join(f"{s}: {100 * c:+.1f}%" for s, c in measured)
+        rows.append((name, per_seed, str(all(abs(c) < CONVERGENCE_TOLERANCE for _, c in measured))))
+    return Table(("runs", f"change over the last {CONVERGENCE_TAIL:.0%}, per seed",
+                  f"all below {CONVERGENCE_TOLERANCE:.0%}"), rows, align="llr",
+                 title=f"convergence check of the processed data (eq-ch9-conv): windows of "
+                       f"{CONVERGENCE_WINDOW} episodes")
+
+
+def reward_claims(runs: dict[str, list[dict]]) -> list[dict]:
+    """The paper's "CKAN-HAPPO achieves the highest rewards" as claims on the final rewards (mean over
+    the last 10% of training, one number per seed) of the curve runs (chapter 9, "Fig. 3 and Fig. 4")."""
+    rows = []
+    for key, agent in (("user_reward", "user"), ("uav_reward", "UAV")):
+        finals = {m: [final_mean(r, key) for r in rs] for m, rs in runs.items()}
+        for a, b in (("ckan-happo", "cnn-happo"), ("ckan-happo", "mlp-happo"), ("cnn-happo", "mlp-happo")):
+            rows.append(claim(f"final {agent} reward: {label(a)} > {label(b)}", finals, {a: 1.0, b: -1.0}))
+    return rows
+
+
+# --------------------------------------------------------------------------- chapter 9: evaluations and studies
+
+
+def study_groups(records: list[dict], spec: list[tuple[str, str, dict | None]]) -> dict[str, list[dict]]:
+    """``{label: runs}`` for ``(label, method, trainer overrides)`` triples at the default scenario
+    (chapter 9, "Sensitivity to the learning rate and to the seed"; ``mcs.plotting.select_records``)."""
+    return {name: select_records(records, method, trainer=trainer) for name, method, trainer in spec}
+
+
+def metric_samples(groups: dict[str, list[dict]], metric: str = "processed_mbit_mean") -> dict[str, list[float]]:
+    """``{label: [the evaluation's metric of every run]}``, the samples a :func:`mcs.plotting.claim`
+    compares (chapter 9, "Statistics over seeds")."""
+    return {name: [float(r["evaluation"][metric]) for r in runs] for name, runs in groups.items()}
+
+
+def evaluation_table(groups: dict[str, list[dict]], title: str = "") -> Table:
+    """Per group of runs: its seeds, processed data and violation rate of the mean-action evaluation,
+    mean and 95% interval over seeds (chapter 9, "Fig. 3 and Fig. 4" and the studies)."""
+    rows = []
+    for name, runs in groups.items():
+        if not runs:
+            rows.append((name, NOT_MEASURED, "", ""))
+            continue
+        s = evaluation_summary(runs)
+        rows.append((name, ", ".join(map(str, s["seeds"])), interval(*s["processed_mbit_mean"]),
+                     interval(*s["violation_rate"], digits=3)))
+    return Table(("runs", "seeds", "processed (Mbit)", "violation rate"), rows, title=title, align="llrr")
+
+
+def seed_table(runs: dict[str, list[dict]]) -> Table:
+    """Every run's own evaluation: processed data with its 95% interval over the evaluation episodes,
+    and the violation rate (chapter 9, "Sensitivity to the learning rate and to the seed")."""
+    rows = [(label(m), str(r["seed"]), interval(r["evaluation"]["processed_mbit_mean"],
+                                                r["evaluation"]["processed_mbit_ci95"]),
+             f"{r['evaluation']['violation_rate']:.3f}") for m, rs in runs.items() for r in rs]
+    return Table(("method", "seed", "processed (Mbit, over episodes)", "violation rate"), rows, align="lrrr")
+
+
+def seed_spread_table(runs: dict[str, list[dict]]) -> Table:
+    """Per method, the standard deviation and range of the seeds' evaluations: the noise of training
+    (chapter 9, "Sensitivity to the learning rate and to the seed")."""
+    rows = []
+    for m, rs in runs.items():
+        scores = np.asarray([r["evaluation"]["processed_mbit_mean"] for r in rs], dtype=float)
+        if scores.size == 0:
+            rows.append((label(m), NOT_MEASURED, ""))
+            continue
+        std = f"{scores.std(ddof=1):.1f}" if scores.size > 1 else "needs 2 seeds"
+        rows.append((label(m), std, f"{scores.max() - scores.min():.1f}"))
+    return Table(("method", "std across seeds (Mbit)", "range (Mbit)"), rows)
+
+
+def claim_table(rows: list[dict], unit: str = "Mbit", digits: int = 1, title: str = "") -> Table:
+    """Claims of :func:`mcs.plotting.claim`: the claim, its verdict, the contrast with its 95% Welch
+    interval in ``unit`` (``digits`` decimals) and the seeds per group (chapter 9, "Statistics over
+    seeds", eq. eq-ch9-welch)."""
+    if digits < 0:
+        raise ValueError(f"digits must be >= 0, got {digits}")
+    by_method = bool(rows) and all("method" in row for row in rows)
+    out = []
+    for row in rows:
+        value = "-" if row["estimate"] is None else f"{row['estimate']:+.{digits}f} {PM} {row['ci95']:.{digits}f}"
+        cells = (row["claim"], f"{row['verdict']} ({row['detail']})", value,
+                 ", ".join(f"{g} {n}" for g, n in row["n"].items()))
+        out.append((label(row["method"]), *cells) if by_method else cells)
+    columns = ("claim", "verdict", f"contrast ({unit})" if unit else "contrast", "seeds")
+    if by_method:
+        return Table(("method", *columns), out, title=title, align="lllrl")
+    return Table(columns, out, title=title, align="llrl")
+
+
+# --------------------------------------------------------------------------- the trainer's benchmark report
+
+
+def benchmark_table(bench: dict) -> Table:
+    """The benchmark report (``book/results/bench_train.json``): baselines evaluated once, every HAPPO
+    variant as mean and 95% interval over its seeds (chapter 9, "Fig. 3 and Fig. 4")."""
+    learning = bench["learning"]
+    rows = [(label(name), f"{b['processed_mbit']:.1f}", "-", "",
+             f"{b['violation_rate']:.3f}", "") for name, b in learning["baselines"].items()]
+    for algo, s in learning["summary"].items():
+        seeds = [r["processed_mbit"] for r in learning["runs"] if r["algo"] == algo]
+        mean, half = mean_ci95(np.asarray(seeds))
+        rows.append((label(algo), interval(float(mean), float(half)), str(len(seeds)), f"{s['over_heuristic']:.3f}",
+                     f"{s['violation_rate_mean']:.3f}", str(s["converged"])))
+    m = bench["machine"]
+    return Table(("method", "processed (Mbit)", "seeds", "x heuristic", "violation rate", "converged"), rows,
+                 title=f"benchmark report: {len(learning['runs'])} runs, budget {bench['budget_episodes']} "
+                       f"episodes, machine {m['cores']} cores, torch {m['torch']}, {m['threads']} thread",
+                 notes=("the baselines (seeds -) are evaluated once, without an interval",))
+
+
+def benchmark_samples(bench: dict) -> dict[str, list[float]]:
+    """``{variant: [processed Mbit of each seed]}`` of the benchmark report (chapters 9 and 10)."""
+    learning = bench["learning"]
+    return {a: [r["processed_mbit"] for r in learning["runs"] if r["algo"] == a] for a in learning["summary"]}
+
+
+def benchmark_spread(bench: dict) -> str:
+    """How far apart the benchmark report's HAPPO variants are: the range of their means, against the
+    heuristic, their order and their half-widths (chapter 10, "The default scenario")."""
+    summary = bench["learning"]["summary"]
+    means = np.asarray([s["processed_mbit_mean"] for s in summary.values()])
+    ratios = [s["over_heuristic"] for s in summary.values()]
+    order = sorted(summary, key=lambda a: -summary[a]["processed_mbit_mean"])
+    halves = ", ".join(f"{a} {mean_ci95(np.asarray(v))[1]:.1f}" for a, v in benchmark_samples(bench).items())
+    text = (f"benchmark report: the {len(means)} HAPPO variants' means span {means.min():.1f} to "
+            f"{means.max():.1f} Mbit (spread {means.max() - means.min():.1f} Mbit = "
+            f"{100 * (means.max() - means.min()) / means.mean():.2f}% of their mean), "
+            f"{min(ratios):.3f}x to {max(ratios):.3f}x the heuristic; order of the means: {' > '.join(order)}; "
+            f"95% half-widths over the seeds (Mbit): {halves}")
+    return textwrap.fill(text, 88, subsequent_indent="  ", break_on_hyphens=False)
+
+
+def benchmark_claims(bench: dict, pairs: tuple[tuple[str, str], ...]) -> list[dict]:
+    """"A > B" claims on the benchmark report's seeds, one per pair (chapters 9 and 10)."""
+    samples = benchmark_samples(bench)
+    return [claim(f"benchmark report: {label(a)} > {label(b)}", samples, {a: 1.0, b: -1.0}) for a, b in pairs]
+
+
+def sb3_tuning_table(tuning: dict) -> Table:
+    """The SB3 PPO tuning record (``book/results/sb3_tuning.json``): every variant's evaluation
+    (chapter 9, "What was tuned, and on what")."""
+    rows = [(row["name"], "diverged (NaN policy)", "") if row["diverged"] else
+            (row["name"], interval(row["processed_mbit"], row["processed_mbit_ci95"]), f"{row['violation_rate']:.3f}")
+            for row in tuning["rows"]]
+    return Table(("SB3 PPO variant", "processed (Mbit)", "violation rate"), rows,
+                 title=f"SB3 PPO tuning: {tuning['episodes']} episodes, seed {tuning['seed']}, "
+                       f"mean action on 64 held-out episodes", notes=(f"best: {tuning['best']}",))
+
+
+# --------------------------------------------------------------------------- chapter 10: the sweeps
+
+
+SWEEPS = {"5": "num_uavs", "6": "uav_cpu_hz"}  # the parameter each of the paper's sweep figures varies
+
+
+def point_label(parameter: str, x) -> str:
+    """How a point of a sweep is written in the tables: ``"U=2"`` or ``"4 GHz"`` (chapter 10)."""
+    if parameter == "num_uavs":
+        return f"U={x}"
+    if parameter == "uav_cpu_hz":
+        return f"{x / 1e9:g} GHz"
+    raise ValueError(f"parameter must be one of {tuple(SWEEPS.values())}, got {parameter!r}")
+
+
+def sweep_point(parameter: str, x) -> dict:
+    """The scenario overrides of the point ``parameter = x`` of a sweep: ``{}`` at the paper's default
+    (chapter 10, "What is measured"; the naming of ``mcs.experiments.figure_jobs``)."""
+    if not hasattr(ScenarioConfig(), parameter):
+        raise ValueError(f"parameter must be a ScenarioConfig field, got {parameter!r}")
+    return {} if getattr(ScenarioConfig(), parameter) == x else {parameter: x}
+
+
+def scenario_summary(records: list[dict], budget: str = "paper") -> str:
+    """How many result files there are, the default scenario and the points of the two sweeps
+    (chapter 10, first cell)."""
+    if budget not in BUDGETS:
+        raise ValueError(f"budget must be one of {tuple(BUDGETS)}, got {budget!r}")
+    spec, default = BUDGETS[budget], ScenarioConfig()
+    return (f"{len(records)} result files of the {budget!r} budget are committed under book/results\n"
+            f"default scenario: K = {default.num_users} users, U = {default.num_uavs} UAVs, "
+            f"f_u^max = {default.uav_cpu_hz / 1e9:g} GHz, B_u = {default.bandwidth_hz / 1e6:g} MHz\n"
+            f"the paper's Fig. 5: U in {spec.fig5_num_uavs}\n"
+            f"the paper's Fig. 6: f_u^max in {tuple(f / 1e9 for f in spec.fig6_uav_cpu_hz)} GHz\n"
+            f"{spec.point_seeds} seeds planned per point and method")
+
+
+def coverage_table(records: list[dict], figure: str, budget: str = "paper") -> Table:
+    """Done / planned seeds per method and point of the paper's sweep figure ``figure`` (``"5"`` or
+    ``"6"``) (chapter 10, "What is measured"; ``mcs.plotting.job_status``)."""
+    if figure not in SWEEPS:
+        raise ValueError(f"figure must be one of {tuple(SWEEPS)} (the paper's sweeps), got {figure!r}")
+    parameter = SWEEPS[figure]
+    spec = BUDGETS[budget]
+    values = spec.fig5_num_uavs if figure == "5" else spec.fig6_uav_cpu_hz
+    status = job_status(figure_jobs(figure, budget), records)
+    rows, done_total, planned_total = [], 0, 0
+    for method in METHODS:
+        cells = []
+        for x in values:
+            entry = next(s for s in status if s["method"] == method and s["scenario"] == sweep_point(parameter, x))
+            done, planned = len(entry["done"]), len(entry["done"]) + len(entry["missing"])
+            done_total, planned_total = done_total + done, planned_total + planned
+            cells.append(f"{done}/{planned}")
+        rows.append((label(method), *cells))
+    return Table(("method", *(point_label(parameter, x) for x in values)), rows,
+                 title=f"the paper's Fig. {figure} ({parameter}): done / planned seeds",
+                 notes=(f"{done_total} of {planned_total} planned runs committed",))
+
+
+def sweep_table(data: dict[str, tuple], parameter: str, xscale: float = 1.0) -> Table:
+    """Mean and 95% interval (rounded to Mbit) and seeds of every point of a sweep, one row per method,
+    from :func:`mcs.plotting.point_stats` or :func:`mcs.plotting.plot_sweep` (chapter 10, "The number
+    of UAVs" and "The UAVs' CPU frequency")."""
+    xs = sorted({float(x) for xs_, *_ in data.values() for x in xs_})
+    rows = []
+    for method in METHODS:
+        if method not in data:
+            rows.append((label(method), *([NOT_MEASURED] + [""] * (len(xs) - 1))))
+            continue
+        px, mean, half, counts = data[method]
+        by_x = {float(x): f"{m:.0f} {PM} {h:.0f} ({n})" for x, m, h, n in zip(px, mean, half, counts, strict=True)}
+        rows.append((label(method), *(by_x.get(x, "-") for x in xs)))
+    names = [point_label(parameter, int(x) if parameter == "num_uavs" else x) for x in xs]
+    return Table(("method", *names), rows, title=f"processed data (Mbit per episode), mean {PM} 95% CI (seeds)")
+
+
+def sweep_samples(records: list[dict], method: str, parameter: str, x) -> list[float]:
+    """The processed data of every seed of ``method`` at the point ``parameter = x`` (chapter 10,
+    "The paper's claims, tested")."""
+    runs = select_records(records, method, scenario=sweep_point(parameter, x))
+    return [float(r["evaluation"]["processed_mbit_mean"]) for r in runs]
+
+
+def trend_claims(records: list[dict], parameter: str, values: tuple) -> list[dict]:
+    """Per method, "increases" ``P(last) > P(first)`` and "diminishing returns" (first gain > last gain)
+    as claims (eq. eq-ch10-contrasts); each row also has ``method`` (which :func:`claim_table` shows in
+    a column of its own) and ``kind`` (``"increase"`` or ``"diminishing"``) (chapter 10, "The paper's
+    claims, tested")."""
+    if len(values) < 3:
+        raise ValueError(f"values must hold at least 3 points of the sweep, got {values!r}")
+    first, second, before_last, last = (point_label(parameter, x) for x in (values[0], values[1], values[-2], values[-1]))
+    rows = []
+    for method in METHODS:
+        groups = {point_label(parameter, x): sweep_samples(records, method, parameter, x) for x in values}
+        rows.append({**claim(f"P({last}) > P({first})", groups, {last: 1.0, first: -1.0}),
+                     "method": method, "kind": "increase"})
+        rows.append({**claim(f"gain {first} -> {second} > gain {before_last} -> {last}", groups,
+                             {second: 1.0, first: -1.0, last: -1.0, before_last: 1.0}),
+                     "method": method, "kind": "diminishing"})
+    return rows
+
+
+PAIRS = (("ckan-happo", "cnn-happo"), ("cnn-happo", "mlp-happo"), ("ckan-happo", "heuristic"),
+         ("ckan-happo", "sb3-ppo"))
+
+
+def ordering_claims(records: list[dict], parameter: str, values: tuple,
+                    pairs: tuple[tuple[str, str], ...] = PAIRS) -> list[dict]:
+    """"A > B at x" for every pair and point (eq. eq-ch10-contrasts); each row also has ``x``, ``a`` and
+    ``b`` (chapter 10, "The paper's claims, tested")."""
+    rows = []
+    for a, b in pairs:
+        for x in values:
+            groups = {a: sweep_samples(records, a, parameter, x), b: sweep_samples(records, b, parameter, x)}
+            rows.append({**claim(f"{label(a)} > {label(b)} at {point_label(parameter, x)}", groups,
+                                 {a: 1.0, b: -1.0}), "x": x, "a": a, "b": b, "parameter": parameter})
+    return rows
+
+
+def ordering_table(rows: list[dict], title: str = "") -> Table:
+    """The rows of :func:`ordering_claims`, one per pair and point, with a count of the verdicts per
+    pair in the notes (chapter 10, "The paper's claims, tested")."""
+    out, notes = [], []
+    pairs = list(dict.fromkeys((r["a"], r["b"]) for r in rows))
+    for a, b in pairs:
+        chosen = [r for r in rows if (r["a"], r["b"]) == (a, b)]
+        verdicts = [r["verdict"] for r in chosen]
+        counts = ", ".join(f"{v} {verdicts.count(v)}" for v in (HELD, NOT_HELD, NOT_MEASURED) if verdicts.count(v))
+        notes.append(f"{label(a)} > {label(b)}: {counts} (of {len(chosen)} points)")
+        for r in chosen:
+            value = "-" if r["estimate"] is None else f"{r['estimate']:+.1f} {PM} {r['ci95']:.1f}"
+            out.append((f"{label(a)} > {label(b)}", point_label(r["parameter"], r["x"]), f"{r['verdict']} ({r['detail']})", value,
+                        ", ".join(str(n) for n in r["n"].values())))
+    return Table(("claim", "point", "verdict", "contrast (Mbit)", "seeds"), out, title=title,
+                 notes=tuple(notes), align="lllrl")
+
+
+def overall_verdict(rows: list[dict]) -> tuple[str, str]:
+    """A conclusion of the paper from its claims: ``"reproduced"`` when every one is held, ``"refuted"``
+    when one is reversed, ``"not yet measured"`` while one lacks data, else ``"not reproduced"``; and
+    the count of the claims' outcomes (chapter 10, "The paper's claims, tested")."""
+    if not rows:
+        raise ValueError("rows must hold at least one claim")
+    details = [r["detail"] if r["verdict"] == NOT_HELD else r["verdict"] for r in rows]
+    counts = ", ".join(f"{d} {details.count(d)}" for d in (HELD, "within noise", "reversed", NOT_MEASURED)
+                       if details.count(d))
+    if "reversed" in details:
+        verdict = REFUTED
+    elif NOT_MEASURED in details:
+        verdict = NOT_MEASURED
+    elif all(d == HELD for d in details):
+        verdict = REPRODUCED
+    else:
+        verdict = NOT_REPRODUCED
+    return verdict, f"{len(rows)} contrasts: {counts}"
+
+
+def conclusions_table(fig5_trends: list[dict], fig6_trends: list[dict], fig5_order: list[dict],
+                      fig6_order: list[dict], shared_x6) -> Table:
+    """The paper's three conclusions for its HAPPO variants, and CKAN-HAPPO against the baselines,
+    each judged by :func:`overall_verdict`; the point ``shared_x6`` of Fig. 6 is the default scenario,
+    already a point of Fig. 5, and is counted once (chapter 10, "The paper's claims, tested")."""
+    rows = []
+    for name, trends in (("1, more UAVs help (paper's Fig. 5)", fig5_trends),
+                         ("2, more UAV CPU helps (paper's Fig. 6)", fig6_trends)):
+        for kind, words in (("increase", "increase"), ("diminishing", "diminishing gain")):
+            chosen = [r for r in trends if r["kind"] == kind and r["method"] in LEARNED_METHODS]
+            rows.append((f"claim {name}, {words}", *overall_verdict(chosen)))
+    points = fig5_order + [r for r in fig6_order if r["x"] != shared_x6]
+    paper = [r for r in points if (r["a"], r["b"]) in (("ckan-happo", "cnn-happo"), ("cnn-happo", "mlp-happo"))]
+    rows.append(("claim 3, CKAN > CNN > MLP at every point of the paper's Fig. 5 and Fig. 6", *overall_verdict(paper)))
+    best = [r for r in points if r["b"] in ("heuristic", "sb3-ppo")]
+    rows.append(("(not the paper's) CKAN-HAPPO above the heuristic and SB3 PPO at every point", *overall_verdict(best)))
+    return Table(("conclusion (HAPPO variants)", "verdict", "contrasts"), rows, align="lll")
+
+
+# --------------------------------------------------------------------------- chapter 10: violations
+
+BREAKDOWN = ("user_energy", "data", "uav_energy", "area", "separation", "uav_idle_cpu")
+
+
+def violation_summary_table(records: list[dict]) -> Table:
+    """Processed data and violation rate per method at the default scenario, mean and 95% interval over
+    seeds (chapter 10, "Constraint violations"; ``mcs.plotting.violation_table``)."""
+    rows = [(r["method"], str(r["seeds"]), interval(r["processed_mbit"], r["processed_mbit_ci95"]),
+             interval(r["violation_rate"], r["violation_rate_ci95"], digits=3)) for r in violation_table(records)]
+    present = {r[0] for r in rows}
+    rows += [(label(m), "0", NOT_MEASURED, "") for m in METHODS if label(m) not in present]
+    return Table(("method", "seeds", "processed (Mbit)", "violation rate"), rows)
+
+
+def violation_breakdown_table(records: list[dict]) -> Table:
+    """The violation rate by constraint per method at the default scenario, mean over seeds; the idle
+    UAV CPU is listed apart, not counted in the violation rate (chapter 10, "Constraint violations")."""
+    rows = []
+    for method in METHODS:
+        runs = select_records(records, method)
+        if runs:
+            values = [np.mean([r["evaluation"][f"violation_rate_{b}"] for r in runs]) for b in BREAKDOWN]
+            rows.append((label(method), *(f"{v:.3f}" for v in values)))
+    return Table(("method", *(b.replace("_", " ").replace("uav", "UAV") for b in BREAKDOWN)), rows,
+                 title="by constraint (mean over seeds; UAV idle CPU is not counted in the violation rate)")

@@ -1,0 +1,374 @@
+"""Unit tests of ``mcs.report`` (the tables and verdicts of chapters 9 and 10) and of the figure
+functions of ``mcs.plotting`` that those chapters call, on small synthetic records."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from scipy import stats  # noqa: E402
+
+from mcs import plotting, report  # noqa: E402
+from mcs.experiments import ABLATIONS, figure_jobs, load_report  # noqa: E402
+from mcs.plotting import claim  # noqa: E402
+
+PM = report.PM
+
+
+def _record(method, mbit, seed=0, scenario=None, trainer=None, viol=0.01, curve=None, job=None, wall_s=10.0):
+    evaluation = {"processed_mbit_mean": mbit, "processed_mbit_ci95": 2.0, "violation_rate": viol}
+    evaluation.update({f"violation_rate_{b}": viol / 2 for b in report.BREAKDOWN})
+    curves = {} if curve is None else {"processed_mbit": list(curve), "user_reward": list(curve),
+                                       "uav_reward": [2 * v for v in curve]}
+    return {"method": method, "seed": seed, "scenario": scenario or {}, "trainer": trainer or {},
+            "evaluation": evaluation, "curves": curves, "job": job or f"{method}-{seed}", "budget": "paper",
+            "wall_s": wall_s}
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+# --------------------------------------------------------------------------- Table
+
+
+def test_table_text_and_html_carry_the_same_cells():
+    table = report.Table(("method", "value"), [("a <b>", "1.5"), ("c", "22.25")], title="T", notes=("n 3",))
+    text = repr(table)
+    assert text.splitlines()[0] == "T" and text.splitlines()[-1] == "n 3"
+    assert "a <b>" in text and text.splitlines()[3].endswith(" 1.5")  # right-aligned number
+    html = table._repr_html_()
+    assert "a &lt;b&gt;" in html and "<td style=\"text-align: right\">22.25</td>" in html
+    assert html.count("<tr>") == 3  # the header and two rows
+
+
+def test_table_wraps_and_splits_to_fit_the_width():
+    wide = report.Table(("claim", "x"), [("word " * 30, "1")], width=40)
+    assert max(len(line) for line in wide.text().splitlines()) <= 40
+    assert "word" in wide.text().splitlines()[3]
+    many = report.Table(["name"] + [f"column {i}" for i in range(12)],
+                        [["row"] + [f"{i}.{i}{i}" for i in range(12)]], width=50)
+    lines = many.text().splitlines()
+    assert max(len(line) for line in lines) <= 50
+    assert sum(line.startswith("name") for line in lines) >= 2  # column blocks repeat the first column
+    assert all(f"{i}.{i}{i}" in many.text() for i in range(12))
+
+
+def test_table_rejects_bad_input():
+    with pytest.raises(ValueError, match="Table.rows"):
+        report.Table(("a", "b"), [("1",)])
+    with pytest.raises(ValueError, match="Table.align"):
+        report.Table(("a", "b"), [("1", "2")], align="lx")
+    with pytest.raises(ValueError, match="Table.columns"):
+        report.Table((), [])
+    with pytest.raises(ValueError, match="Table.width"):
+        report.Table(("a",), [], width=5)
+
+
+def test_interval_helpers():
+    assert report.interval(1.234, 0.5) == f"1.2 {PM} 0.5"
+    assert report.interval(1.0, 0.01234, digits=3) == f"1.000 {PM} 0.012"
+    half = stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3)  # samples 1, 2, 3: s = 1
+    assert report.mean_interval([1.0, 2.0, 3.0], digits=2) == f"2.00 {PM} {half:.2f}"
+    assert report.mean_interval([]) == report.NOT_MEASURED
+    with pytest.raises(ValueError, match="digits"):
+        report.interval(1.0, 1.0, digits=-1)
+
+
+# --------------------------------------------------------------------------- chapter 9
+
+
+def test_curve_statistics_and_convergence():
+    curve = np.concatenate([np.full(800, 10.0), np.full(200, 11.0)])
+    rec = _record("ckan-happo", 1.0, curve=curve)
+    assert report.start_mean(rec, "processed_mbit") == 10.0
+    assert report.final_mean(rec, "processed_mbit") == 11.0  # last 10% = last 100 episodes
+    assert report.final_mean(rec, "processed_mbit", fraction=0.3) == pytest.approx((100 * 10 + 200 * 11) / 300)
+    # last 200 episodes (11) against the 200 before the last 20% (10): +10%
+    assert report.run_convergence(rec) == pytest.approx(0.1)
+    assert report.run_convergence(_record("ckan-happo", 1.0, curve=np.ones(100))) is None
+    with pytest.raises(ValueError, match="fraction"):
+        report.final_mean(rec, "processed_mbit", fraction=0.0)
+    with pytest.raises(ValueError, match="window"):
+        report.start_mean(rec, "processed_mbit", window=0)
+    table = report.convergence_table({"flat": [_record("ckan-happo", 1.0, seed=s, curve=np.ones(1000))
+                                               for s in (0, 1)], "rising": [rec], "none": []})
+    assert table.rows[0] == ("flat", "0: +0.0%, 1: +0.0%", "True")
+    assert table.rows[1] == ("rising", "0: +10.0%", "False")
+    assert table.rows[2][1] == report.NOT_MEASURED
+
+
+def test_live_run_summary():
+    # the last 128 of 640 episodes rise by 4%: the last 200 average 102.56 against 100 before the tail
+    curve = np.concatenate([np.full(512, 100.0), np.full(128, 104.0)])
+    text = report.live_run_summary(curve, 20)
+    assert "first iteration 100,\n  last iteration 100\n" in text  # rounded to 10 Mbit
+    assert max(len(line) for line in text.splitlines()) <= 88
+    assert "change +3%" in text and "converged (|change| < 2%): False" in text
+    with pytest.raises(ValueError, match="iterations"):
+        report.live_run_summary(curve, 7)
+
+
+def test_reward_table_and_claims_by_hand():
+    runs = {m: [_record(m, 1.0, seed=s, curve=np.full(1000, base + s)) for s in range(3)]
+            for m, base in (("ckan-happo", 20.0), ("cnn-happo", 10.0), ("mlp-happo", 10.0))}
+    table = report.reward_table(runs)
+    half = stats.t.ppf(0.975, 2) / np.sqrt(3)  # seeds base + 0, 1, 2: s = 1
+    assert table.rows[0] == ("CKAN-HAPPO", "3", f"21.0 {PM} {half:.1f}", f"21.0 {PM} {half:.1f}",
+                             f"42.0 {PM} {2 * half:.1f}", f"42.0 {PM} {2 * half:.1f}")
+    rows = report.reward_claims(runs)
+    assert [r["verdict"] for r in rows] == [report.HELD, report.HELD, report.NOT_HELD] * 2
+    welch = stats.t.ppf(0.975, 4) * np.sqrt(2 / 3)  # two groups of 3, variance 1: df 4
+    assert rows[0]["estimate"] == pytest.approx(10.0) and rows[0]["ci95"] == pytest.approx(welch)
+    table = report.claim_table(rows, unit="reward")
+    assert table.columns[2] == "contrast (reward)"
+    assert f"+10.0 {PM} {welch:.1f}" in table.text() and "within noise" in table.text()
+
+
+def test_claim_table_verdict_interval_and_method_column():
+    held = claim("a > b", {"a": [10.0, 11.0, 12.0], "b": [1.0, 2.0, 3.0]}, {"a": 1.0, "b": -1.0})
+    missing = claim("a > b", {"a": [1.0], "b": [3.0, 4.0]}, {"a": 1.0, "b": -1.0})
+    table = report.claim_table([held, missing], digits=2)
+    welch = stats.t.ppf(0.975, 4) * np.sqrt(2 / 3)
+    assert table.columns == ("claim", "verdict", "contrast (Mbit)", "seeds")
+    assert table.rows[0] == ("a > b", "held (interval above 0)", f"+9.00 {PM} {welch:.2f}", "a 3, b 3")
+    assert table.rows[1][1].startswith(report.NOT_MEASURED) and table.rows[1][2] == "-"
+    by_method = report.claim_table([{**held, "method": "heuristic"}])
+    assert by_method.columns[0] == "method" and by_method.rows[0][0] == "heuristic"
+    with pytest.raises(ValueError, match="digits"):
+        report.claim_table([held], digits=-1)
+
+
+def test_study_groups_samples_and_evaluation_table():
+    records = [_record("ckan-happo", 10.0 + s, seed=s) for s in range(3)]
+    records += [_record("ckan-happo", 5.0, seed=s, trainer=ABLATIONS["shared-critic"]) for s in range(2)]
+    groups = report.study_groups(records, [("default", "ckan-happo", None),
+                                           ("shared", "ckan-happo", ABLATIONS["shared-critic"]),
+                                           ("control", "cnnmatched-happo", None)])
+    assert [len(g) for g in groups.values()] == [3, 2, 0]
+    assert report.metric_samples(groups) == {"default": [10.0, 11.0, 12.0], "shared": [5.0, 5.0], "control": []}
+    table = report.evaluation_table(groups, title="t")
+    half = stats.t.ppf(0.975, 2) / np.sqrt(3)
+    assert table.rows[0] == ("default", "0, 1, 2", f"11.0 {PM} {half:.1f}", f"0.010 {PM} 0.000")
+    assert table.rows[1][2] == f"5.0 {PM} 0.0" and table.rows[2][1] == report.NOT_MEASURED
+    seeds = report.seed_table({"ckan-happo": groups["default"]})
+    assert seeds.rows[1] == ("CKAN-HAPPO", "1", f"11.0 {PM} 2.0", "0.010")
+    spread = report.seed_spread_table({"ckan-happo": groups["default"], "cnn-happo": groups["control"]})
+    assert spread.rows == [("CKAN-HAPPO", "1.0", "2.0"), ("CNN-HAPPO", report.NOT_MEASURED, "")]
+
+
+def test_job_status_and_cost_tables():
+    jobs = figure_jobs("ablations", "smoke")
+    done = [j for j in jobs if j.seed == 0]
+    records = [dict(_record(j.method, 1.0, job=j.name), wall_s=36.0) for j in done]
+    table = report.job_status_table("studies", jobs, records)
+    assert table.title == f"studies: {len(done)} of {len(jobs)} runs committed"
+    assert [row[1] for row in table.rows] == [*ABLATIONS, "default"]
+    assert report.trainer_label({"critic": "shared"}) == "shared-critic" and report.trainer_label(None) == "default"
+    cost = report.cost_table(records, workers=2)
+    assert cost.rows[-1] == ("all", str(len(done)), f"{len(done) * 36 / 3600:.2f}", "")
+    assert cost.notes == (f"shared between 2 workers that are never idle: {len(done) * 18 / 3600:.2f} hours",)
+
+
+def test_benchmark_tables_on_the_committed_report():
+    bench = load_report("bench_train.json")
+    samples = report.benchmark_samples(bench)
+    table = report.benchmark_table(bench)
+    mean, half = plotting.mean_ci95(np.asarray(samples["ckan-happo"]))
+    assert ("CKAN-HAPPO", report.interval(float(mean), float(half)), "3") == table.rows[3][:3]
+    assert [r[0] for r in table.rows[:3]] == ["heuristic", "random", "SB3 PPO (centralised)"]
+    spread = report.benchmark_spread(bench)
+    assert "order of the means: cnn-happo > mlp-happo > ckan-happo > cnnmatched-happo" in " ".join(spread.split())
+    assert max(len(line) for line in spread.splitlines()) <= 88
+    rows = report.benchmark_claims(bench, (("ckan-happo", "cnn-happo"),))
+    assert rows[0]["verdict"] == report.NOT_HELD and rows[0]["n"] == {"ckan-happo": 3, "cnn-happo": 3}
+    with pytest.raises(ValueError, match="name"):
+        load_report("no_such_report.json")
+
+
+def test_sb3_tuning_table():
+    tuning = {"episodes": 4, "seed": 0, "best": "b", "rows": [
+        {"name": "a", "diverged": False, "processed_mbit": 1.25, "processed_mbit_ci95": 0.5, "violation_rate": 0.1},
+        {"name": "b", "diverged": True}]}
+    table = report.sb3_tuning_table(tuning)
+    assert table.rows == [("a", f"1.2 {PM} 0.5", "0.100"), ("b", "diverged (NaN policy)", "")]
+    assert table.notes == ("best: b",)
+
+
+def test_budget_and_scenario_summaries():
+    assert report.budget_summary([{}] * 3, "smoke").startswith("3 result files of the 'smoke' budget")
+    assert "U in (2, 5)" in report.scenario_summary([{}], "smoke")
+    assert report.scenario_summary([{}], "smoke").startswith("1 result files")
+    for bad in (report.budget_summary, report.scenario_summary):
+        with pytest.raises(ValueError, match="budget"):
+            bad([], "huge")
+    assert report.by_label({"cnn-happo": [1]}) == {"CNN-HAPPO": [1]}
+
+
+# --------------------------------------------------------------------------- chapter 10
+
+
+def _sweep_records():
+    """Fig. 5 at U = 1, 2, 5 (the default) and 6 for two methods: "a" rises concavely, "b" is flat."""
+    records = []
+    for u, level in ((1, 100.0), (2, 200.0), (5, 260.0), (6, 270.0)):
+        scenario = {} if u == 5 else {"num_uavs": u}
+        for s, noise in enumerate((-1.0, 0.0, 1.0)):
+            records.append(_record("ckan-happo", level + noise, seed=s, scenario=scenario))
+            records.append(_record("heuristic", 150.0 + noise, seed=s, scenario=scenario))
+    return records
+
+
+def test_sweep_points_and_labels():
+    assert report.sweep_point("num_uavs", 5) == {} and report.sweep_point("num_uavs", 2) == {"num_uavs": 2}
+    assert report.point_label("num_uavs", 2) == "U=2" and report.point_label("uav_cpu_hz", 4e9) == "4 GHz"
+    with pytest.raises(ValueError, match="parameter"):
+        report.point_label("bandwidth_hz", 1)
+    with pytest.raises(ValueError, match="parameter"):
+        report.sweep_point("no_such_field", 1)
+    records = _sweep_records()
+    assert report.sweep_samples(records, "ckan-happo", "num_uavs", 5) == [259.0, 260.0, 261.0]
+
+
+def test_trend_claims_verdicts_and_interval():
+    rows = report.trend_claims(_sweep_records(), "num_uavs", (1, 2, 5, 6))
+    a_inc, a_dim, b_inc, b_dim = (r for r in rows if r["method"] in ("ckan-happo", "heuristic"))
+    assert a_inc["claim"] == "P(U=6) > P(U=1)" and a_inc["verdict"] == report.HELD
+    assert a_inc["estimate"] == pytest.approx(170.0)
+    assert a_inc["ci95"] == pytest.approx(stats.t.ppf(0.975, 4) * np.sqrt(2 / 3))
+    # (200 - 100) - (270 - 260) = 90 > 0: four groups of variance 1
+    assert a_dim["kind"] == "diminishing" and a_dim["estimate"] == pytest.approx(90.0)
+    assert a_dim["ci95"] == pytest.approx(stats.t.ppf(0.975, 8) * np.sqrt(4 / 3))
+    assert b_inc["verdict"] == report.NOT_HELD and b_inc["detail"] == "within noise"
+    assert [r["verdict"] for r in rows if r["method"] == "random"] == [report.NOT_MEASURED] * 2
+    with pytest.raises(ValueError, match="values"):
+        report.trend_claims([], "num_uavs", (1, 2))
+
+
+def test_ordering_claims_table_and_overall_verdicts():
+    records = _sweep_records()
+    rows = report.ordering_claims(records, "num_uavs", (1, 2), pairs=(("ckan-happo", "heuristic"),))
+    # at U = 1 CKAN-HAPPO is 50 below the heuristic, at U = 2 50 above it
+    assert [(r["x"], r["detail"]) for r in rows] == [(1, "reversed"), (2, "interval above 0")]
+    table = report.ordering_table(rows, title="t")
+    assert table.rows[1][:4] == ("CKAN-HAPPO > heuristic", "U=2", "held (interval above 0)",
+                                 f"+50.0 {PM} {stats.t.ppf(0.975, 4) * np.sqrt(2 / 3):.1f}")
+    assert table.notes == ("CKAN-HAPPO > heuristic: held 1, not held 1 (of 2 points)",)
+    assert report.overall_verdict(rows) == (report.REFUTED, "2 contrasts: held 1, reversed 1")
+    assert report.overall_verdict(rows[1:])[0] == report.REPRODUCED
+    noise = claim("x", {"a": [1.0, 3.0], "b": [2.0, 2.5]}, {"a": 1.0, "b": -1.0})
+    assert report.overall_verdict([rows[1], noise]) == (report.NOT_REPRODUCED, "2 contrasts: held 1, within noise 1")
+    short = claim("x", {"a": [1.0]}, {"a": 1.0})
+    assert report.overall_verdict([rows[1], short])[0] == report.NOT_MEASURED
+    with pytest.raises(ValueError, match="rows"):
+        report.overall_verdict([])
+
+
+def test_conclusions_table_counts_the_shared_point_once():
+    records = _sweep_records()
+    trends = report.trend_claims(records, "num_uavs", (1, 2, 5, 6))
+    order5 = report.ordering_claims(records, "num_uavs", (1, 2, 5, 6))
+    order6 = [dict(r, x=8e9 if r["x"] == 5 else r["x"] + 100) for r in order5]  # a stand-in for Fig. 6
+    table = report.conclusions_table(trends, trends, order5, order6, shared_x6=8e9)
+    assert len(table.rows) == 6
+    # only CKAN-HAPPO of the HAPPO variants has records: its two increase claims are held, the
+    # other variants' are not yet measured
+    assert table.rows[0][1] == report.NOT_MEASURED and table.rows[0][2].startswith("3 contrasts: held 1")
+    # claim 3: 2 pairs x (4 + 3) points, the shared point counted once
+    assert table.rows[4][2].startswith("14 contrasts")
+
+
+def test_coverage_sweep_and_violation_tables():
+    jobs = figure_jobs("5", "smoke")  # U in (2, 5), one seed
+    records = [_record(j.method, 100.0, scenario=dict(j.scenario), job=j.name) for j in jobs
+               if j.method == "heuristic"]
+    table = report.coverage_table(records, "5", "smoke")
+    assert table.columns == ("method", "U=2", "U=5")
+    assert table.rows[4] == ("heuristic", "1/1", "1/1") and table.rows[0] == ("CKAN-HAPPO", "0/1", "0/1")
+    assert table.notes == (f"2 of {len(jobs)} planned runs committed",)
+    with pytest.raises(ValueError, match="figure"):
+        report.coverage_table(records, "3", "smoke")
+    data = plotting.point_stats(_sweep_records(), "num_uavs", 5)
+    sweep = report.sweep_table(data, "num_uavs")
+    half = stats.t.ppf(0.975, 2) / np.sqrt(3)
+    assert sweep.columns == ("method", "U=1", "U=2", "U=5", "U=6")
+    assert sweep.rows[0][1] == f"100 {PM} {half:.0f} (3)" and sweep.rows[1][1] == report.NOT_MEASURED
+    default = [r for r in _sweep_records() if not r["scenario"]]
+    summary = report.violation_summary_table(default)
+    assert summary.rows[0] == ("CKAN-HAPPO", "3", f"260.0 {PM} {half:.1f}", f"0.010 {PM} 0.000")
+    assert summary.rows[-1][2] == report.NOT_MEASURED
+    breakdown = report.violation_breakdown_table(default)
+    assert breakdown.columns[-1] == "UAV idle cpu" and breakdown.rows[0][1:] == ("0.005",) * 6
+
+
+# --------------------------------------------------------------------------- the figure functions
+
+
+def test_plot_live_run_draws_the_episodes_and_iteration_means():
+    curve = np.arange(64, dtype=float)
+    fig, ax = plt.subplots()
+    means = plotting.plot_live_run(ax, curve, 4)
+    np.testing.assert_allclose(means, [7.5, 23.5, 39.5, 55.5])
+    episodes, per_iteration = ax.get_lines()
+    np.testing.assert_array_equal(episodes.get_ydata(), curve)
+    np.testing.assert_array_equal(per_iteration.get_xdata(), [16, 32, 48, 64])
+    assert len(ax.patches) == 1  # the shaded tail
+    with pytest.raises(ValueError, match="iterations"):
+        plotting.plot_live_run(ax, curve, 5)
+    with pytest.raises(ValueError, match="tail"):
+        plotting.plot_live_run(ax, curve, 4, tail=1.5)
+
+
+def test_plot_reward_panel_and_processed_curves():
+    records = [_record(m, 1.0, seed=s, curve=np.full(300, 1.0 + s)) for m in ("ckan-happo", "mlp-happo")
+               for s in range(2)]
+    fig, ax = plt.subplots()
+    data = plotting.plot_reward_panel(ax, records, "uav_reward", "title", window=10)
+    assert set(data) == {"ckan-happo", "mlp-happo"} and len(ax.get_lines()) == 2
+    np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), 3.0)  # mean of 2 * (1, 2)
+    assert ax.get_title() == "title"
+    fig, ax = plt.subplots()
+    assert plotting.plot_reward_panel(ax, [], "user_reward") == {} and "not yet measured" in ax.texts[0].get_text()
+    with pytest.raises(ValueError, match="key"):
+        plotting.plot_reward_panel(ax, records, "processed_mbit")
+    fig, ax = plt.subplots()
+    data = plotting.plot_processed_curves(ax, records, window=10)
+    assert len(ax.get_lines()) == 2 and data["ckan-happo"][3] == 2
+    np.testing.assert_allclose(ax.get_lines()[1].get_ydata(), 1.5)
+
+
+def test_bars_from_the_benchmark_and_from_records():
+    bench = {"learning": {"runs": [{"algo": "ckan-happo", "processed_mbit": v} for v in (1.0, 3.0)],
+                          "baselines": {"heuristic": {"processed_mbit": 5.0}}}}
+    bars = plotting.benchmark_bars(bench)
+    assert bars[0][:2] == ("ckan-happo", 2.0) and bars[0][2] == pytest.approx(stats.t.ppf(0.975, 1))
+    assert bars[1] == ("heuristic", 5.0, 0.0, 1)
+    records = [_record("random", v, seed=s) for s, v in enumerate((4.0, 6.0))]
+    assert plotting.record_bars(records)[0][:2] == ("random", 5.0)
+    fig, ax = plt.subplots()
+    plotting.plot_bars(ax, bars, "t")
+    assert [p.get_height() for p in ax.patches] == [2.0, 5.0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["CKAN-HAPPO", "heuristic"]
+    fig, ax = plt.subplots()
+    plotting.plot_bars(ax, [], "empty")
+    assert not ax.patches and "no committed run" in ax.texts[0].get_text()
+
+
+def test_plot_sweep_draws_one_errorbar_per_method_at_every_planned_tick():
+    fig, ax = plt.subplots()
+    data = plotting.plot_sweep(ax, _sweep_records(), "num_uavs", (1, 2, 3, 4, 5, 6), xlabel="U", title="t")
+    assert set(data) == {"ckan-happo", "heuristic"}
+    assert len(ax.containers) == 2  # one errorbar per method
+    np.testing.assert_allclose(ax.containers[0].lines[0].get_ydata(), [100.0, 200.0, 260.0, 270.0])
+    np.testing.assert_array_equal(ax.get_xticks(), [1, 2, 3, 4, 5, 6])
+    fig, ax = plt.subplots()
+    assert plotting.plot_sweep(ax, [], "uav_cpu_hz", (2e9, 4e9), xscale=1e-9) == {}
+    np.testing.assert_allclose(ax.get_xticks(), [2.0, 4.0])
+    with pytest.raises(ValueError, match="values"):
+        plotting.plot_sweep(ax, [], "num_uavs", ())
