@@ -4,7 +4,9 @@
 #   make book       build the book into _build/html (fails on any Sphinx warning)
 #   make test       the whole suite: ruff, unit tests, nbval, the book build, the browser checks
 #                   (installs Debian's chromium first when /usr/bin/chromium is missing)
-#   make notebooks  re-execute every notebook in notebooks/ in place (fresh kernel, no timing data)
+#   make notebooks  re-execute every notebook in notebooks/ in place (fresh kernel, no timing data in
+#                   the notebooks) and rewrite the execution-status page book/execution_status.md
+#                   (+ .json); NOTEBOOKS="notebooks/02_channel.ipynb ..." runs only those
 
 SHELL := /bin/bash
 .SHELLFLAGS := -euo pipefail -c
@@ -29,12 +31,14 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 NBVAL_FLAGS := --nbval --nbval-current-env --nbval-cell-timeout=1800 \
 	--nbval-sanitize-with notebooks/nbval_sanitize.cfg -p no:cacheprovider
 
-.PHONY: help venv browser book test lint unit nbval book-check notebooks clean
+.PHONY: help venv browser book test lint unit nbval book-check lab lab-check notebooks clean
 
 help:
 	@echo "make book       build the book into $(BOOK_HTML) (warnings are errors)"
 	@echo "make test       ruff + unit tests + nbval + book build + browser checks"
-	@echo "make notebooks  re-execute every notebook in notebooks/ in place"
+	@echo "make notebooks  re-execute every notebook in notebooks/ in place and rewrite the"
+	@echo "                execution-status page (NOTEBOOKS=\"notebooks/NN_x.ipynb ...\": only those)"
+	@echo "make lab        JupyterLab on notebooks/ with the project's kernel (LAB_PORT=8888 LAB_IP=localhost)"
 	@echo "make clean      remove _build"
 
 $(PYTHON):
@@ -70,8 +74,10 @@ browser:
 book: $(INSTALLED)
 	$(BIN)/jupyter-book build . $(JB_FLAGS) --all
 
+# Also rewrites book/execution_status.json and .md (times, training, machine, versions); the
+# entries of notebooks not run are kept.
 notebooks: $(INSTALLED)
-	$(PYTHON) scripts/execute_notebooks.py
+	$(PYTHON) scripts/execute_notebooks.py $(NOTEBOOKS)
 
 lint: $(INSTALLED)
 	$(BIN)/ruff check .
@@ -87,9 +93,24 @@ nbval: $(INSTALLED)
 book-check: $(INSTALLED) browser
 	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest tests/test_book.py -p no:cacheprovider
 
+# JupyterLab on notebooks/, for the explorers live (in class): the kernel is .venv's python3 (environment
+# kernels before the user's). LAB_IP/LAB_PORT say where it listens (LAB_IP=0.0.0.0: other machines too);
+# the token stays on, and the URL to open, token included, is printed at start. Ctrl-C stops it.
+LAB_IP ?= localhost
+LAB_PORT ?= 8888
+LAB_FLAGS ?=
+lab: $(INSTALLED)
+	JUPYTER_PREFER_ENV_PATH=1 $(BIN)/jupyter-lab --ServerApp.root_dir=notebooks --ServerApp.ip=$(LAB_IP) \
+		--ServerApp.port=$(LAB_PORT) $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_FLAGS)
+
+# The live check of the explorers: JupyterLab from .venv on a temporary copy of notebooks/, driven by
+# Chromium; sliders are moved and the explorers' numbers compared with mcs. Screenshots: _build/screenshots/lab/
+lab-check: $(INSTALLED) browser
+	MCS_LAB_TEST=1 $(BIN)/pytest tests/test_lab.py -p no:cacheprovider
+
 test: $(INSTALLED)
 	@start=$$(date +%s); \
-	for step in browser lint unit nbval book book-check; do \
+	for step in browser lint unit nbval book book-check lab-check; do \
 		echo "=== make $$step ==="; \
 		step_start=$$(date +%s); \
 		$(MAKE) --no-print-directory $$step; \
