@@ -23,7 +23,9 @@ pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="GNU make i
 
 def make_browser(**variables: str) -> subprocess.CompletedProcess:
     args = ["make", "--no-print-directory", "-s", "browser"] + [f"{k}={v}" for k, v in variables.items()]
-    return subprocess.run(args, cwd=REPO_ROOT, capture_output=True, text=True, timeout=60)
+    # run as a top-level make, also when the suite itself runs under `make test`
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKELEVEL", "MAKEFLAGS", "MFLAGS")}
+    return subprocess.run(args, cwd=REPO_ROOT, capture_output=True, text=True, timeout=60, env=env)
 
 
 def test_present_browser_installs_nothing(tmp_path):
@@ -43,7 +45,7 @@ def test_present_browser_installs_nothing(tmp_path):
 def test_missing_browser_without_apt_stops_with_one_line(tmp_path):
     result = make_browser(CHROMIUM=str(tmp_path / "chromium"), APT_GET=str(tmp_path / "no-apt-get"))
     assert result.returncode != 0
-    ours = [line for line in result.stderr.splitlines() if not line.startswith("make: ***")]
+    ours = [line for line in result.stderr.splitlines() if not re.match(r"make(\[\d+\])?: \*\*\*", line)]
     assert len(ours) == 1, result.stderr
     assert "there is no apt-get" in ours[0]
     assert "sudo apt-get install -y chromium" in ours[0]
