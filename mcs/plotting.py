@@ -9,11 +9,11 @@ evaluates: it only reads records. The tables of chapters 9 and 10 are in :mod:`m
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from mcs.bench_train import CONVERGENCE_TAIL
 from mcs.config import ScenarioConfig
 from mcs.experiments import LEARNED_METHODS, METHODS
+from mcs.stats import contrast_ci95, mean_ci95
 
 METHOD_LABELS = {
     "ckan-happo": "CKAN-HAPPO", "cnn-happo": "CNN-HAPPO", "mlp-happo": "MLP-HAPPO",
@@ -28,19 +28,6 @@ METHOD_STYLES = {
     "heuristic": dict(color="k", marker="D", ls="--"), "sb3-ppo": dict(color="C4", marker="v", ls="-."),
     "cnnmatched-happo": dict(color="C1", marker="P"),
 }
-
-
-def mean_ci95(samples: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and half-width of the 95% t-interval along ``axis`` (half-width 0 for one sample)."""
-    samples = np.asarray(samples, dtype=float)
-    n = samples.shape[axis]
-    if n < 1:
-        raise ValueError("mean_ci95 needs at least one sample")
-    mean = samples.mean(axis=axis)
-    if n == 1:
-        return mean, np.zeros_like(mean)
-    half = stats.t.ppf(0.975, n - 1) * samples.std(axis=axis, ddof=1) / np.sqrt(n)
-    return mean, half
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
@@ -179,29 +166,6 @@ def evaluation_summary(records: list[dict],
         mean, half = mean_ci95(np.asarray([r["evaluation"][metric] for r in records], dtype=float))
         out[metric] = (float(mean), float(half))
     return out
-
-
-def contrast_ci95(groups: list, weights: list[float]) -> dict:
-    """A linear contrast ``sum_i w_i mean_i`` of independent groups with its 95% Welch interval.
-
-    The standard error is ``sqrt(sum_i w_i^2 s_i^2 / n_i)`` and the degrees of freedom the
-    Welch-Satterthwaite value ``SE^4 / sum_i (w_i^2 s_i^2 / n_i)^2 / (n_i - 1)``. Every group needs at
-    least two samples (``ValueError`` otherwise). Returns ``{"estimate", "ci95", "df", "n"}``; when every
-    group has zero spread the half-width is 0 and ``df`` is ``inf``.
-    """
-    if len(groups) != len(weights) or not groups:
-        raise ValueError(f"contrast_ci95 needs one weight per group, got {len(groups)} groups, {len(weights)} weights")
-    samples = [np.asarray(g, dtype=float).ravel() for g in groups]
-    counts = [s.size for s in samples]
-    if min(counts) < 2:
-        raise ValueError(f"contrast_ci95 needs at least 2 samples per group, got sizes {counts}")
-    terms = np.asarray([w * w * s.var(ddof=1) / s.size for w, s in zip(weights, samples, strict=True)])
-    estimate = float(sum(w * s.mean() for w, s in zip(weights, samples, strict=True)))
-    se2 = float(terms.sum())
-    if se2 == 0.0:
-        return {"estimate": estimate, "ci95": 0.0, "df": float("inf"), "n": counts}
-    df = se2 ** 2 / float(np.sum(terms ** 2 / (np.asarray(counts) - 1)))
-    return {"estimate": estimate, "ci95": float(stats.t.ppf(0.975, df) * np.sqrt(se2)), "df": float(df), "n": counts}
 
 
 HELD, NOT_HELD, NOT_MEASURED = "held", "not held", "not yet measured"

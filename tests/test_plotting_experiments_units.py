@@ -20,7 +20,8 @@ from mcs.experiments import (
     result_path,
     write_json_atomic,
 )
-from mcs.plotting import mean_ci95, moving_average, point_stats, violation_table
+from mcs.plotting import moving_average, point_stats, violation_table
+from mcs.stats import mean_ci95
 
 
 def test_figure_jobs_count_and_shared_default_scenario():
@@ -173,7 +174,7 @@ def test_evaluation_summary_mean_and_interval():
 
 
 def test_contrast_ci95_welch_by_hand():
-    from mcs.plotting import contrast_ci95
+    from mcs.stats import contrast_ci95
 
     a, b = [1.0, 2.0, 3.0], [4.0, 6.0]  # var 1 (n 3) and var 2 (n 2)
     out = contrast_ci95([a, b], [1.0, -1.0])

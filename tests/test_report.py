@@ -15,6 +15,7 @@ from scipy import stats  # noqa: E402
 from mcs import plotting, report  # noqa: E402
 from mcs.experiments import ABLATIONS, figure_jobs, load_report  # noqa: E402
 from mcs.plotting import claim  # noqa: E402
+from mcs.stats import mean_ci95  # noqa: E402
 
 PM = report.PM
 
@@ -180,7 +181,7 @@ def test_benchmark_tables_on_the_committed_report():
     bench = load_report("bench_train.json")
     samples = report.benchmark_samples(bench)
     table = report.benchmark_table(bench)
-    mean, half = plotting.mean_ci95(np.asarray(samples["ckan-happo"]))
+    mean, half = mean_ci95(np.asarray(samples["ckan-happo"]))
     assert ("CKAN-HAPPO", report.interval(float(mean), float(half)), "3") == table.rows[3][:3]
     assert [r[0] for r in table.rows[:3]] == ["heuristic", "random", "SB3 PPO (centralised)"]
     spread = report.benchmark_spread(bench)
