@@ -26,10 +26,10 @@ from mcs.plotting import (
     claim,
     evaluation_summary,
     job_status,
-    mean_ci95,
     select_records,
     violation_table,
 )
+from mcs.stats import mean_ci95
 
 PM = "\u00b1"  # the plus-minus sign of every interval in a table
 REPRODUCED, NOT_REPRODUCED, REFUTED = "reproduced", "not reproduced", "refuted"
@@ -400,7 +400,9 @@ def claim_table(rows: list[dict], unit: str = "Mbit", digits: int = 1, title: st
 
 def benchmark_table(bench: dict) -> Table:
     """The benchmark report (``book/results/bench_train.json``): baselines evaluated once, every HAPPO
-    variant as mean and 95% interval over its seeds (chapter 9, "Fig. 3 and Fig. 4")."""
+    variant as mean and 95% interval over its seeds (chapter 9, "Fig. 3 and Fig. 4"). Its learning runs
+    are seeds 0-2 of the default result files (identical training curves), re-scored on one common set
+    of held-out episodes: a re-evaluation, not an independent measurement."""
     learning = bench["learning"]
     rows = [(label(name), f"{b['processed_mbit']:.1f}", "-", "",
              f"{b['violation_rate']:.3f}", "") for name, b in learning["baselines"].items()]
@@ -417,7 +419,8 @@ def benchmark_table(bench: dict) -> Table:
 
 
 def benchmark_samples(bench: dict) -> dict[str, list[float]]:
-    """``{variant: [processed Mbit of each seed]}`` of the benchmark report (chapters 9 and 10)."""
+    """``{variant: [processed Mbit of each seed]}`` of the benchmark report (chapters 9 and 10): the
+    same training runs as seeds 0-2 of the default result files, scored on common held-out episodes."""
     learning = bench["learning"]
     return {a: [r["processed_mbit"] for r in learning["runs"] if r["algo"] == a] for a in learning["summary"]}
 

@@ -25,6 +25,7 @@ import functools
 import math
 import re
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -43,10 +44,13 @@ from mcs.energy import (
     sensing_energy,
     transmit_energy,
 )
+from mcs.evaluate import evaluate
 from mcs.happo import HAPPOConfig
+from mcs.heuristic import heuristic_policy
 from mcs.kan import KANLayer
 from mcs.networks import ActorConfig, make_actor
 from mcs.theorem1 import local_cpu_bounds, optimal_local_cpu
+from mcs.train import ALGORITHMS, TrainingRun
 from mcs.vector_env import VectorUAVMCS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -150,6 +154,44 @@ def separation_penalty_book(distance_m: float, cfg: ScenarioConfig) -> float:
     return -cfg.penalty_separation * max(cfg.min_separation_m - distance_m, 0.0)
 
 
+@functools.lru_cache(maxsize=None)
+def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
+    """Group -> (parameters of one actor network, number of networks), built exactly as every committed
+    run builds them: ``mcs.train.TrainingRun`` (``HAPPOConfig()`` with its ``actor_overrides``, the users'
+    relative features, the sharing of ``share_actor_types``) for the default scenario. Nothing is trained."""
+    run = TrainingRun(algo, episodes=1, seed=0, num_envs=1, **overrides)
+    return {name: (group.networks[0].num_parameters(), len(group.networks))
+            for name, group in run.trainer.policy.actors.items()}
+
+
+@functools.lru_cache(maxsize=1)
+def theorem1_active_bounds() -> dict:
+    """Which bound of Theorem 1 decides f_k* in every user-slot of the heuristic's 64 held-out evaluation
+    episodes (default scenario, its grid-searched fixed partition, seeds from EVAL_SEED): the inputs of
+    every call of Theorem 1 in ``VectorUAVMCS.step`` are recorded and classified with
+    ``local_cpu_bounds``."""
+    policy = heuristic_policy(None)
+    calls = []
+
+    def recording(**kwargs):
+        f_opt = optimal_local_cpu(**kwargs)
+        bounds = local_cpu_bounds(kwargs["sensed_bits"], kwargs["offloaded_bits"], kwargs["sensing_energy_j"],
+                                  kwargs["tx_energy_j"], kwargs["xi1"], kwargs["cycles_per_bit"],
+                                  kwargs["energy_budget_j"], kwargs["f_max_hz"], kwargs["kappa"], kwargs["slot_s"])
+        np.testing.assert_array_equal(bounds["f_opt"], f_opt)
+        calls.append((bounds["active"].ravel(), (bounds["f_energy"] < 0).ravel(),
+                      (np.asarray(kwargs["tx_energy_j"]) > 0).ravel()))
+        return f_opt
+
+    with mock.patch.object(vector_env, "optimal_local_cpu", recording):
+        result = evaluate(policy, None, episodes=64)
+    active, over_budget, scheduled = (np.concatenate(parts) for parts in zip(*calls, strict=True))
+    return {"xi": policy.xi, "user_slots": active.size, "scheduled": float(scheduled.mean()),
+            "share": {k: float(np.mean(active == k)) for k in (-1, 0, 1, 2)},
+            "over_budget": float(over_budget.mean()),
+            "violation_rate_user_energy": float(result["violation_rate_user_energy"])}
+
+
 @functools.lru_cache(maxsize=1)
 def computed_numbers() -> dict[str, tuple[float, ...]]:
     """Bold text of the page -> the value(s) it prints, in the page's units."""
@@ -216,10 +258,18 @@ def computed_numbers() -> dict[str, tuple[float, ...]]:
     linear = sum(p.numel() for p in torch.nn.Linear(16, 7).parameters())
     actors = {
         (kind, who): make_actor(kind, obs, act).num_parameters()
-        for kind in ("ckan", "cnn", "mlp")
+        for kind in ("ckan", "cnn", "mlp", "cnn-kanmatched")
         for who, obs, act in (("user", env.user_obs_dim, env.user_action_dim),
                               ("uav", env.uav_obs_dim, env.uav_action_dim))
     }
+    trained = {(ALGORITHMS[algo], who): trained_actors(algo)[who][0]
+               for algo in ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo") for who in ("user", "uav")}
+    networks = sum(count for _, count in trained_actors("ckan-happo").values())
+    networks_unshared = sum(count for _, count in trained_actors("ckan-happo", share_actor_types=()).values())
+
+    # decisions: which bound of Theorem 1 is active; one band split between the UAVs
+    active = theorem1_active_bounds()
+    split_band = float(uplink_rate(REF_BANDWIDTH_HZ / cfg.num_uavs, large_scale_gain(REF_DISTANCE_M, cfg), cfg))
 
     # decisions
     fading = rician_power_gain(np.random.default_rng(0), 400_000, cfg)
@@ -306,7 +356,25 @@ def computed_numbers() -> dict[str, tuple[float, ...]]:
         "5966": (float(actors["mlp", "user"]),),
         "26171": (float(actors["ckan", "uav"]),),
         "85318": (float(actors["cnn", "uav"]),),
-        "11926": (float(actors["mlp", "uav"]),),
+        "11926": (float(actors["mlp", "uav"]), float(trained["mlp", "uav"])),
+        "6678": (float(actors["cnn-kanmatched", "user"]),),
+        "25718": (float(actors["cnn-kanmatched", "uav"]),),
+        "3319": (float(trained["ckan", "user"]),),
+        "13662": (float(trained["cnn", "user"]),),
+        "6926": (float(trained["mlp", "user"]),),
+        "3286": (float(trained["cnn-kanmatched", "user"]),),
+        "11163": (float(trained["ckan", "uav"]),),
+        "26534": (float(trained["cnn", "uav"]),),
+        "11238": (float(trained["cnn-kanmatched", "uav"]),),
+        "0.48 times": (trained["ckan", "user"] / trained["mlp", "user"],),
+        "0.94 times": (trained["ckan", "uav"] / trained["mlp", "uav"],),
+        "0.24 times": (trained["ckan", "user"] / trained["cnn", "user"],),
+        "0.42 times": (trained["ckan", "uav"] / trained["cnn", "uav"],),
+        # E16, E17
+        "6 actor networks": (float(networks),),
+        "25 actor networks": (float(networks_unshared),),
+        "20 numbers": (float(env.user_obs_dim),),
+        "8 numbers": (float(env.user_action_dim + 1),),  # the paper's action: f_k as well
         # E15
         "168.49 J": (exact(0) * cfg.slot_s,),
         "355.02 J": (exact(30) * cfg.slot_s,),
@@ -324,6 +392,17 @@ def computed_numbers() -> dict[str, tuple[float, ...]]:
         "173 Mbit": (best_mbit_per_joule,),
         "0.37": (ActorConfig().initial_std,),
         "0.134": (HAPPOConfig().actor_config().initial_std,),
+        # the active bound of Theorem 1 under the heuristic's fixed partition
+        "0.45": (active["xi"][0],),
+        "0.275": (active["xi"][1],),
+        "25600 user-slots": (float(active["user_slots"]),),
+        "40.4%": (100.0 * active["share"][0],),
+        "32.3%": (100.0 * active["share"][1],),
+        "19.5%": (100.0 * active["share"][2],),
+        "7.9%": (100.0 * active["share"][-1],),
+        "6.4%": (100.0 * active["over_budget"], 100.0 * active["violation_rate_user_energy"]),
+        # each UAV its own band
+        "2.84 Mbit/s": (split_band * mbit,),
     }
 
 
@@ -370,6 +449,14 @@ def test_gae_example_against_a_hand_computation():
     paper = gae_numpy(GAE_REWARDS, GAE_VALUES, GAE_NEXT_VALUES, GAE_GAMMA, GAE_LAMBDA, paper_sign=True)
     # by hand: 2 V_2 = 2; 3.8 + 0.855 * 2 = 5.51; 5.42 + 0.855 * 5.51 = 10.13105
     np.testing.assert_allclose(paper, [10.13105, 5.51, 2.0], atol=1e-12)
+
+
+def test_theorem1_shares_setting_as_the_page_says():
+    shares = theorem1_active_bounds()
+    assert shares["scheduled"] == 1.0, "the page says every user-slot of the heuristic is scheduled"
+    assert math.isclose(sum(shares["share"].values()), 1.0)
+    assert shares["over_budget"] == shares["violation_rate_user_energy"]  # over budget even at f = 0
+    assert "its 64 held-out evaluation" in decisions_text() and "`mcs.evaluate.EVAL_SEED`" in decisions_text()
 
 
 def test_reference_user_bounds_bind_as_the_page_says():
