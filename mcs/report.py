@@ -2,8 +2,8 @@
 
 Every table is a :class:`Table`: the book renders its HTML, and its text form (at most ``width``
 characters a line, wide tables wrapped or split into column blocks) carries the same numbers, so
-nbval checks them in both forms. The statistics come from :mod:`mcs.plotting` (``mean_ci95``,
-``claim``, ``select_records``, ...); this module only selects, counts and formats
+nbval checks them in both forms. The statistics come from :mod:`mcs.stats` (``mean_ci95``) and
+:mod:`mcs.plotting` (``claim``, ``select_records``, ...); this module only selects, counts and formats
 (book: Modelling decisions, 'Figures and intervals').
 """
 
@@ -167,7 +167,7 @@ def interval(mean: float, half: float, digits: int = 1) -> str:
 
 def mean_interval(values, digits: int = 1) -> str:
     """Mean and 95% t-interval of ``values``, ``"27.3 ± 0.5"``, or ``"not yet measured"`` for no values
-    (chapter 9, "Statistics over seeds", eq. eq-ch9-ci; ``mcs.plotting.mean_ci95``)."""
+    (chapter 9, "Statistics over seeds", eq. eq-ch9-ci; ``mcs.stats.mean_ci95``)."""
     values = np.asarray(values, dtype=float)
     if values.size == 0:
         return NOT_MEASURED
