@@ -28,6 +28,10 @@ JB_FLAGS := -W -n --keep-going
 # The same hash seed as scripts/execute_notebooks.py gives its kernels, so nbval reruns match.
 export PYTHONHASHSEED := 0
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
+# The pytest steps run on every core (pytest-xdist); --dist loadfile keeps each file, so each notebook,
+# on one worker, which nbval needs (its cells run in order in one kernel).
+PYTEST_WORKERS ?= auto
+XDIST_FLAGS := -n $(PYTEST_WORKERS) --dist loadfile
 NBVAL_FLAGS := --nbval --nbval-current-env --nbval-cell-timeout=1800 \
 	--nbval-sanitize-with notebooks/nbval_sanitize.cfg -p no:cacheprovider
 
@@ -84,14 +88,14 @@ lint: $(INSTALLED)
 
 # Unit tests: everything in tests/. tests/test_book.py skips itself here (MCS_BOOK_HTML is unset).
 unit: $(INSTALLED)
-	$(BIN)/pytest tests
+	$(BIN)/pytest $(XDIST_FLAGS) tests
 
 nbval: $(INSTALLED)
-	$(BIN)/pytest $(NBVAL_FLAGS) notebooks
+	$(BIN)/pytest $(XDIST_FLAGS) $(NBVAL_FLAGS) notebooks
 
 # The browser check of the built HTML; it needs `make book` first (make test runs them in order).
 book-check: $(INSTALLED) browser
-	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest tests/test_book.py -p no:cacheprovider
+	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest -n $(PYTEST_WORKERS) tests/test_book.py -p no:cacheprovider
 
 # JupyterLab on notebooks/, for the explorers live (in class): the kernel is .venv's python3 (environment
 # kernels before the user's). LAB_IP/LAB_PORT say where it listens (LAB_IP=0.0.0.0: other machines too);
