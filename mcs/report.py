@@ -10,6 +10,7 @@ nbval checks them in both forms. The statistics come from :mod:`mcs.stats` (``me
 from __future__ import annotations
 
 import html
+import inspect
 import textwrap
 from dataclasses import dataclass
 
@@ -30,6 +31,9 @@ from mcs.plotting import (
     violation_table,
 )
 from mcs.stats import mean_ci95
+
+# The widest printed line that fits the book's page in its monospace font.
+TEXT_WIDTH = 80
 
 PM = "\u00b1"  # the plus-minus sign of every interval in a table
 REPRODUCED, NOT_REPRODUCED, REFUTED = "reproduced", "not reproduced", "refuted"
@@ -438,7 +442,19 @@ def benchmark_spread(bench: dict) -> str:
             f"{100 * (means.max() - means.min()) / means.mean():.2f}% of their mean), "
             f"{min(ratios):.3f}x to {max(ratios):.3f}x the heuristic; order of the means: {' > '.join(order)}; "
             f"95% half-widths over the seeds (Mbit): {halves}")
-    return textwrap.fill(text, 88, subsequent_indent="  ", break_on_hyphens=False)
+    return textwrap.fill(text, TEXT_WIDTH, subsequent_indent="  ", break_on_hyphens=False)
+
+
+def docstring(obj, width: int | None = None) -> str:
+    """``obj``'s docstring with each paragraph refilled to ``width`` characters (default
+    :data:`TEXT_WIDTH`), so that a chapter can print it inside the page (chapter 9, "The reward curves")."""
+    width = TEXT_WIDTH if width is None else width
+    if isinstance(width, bool) or not isinstance(width, int) or width < 20:
+        raise ValueError(f"width must be an integer of at least 20, got {width!r}")
+    if not obj.__doc__:
+        raise ValueError(f"obj: {obj!r} has no docstring")
+    paragraphs = inspect.cleandoc(obj.__doc__).split("\n\n")
+    return "\n\n".join(textwrap.fill(" ".join(p.split()), width, break_on_hyphens=False) for p in paragraphs)
 
 
 def benchmark_claims(bench: dict, pairs: tuple[tuple[str, str], ...]) -> list[dict]:

@@ -373,3 +373,21 @@ def test_plot_sweep_draws_one_errorbar_per_method_at_every_planned_tick():
     np.testing.assert_allclose(ax.get_xticks(), [2.0, 4.0])
     with pytest.raises(ValueError, match="values"):
         plotting.plot_sweep(ax, [], "num_uavs", ())
+
+
+def test_docstring_is_refilled_to_the_page_width():
+    class Documented:
+        """First paragraph, a long one: every word of it must survive the refill, and no line of the
+        result may be wider than the width asked for, however long the source lines were.
+
+        Second paragraph."""
+
+    text = report.docstring(Documented, width=40)
+    paragraphs = text.split("\n\n")
+    assert len(paragraphs) == 2 and paragraphs[1] == "Second paragraph."
+    assert max(len(line) for line in text.splitlines()) <= 40
+    assert paragraphs[0].split() == Documented.__doc__.split("\n\n")[0].split()
+    with pytest.raises(ValueError, match="width"):
+        report.docstring(Documented, width=5)
+    with pytest.raises(ValueError, match="no docstring"):
+        report.docstring(type("Bare", (), {}))
