@@ -80,14 +80,13 @@ from __future__ import annotations
 
 import math
 import time
-from numbers import Integral
 
 import numpy as np
 
 from mcs.channel import rician_power_gain
 from mcs.config import ScenarioConfig
 from mcs.energy import flight_power
-from mcs.evaluate import EVAL_SEED, MAX_BATCH_ENVS
+from mcs.evaluate import EVAL_SEED, MAX_BATCH_ENVS, check_int, resolve_cfg
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
 
 _LN2 = math.log(2.0)
@@ -95,21 +94,6 @@ SAFETY = 1e-9  # relative margin added to every bound against floating-point rou
 # coarse grid of the multipliers (lambda in bit/Hz, nu in s) that starts the pattern search
 LAMBDA_GRID = (0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6)
 NU_GRID = (0.0, 0.03, 0.06, 0.12, 0.25, 0.5, 1.0)
-
-
-# ---------------------------------------------------------------------- argument checks
-def _check_cfg(cfg) -> ScenarioConfig:
-    if cfg is None:
-        return ScenarioConfig()
-    if not isinstance(cfg, ScenarioConfig):
-        raise ValueError(f"cfg must be a ScenarioConfig or None, got {type(cfg).__name__}")
-    return cfg
-
-
-def _check_int(name: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 # ---------------------------------------------------------------------- the random stream
@@ -124,9 +108,9 @@ def episode_streams(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED, nu
         ``fading (E, N, K)`` (|g_hat|^2 of each user), ``sensing_rate_bps``, ``user_cycles_per_bit``,
         ``user_energy_budget_j (E, K)``, ``uav_cycles_per_bit``, ``uav_energy_budget_j (E, U)``.
     """
-    cfg = _check_cfg(cfg)
-    seed = _check_int("seed", seed, 0)
-    num_envs = _check_int("num_envs", num_envs, 1)
+    cfg = resolve_cfg(cfg)
+    seed = check_int("seed", seed, 0)
+    num_envs = check_int("num_envs", num_envs, 1)
     env = VectorUAVMCS(cfg, num_envs=num_envs, seed=seed)
     env.reset(seed=seed)
     E, K, U, N = num_envs, cfg.num_users, cfg.num_uavs, cfg.num_slots
@@ -158,7 +142,7 @@ def uav_energy_can_bind(cfg: ScenarioConfig | None = None) -> bool:
     False when the least flight power over all speeds times delta plus the most computing energy,
     kappa (f_u^max)^3 delta, fits the lowest budget the scenario draws.
     """
-    cfg = _check_cfg(cfg)
+    cfg = resolve_cfg(cfg)
     speeds = np.linspace(0.0, cfg.max_speed_mps, 20001)
     power = flight_power(np.stack([speeds, np.zeros_like(speeds), np.zeros_like(speeds)], axis=-1), cfg)
     # a grid minimum can overshoot the true minimum by at most max|P'| * spacing
@@ -400,7 +384,7 @@ def slot_bounds(cfg, sensing_rate, user_cycles, user_budget, uav_cycles, fading,
         dict with ``"dual"`` and ``"uncoupled"`` (arrays of the leading shape, Mbit), and the
         multipliers ``"lambda_bit_per_hz"``, ``"nu_s"``.
     """
-    cfg = _check_cfg(cfg)
+    cfg = resolve_cfg(cfg)
     fading = np.asarray(fading, dtype=np.float64)
     if fading.ndim < 1 or fading.shape[-1] != cfg.num_users:
         raise ValueError(f"fading must have shape (..., K) with K = {cfg.num_users}, got {fading.shape}")
@@ -435,7 +419,7 @@ def episode_upper_bound(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED
     Returns ``(num_envs,)`` per-episode bounds, or ``(num_envs, N)`` per slot with ``per_slot``;
     ``coupled=False`` returns the uncoupled bound instead. ``settings`` go to :func:`slot_bounds`.
     """
-    cfg = _check_cfg(cfg)
+    cfg = resolve_cfg(cfg)
     stream = episode_streams(cfg, seed, num_envs)
     N = cfg.num_slots
     bounds = slot_bounds(
@@ -463,12 +447,12 @@ def upper_bounds(cfg: ScenarioConfig | None = None, episodes: int = 32, seed: in
         dict: ``bound_mbit_episodes`` and ``uncoupled_mbit_episodes`` (lists), ``bound_mbit_mean``,
         ``uncoupled_mbit_mean``, ``episodes``, ``seconds`` (wall time), ``uav_energy_can_bind``.
     """
-    cfg = _check_cfg(cfg)
-    episodes = _check_int("episodes", episodes, 1)
-    seed = _check_int("seed", seed, 0)
+    cfg = resolve_cfg(cfg)
+    episodes = check_int("episodes", episodes, 1)
+    seed = check_int("seed", seed, 0)
     if num_envs is None:
         num_envs = min(episodes, MAX_BATCH_ENVS)
-    num_envs = _check_int("num_envs", num_envs, 1)
+    num_envs = check_int("num_envs", num_envs, 1)
     started = time.perf_counter()
     dual, free = [], []
     N = cfg.num_slots

@@ -53,6 +53,8 @@ from jupyter_client.kernelspec import KernelSpecManager
 from jupyter_client.manager import KernelManager
 from nbclient import NotebookClient
 
+from mcs.experiments import cpu_model
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -300,17 +302,8 @@ def notebook_title(nb: nbformat.NotebookNode) -> str:
 
 
 def machine() -> dict:
-    """The CPU model (from /proc/cpuinfo where there is one), the number of cores and the system."""
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    cpu = " ".join((cpu or platform.processor() or platform.machine() or "unknown CPU").split())
-    return {"cpu": cpu, "cores": os.cpu_count(), "system": f"{platform.system()} {platform.machine()}"}
+    """The CPU model, the number of cores and the system."""
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "system": f"{platform.system()} {platform.machine()}"}
 
 
 def installed_versions() -> dict:
