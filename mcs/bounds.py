@@ -86,7 +86,7 @@ import numpy as np
 from mcs.channel import rician_power_gain
 from mcs.config import ScenarioConfig
 from mcs.energy import flight_power
-from mcs.evaluate import EVAL_SEED, MAX_BATCH_ENVS, check_int, resolve_cfg
+from mcs.evaluate import EVAL_SEED, check_int, evaluation_batches, resolve_cfg
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
 
 _LN2 = math.log(2.0)
@@ -448,17 +448,13 @@ def upper_bounds(cfg: ScenarioConfig | None = None, episodes: int = 32, seed: in
         ``uncoupled_mbit_mean``, ``episodes``, ``seconds`` (wall time), ``uav_energy_can_bind``.
     """
     cfg = resolve_cfg(cfg)
-    episodes = check_int("episodes", episodes, 1)
-    seed = check_int("seed", seed, 0)
-    if num_envs is None:
-        num_envs = min(episodes, MAX_BATCH_ENVS)
-    num_envs = check_int("num_envs", num_envs, 1)
+    batches = evaluation_batches(episodes, seed, num_envs)
+    episodes = sum(size for _, size in batches)
     started = time.perf_counter()
     dual, free = [], []
     N = cfg.num_slots
-    for batch, start in enumerate(range(0, episodes, num_envs)):
-        size = min(num_envs, episodes - start)
-        stream = episode_streams(cfg, seed + batch, size)
+    for batch_seed, size in batches:
+        stream = episode_streams(cfg, batch_seed, size)
         bounds = slot_bounds(
             cfg,
             stream["sensing_rate_bps"][:, None, :],

@@ -47,6 +47,18 @@ def check_int(name: str, value, minimum: int) -> int:
     return int(value)
 
 
+def evaluation_batches(episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None) -> list[tuple[int, int]]:
+    """The evaluation's episodes as ``(seed, size)`` batches: batch ``b`` is ``size`` lockstep
+    environments seeded ``seed + b`` (``num_envs`` each, default ``min(episodes, MAX_BATCH_ENVS)``,
+    the last one smaller). :func:`evaluate` and :func:`mcs.bounds.upper_bounds` both use it, so a
+    bound and an evaluation see the same episodes in the same order."""
+    episodes = check_int("episodes", episodes, 1)
+    seed = check_int("seed", seed, 0)
+    num_envs = check_int("num_envs", min(episodes, MAX_BATCH_ENVS) if num_envs is None else num_envs, 1)
+    return [(seed + batch, min(num_envs, episodes - start))
+            for batch, start in enumerate(range(0, episodes, num_envs))]
+
+
 def resolve_cfg(cfg) -> ScenarioConfig:
     """``cfg``, or the paper's ``ScenarioConfig()`` for ``None``; ValueError for anything else."""
     if cfg is None:
@@ -104,21 +116,17 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
         ValueError: bad ``episodes``, ``seed``, ``num_envs``, ``cfg`` or a policy without ``act``.
     """
     cfg = resolve_cfg(cfg)
-    episodes = check_int("episodes", episodes, 1)
-    seed = check_int("seed", seed, 0)
-    if num_envs is None:
-        num_envs = min(episodes, MAX_BATCH_ENVS)
-    num_envs = check_int("num_envs", num_envs, 1)
+    batches = evaluation_batches(episodes, seed, num_envs)
+    episodes = sum(size for _, size in batches)
     if not callable(getattr(policy, "act", None)):
         raise ValueError(f"policy must have an act(user_obs, uav_obs, deterministic) method, got {policy!r}")
 
     K, U, N = cfg.num_users, cfg.num_uavs, cfg.num_slots
     processed, objective, user_return, uav_return, violating = [], [], [], [], 0
     constraint_counts = dict.fromkeys(USER_CONSTRAINTS + UAV_CONSTRAINTS, 0)
-    for batch, start in enumerate(range(0, episodes, num_envs)):
-        size = min(num_envs, episodes - start)
-        env = VectorUAVMCS(cfg, num_envs=size, seed=seed + batch)
-        user_obs, uav_obs = env.reset(seed=seed + batch)
+    for batch_seed, size in batches:
+        env = VectorUAVMCS(cfg, num_envs=size, seed=batch_seed)
+        user_obs, uav_obs = env.reset(seed=batch_seed)
         if callable(getattr(policy, "reset", None)):
             policy.reset(size)
         batch_processed = np.zeros(size)
