@@ -39,16 +39,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from chromium_browser import CHROMIUM, OFFLINE_ARGS, launched
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 BOOK_HTML = os.environ.get("MCS_BOOK_HTML")
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-    "--disable-sync", "--no-first-run",
-    # no network below the request routing either: a proxy nobody listens on, and no name resolves
-    "--proxy-server=127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND",
-]
 TRACEBACK_TEXT = "Traceback (most recent call last)"
 # outputs myst-nb renders for errors and stderr; docutils system messages (build problems shown inline)
 ERROR_SELECTORS = ("div.output.traceback", "div.output.stderr", "div.system-message", ".problematic")
@@ -217,13 +211,8 @@ def test_every_page_was_built():
 
 @pytest.fixture(scope="module")
 def browser():
-    from playwright import sync_api  # a dependency in requirements.txt: missing means failing, not skipping
-
-    assert CHROMIUM.exists(), f"{CHROMIUM} is missing: apt-get install -y chromium (.ci/run does this)"
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with launched(OFFLINE_ARGS) as browser:
         yield browser
-        browser.close()
 
 
 @contextmanager

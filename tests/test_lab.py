@@ -49,6 +49,7 @@ from typing import Callable
 
 import numpy as np
 import pytest
+from chromium_browser import CHROMIUM_ARGS, launched
 
 from mcs.channel import large_scale_gain, uplink_rate
 from mcs.computing import offloaded_bits, sensed_bits
@@ -58,11 +59,6 @@ from mcs.theorem1 import local_cpu_bounds
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHOTS = REPO_ROOT / "_build" / "screenshots" / "lab"
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-    "--disable-sync", "--no-first-run",
-]
 SERVER_START_S = 120  # a cold start on a busy 2-core machine
 RUN_ALL_S = 300  # Run All of one chapter, both chapters running at once
 REDRAW_S = 60  # one explorer redraw after a slider move
@@ -290,13 +286,8 @@ def test_server_uses_the_venv_kernel(lab):
 
 @pytest.fixture(scope="module")
 def browser():
-    from playwright import sync_api  # a dependency in requirements.txt: missing means failing, not skipping
-
-    assert CHROMIUM.exists(), f"{CHROMIUM} is missing: apt-get install -y chromium (make browser does this)"
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with launched(CHROMIUM_ARGS) as browser:
         yield browser
-        browser.close()
 
 
 ALL_CELLS_RAN = """() => {
