@@ -412,6 +412,20 @@ def slot_bounds(cfg, sensing_rate, user_cycles, user_budget, uav_cycles, fading,
     return out
 
 
+def _stream_slot_bounds(cfg: ScenarioConfig, seed: int, num_envs: int, **settings) -> dict:
+    """:func:`slot_bounds` for every slot of the ``num_envs`` episodes that ``seed`` fixes."""
+    stream = episode_streams(cfg, seed, num_envs)
+    return slot_bounds(
+        cfg,
+        stream["sensing_rate_bps"][:, None, :],
+        stream["user_cycles_per_bit"][:, None, :],
+        stream["user_energy_budget_j"][:, None, :],
+        np.broadcast_to(stream["uav_cycles_per_bit"][:, None, :], (num_envs, cfg.num_slots, cfg.num_uavs)),
+        stream["fading"],
+        **settings,
+    )
+
+
 def episode_upper_bound(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED, num_envs: int = 1,
                         per_slot: bool = False, coupled: bool = True, **settings) -> np.ndarray:
     """The dual bound (Mbit) on the episodes of ``VectorUAVMCS(cfg, num_envs, seed)``, reset with ``seed``.
@@ -419,19 +433,7 @@ def episode_upper_bound(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED
     Returns ``(num_envs,)`` per-episode bounds, or ``(num_envs, N)`` per slot with ``per_slot``;
     ``coupled=False`` returns the uncoupled bound instead. ``settings`` go to :func:`slot_bounds`.
     """
-    cfg = resolve_cfg(cfg)
-    stream = episode_streams(cfg, seed, num_envs)
-    N = cfg.num_slots
-    bounds = slot_bounds(
-        cfg,
-        stream["sensing_rate_bps"][:, None, :],
-        stream["user_cycles_per_bit"][:, None, :],
-        stream["user_energy_budget_j"][:, None, :],
-        np.broadcast_to(stream["uav_cycles_per_bit"][:, None, :], (num_envs, N, cfg.num_uavs)),
-        stream["fading"],
-        coupled=coupled,
-        **settings,
-    )
+    bounds = _stream_slot_bounds(resolve_cfg(cfg), seed, num_envs, coupled=coupled, **settings)
     values = bounds["dual" if coupled else "uncoupled"]
     return values if per_slot else values.sum(axis=1)
 
@@ -452,18 +454,8 @@ def upper_bounds(cfg: ScenarioConfig | None = None, episodes: int = 32, seed: in
     episodes = sum(size for _, size in batches)
     started = time.perf_counter()
     dual, free = [], []
-    N = cfg.num_slots
     for batch_seed, size in batches:
-        stream = episode_streams(cfg, batch_seed, size)
-        bounds = slot_bounds(
-            cfg,
-            stream["sensing_rate_bps"][:, None, :],
-            stream["user_cycles_per_bit"][:, None, :],
-            stream["user_energy_budget_j"][:, None, :],
-            np.broadcast_to(stream["uav_cycles_per_bit"][:, None, :], (size, N, cfg.num_uavs)),
-            stream["fading"],
-            **settings,
-        )
+        bounds = _stream_slot_bounds(cfg, batch_seed, size, **settings)
         dual.append(bounds["dual"].sum(axis=1))
         free.append(bounds["uncoupled"].sum(axis=1))
     dual, free = np.concatenate(dual), np.concatenate(free)

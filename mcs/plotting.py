@@ -61,15 +61,20 @@ def curve_stats(records: list[dict], key: str, window: int = 200) -> dict[str, t
     return out
 
 
+def _draw_bands(ax, data: dict[str, tuple]) -> None:
+    """Each method's mean curve and its 95% band, from :func:`curve_stats`."""
+    for method, (episodes, mean, half, n) in data.items():
+        color = METHOD_STYLES[method]["color"]
+        ax.plot(episodes, mean, color=color, label=f"{METHOD_LABELS[method]} (n={n})")
+        ax.fill_between(episodes, mean - half, mean + half, color=color, alpha=0.2)
+
+
 def plot_reward_curves(ax, records: list[dict], key: str, window: int = 200) -> dict[str, tuple]:
     """Fig. 3 (``key='user_reward'``) or Fig. 4 (``key='uav_reward'``): mean and 95% band over seeds."""
     data = curve_stats(records, key, window)
     if not data:
         raise ValueError(f"no learned-method records with a {key!r} curve at the default scenario")
-    for method, (episodes, mean, half, n) in data.items():
-        style = METHOD_STYLES[method]
-        ax.plot(episodes, mean, color=style["color"], label=f"{METHOD_LABELS[method]} (n={n})")
-        ax.fill_between(episodes, mean - half, mean + half, color=style["color"], alpha=0.2)
+    _draw_bands(ax, data)
     ax.set_xlabel("training episode")
     agent = "user" if key == "user_reward" else "UAV"
     ax.set_ylabel(f"mean {agent}-agent episode reward\n(moving average over {window} episodes)")
@@ -284,10 +289,7 @@ def plot_processed_curves(ax, records: list[dict], window: int = 200, tail: floa
     if not data:
         draw_not_measured(ax, "no committed curve run yet")
         return data
-    for method, (episodes, mean, half, n) in data.items():
-        color = METHOD_STYLES[method]["color"]
-        ax.plot(episodes, mean, color=color, label=f"{METHOD_LABELS[method]} (n={n})")
-        ax.fill_between(episodes, mean - half, mean + half, color=color, alpha=0.2)
+    _draw_bands(ax, data)
     length = max(v[0][-1] for v in data.values())
     ax.axvspan((1 - tail) * length, length, color="0.9", zorder=0, label="tail of the convergence check")
     ax.set_xlabel("training episode")

@@ -267,10 +267,10 @@ def final_mean(record: dict, key: str, fraction: float = 0.1) -> float:
 def run_convergence(record: dict) -> float | None:
     """The convergence change (eq. eq-ch9-conv) of a run's processed-data curve, or ``None`` when the
     run is too short for its windows (chapter 9, "A small training run, live")."""
-    curve = np.asarray(record["curves"]["processed_mbit"])
-    if int(round((1 - CONVERGENCE_TAIL) * curve.size)) < CONVERGENCE_WINDOW:
+    try:
+        return convergence_change(record["curves"]["processed_mbit"])
+    except ValueError:  # the curve is shorter than the check's windows
         return None
-    return convergence_change(curve)
 
 
 def by_label(groups: dict[str, list]) -> dict[str, list]:
