@@ -26,6 +26,7 @@ import numpy as np
 
 from mcs.atomic import write_json_atomic, write_text_atomic
 from mcs.config import ScenarioConfig
+from mcs.machine import cpu_model
 from mcs.train import PAPER_EPISODES
 
 LEARNED_METHODS = ("ckan-happo", "cnn-happo", "mlp-happo")
@@ -183,17 +184,6 @@ def git_commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return commit + ("-dirty" if dirty else "")
-
-
-def cpu_model() -> str:
-    """The CPU's model name (from /proc/cpuinfo where there is one, else what ``platform`` knows)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return " ".join(line.split(":", 1)[1].split())
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown CPU"
 
 
 def machine_info() -> dict:

@@ -53,21 +53,20 @@ from jupyter_client.kernelspec import KernelSpecManager
 from jupyter_client.manager import KernelManager
 from nbclient import NotebookClient
 
-from mcs.experiments import cpu_model
-
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
-def _load_atomic():
-    """``mcs/atomic.py`` by its path: importing the ``mcs`` package would import torch (seconds)."""
-    spec = importlib.util.spec_from_file_location("_mcs_atomic", REPO_ROOT / "mcs" / "atomic.py")
+def _load_mcs_module(name: str):
+    """``mcs/<name>.py`` by its path: importing the ``mcs`` package would import torch (seconds)."""
+    spec = importlib.util.spec_from_file_location(f"_mcs_{name}", REPO_ROOT / "mcs" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-_atomic = _load_atomic()
+_atomic = _load_mcs_module("atomic")
 write_json_atomic, write_text_atomic = _atomic.write_json_atomic, _atomic.write_text_atomic
+cpu_model = _load_mcs_module("machine").cpu_model
 
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
 TOC = REPO_ROOT / "_toc.yml"
