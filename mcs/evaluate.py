@@ -9,9 +9,10 @@ and, optionally, ``reset(num_envs)``, which :func:`evaluate` calls before the fi
 batch of episodes (a stateful policy, such as the heuristic's velocity memory or the SB3 baseline's
 slot counter, clears its memory there).
 
-Seeds. Training uses environment seeds below ``EVAL_SEED`` (= 10_000) and evaluation uses seeds from
-``EVAL_SEED`` up by default, so that the default evaluation is on held-out episodes; which seeds are
-held out is the caller's choice. :func:`evaluate` runs its episodes in batches of ``num_envs``
+Seeds (:mod:`mcs.seeds`). Training uses stream seeds below 10 000; the default evaluation seed
+``EVAL_SEED`` is the first validation stream (10 000), so an evaluation with the defaults is on
+held-out episodes that are not the test episodes of the book's result files (from
+``mcs.seeds.TEST_SEED`` = 20 000). :func:`evaluate` runs its episodes in batches of ``num_envs``
 lockstep environments; batch ``b`` is ``VectorUAVMCS(cfg, num_envs, seed=seed + b)``, so the
 episodes depend only on ``(seed, num_envs)`` and the same call gives the same numbers.
 
@@ -29,9 +30,10 @@ import numpy as np
 from scipy import stats
 
 from mcs.config import ScenarioConfig
+from mcs.seeds import VALIDATION_SEED
 from mcs.vector_env import VectorUAVMCS
 
-EVAL_SEED = 10_000  # first evaluation seed; training uses seeds below it
+EVAL_SEED = VALIDATION_SEED  # the default evaluation: validation episodes, held out from training
 MAX_BATCH_ENVS = 64  # default cap on the environments of one evaluation batch
 
 # Constraints counted per agent: user constraints over K user-slots, UAV constraints over U UAV-slots.
@@ -90,8 +92,8 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
         policy: an object with ``act`` (and optionally ``reset(num_envs)``), see the module docstring.
         cfg: the scenario; ``None`` is the paper's (``ScenarioConfig()``).
         episodes: number of episodes, >= 1.
-        seed: seed of the first batch; batch ``b`` uses ``seed + b`` (default ``EVAL_SEED``, held out
-            from training, which uses seeds below it).
+        seed: seed of the first batch; batch ``b`` uses ``seed + b`` (default ``EVAL_SEED``, the first
+            validation stream, held out from training).
         num_envs: lockstep environments per batch; default ``min(episodes, 64)``. The last batch holds
             the remaining episodes.
 
@@ -110,7 +112,8 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
           ``uav_energy``, ``area`` and ``separation``;
         - ``user_reward_mean`` / ``uav_reward_mean``: the episode return (sum over slots) of one agent,
           averaged over the agents of that type and the episodes;
-        - ``episodes``; ``processed_mbit_episodes`` (one value per episode, in seed order).
+        - ``episodes``; ``processed_mbit_episodes`` and ``objective_mbit_episodes`` (one value per
+          episode, in seed order).
 
     Raises:
         ValueError: bad ``episodes``, ``seed``, ``num_envs``, ``cfg`` or a policy without ``act``.
@@ -167,6 +170,7 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
     result["uav_reward_mean"] = float(np.concatenate(uav_return).mean())
     result["episodes"] = episodes
     result["processed_mbit_episodes"] = processed.tolist()
+    result["objective_mbit_episodes"] = np.concatenate(objective).tolist()
     return result
 
 
@@ -233,4 +237,26 @@ class ConstantPolicy:
         except ValueError as exc:
             raise ValueError(f"uav_action of shape {self.uav_action.shape} does not broadcast to "
                              f"{(E, U, 3 + 2 * K)}") from exc
+        return user_actions, uav_actions
+
+
+class MixedPolicy:
+    """The users' actions of one policy and the UAVs' actions of another, e.g. learned users with the
+    heuristic's UAVs: a combination at evaluation, without training. Both policies see every slot's
+    observations (so a stateful one keeps its memory), and ``reset`` resets both."""
+
+    def __init__(self, users, uavs):
+        for name, policy in (("users", users), ("uavs", uavs)):
+            if not callable(getattr(policy, "act", None)):
+                raise ValueError(f"{name} must be a policy with an act method, got {policy!r}")
+        self.users, self.uavs = users, uavs
+
+    def reset(self, num_envs: int | None = None) -> None:
+        for policy in (self.users, self.uavs):
+            if callable(getattr(policy, "reset", None)):
+                policy.reset(num_envs)
+
+    def act(self, user_obs, uav_obs, deterministic: bool = True):
+        user_actions, _ = self.users.act(user_obs, uav_obs, deterministic)
+        _, uav_actions = self.uavs.act(user_obs, uav_obs, deterministic)
         return user_actions, uav_actions

@@ -1,13 +1,17 @@
 """The paper's experiments as independent, resumable jobs (book: Modelling decisions, 'Figures and intervals').
 
-A *job* is one (method, scenario, seed, budget): configuration and seed in, one JSON result file out.
-Figures expand into jobs; jobs shared by several figures (the default scenario appears in Fig. 3-6)
-run once. Result files are written atomically (temporary file + ``os.replace``), so a run killed at
-any point (even ``kill -9``) leaves only complete files, and a rerun skips every job whose file exists.
+A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out,
+with the trained policy and the training curves beside it (:mod:`mcs.records`). Figures expand into
+jobs; jobs shared by several figures (the default scenario appears in Fig. 3-6) run once. Every file
+is written atomically (temporary file + ``os.replace``) and the record last, so a run killed at any
+point (even ``kill -9``) leaves only complete jobs, and a rerun skips every job whose record exists.
 
-Each result file has the top-level keys ``commit``, ``config``, ``seed``, ``budget``, ``method``,
-``wall_s``, ``machine``, ``curves`` and ``evaluation`` (plus ``job`` and ``scenario``, the overrides
-that define the job).
+Each job trains on stream ``seed`` (a training seed), and its policy is scored on the budget's
+validation episodes and on its test episodes, the same for every method and seed at a point
+(:mod:`mcs.seeds`). A record has the keys ``job``, ``commit``, ``config``, ``scenario``, ``trainer``,
+``trainer_config``, ``seed``, ``seeds`` (``training``, ``validation``, ``test``), ``budget``,
+``budget_spec``, ``method``, ``wall_s``, ``machine``, ``policy``, ``validation`` and ``evaluation``
+(the test episodes), and ``curves_file`` for a method that trains.
 """
 
 from __future__ import annotations
@@ -24,9 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
+from mcs import records
 from mcs.atomic import write_json_atomic, write_text_atomic
 from mcs.config import ScenarioConfig
 from mcs.machine import cpu_model
+from mcs.records import load_record_policy, read_record, record_path, write_record
+from mcs.seeds import TEST_SEED, VALIDATION_SEED, batch_seeds, check_seeds
 from mcs.train import PAPER_EPISODES
 
 LEARNED_METHODS = ("ckan-happo", "cnn-happo", "mlp-happo")
@@ -34,6 +41,13 @@ BASELINE_METHODS = ("random", "heuristic", "sb3-ppo")
 METHODS = LEARNED_METHODS + BASELINE_METHODS
 # The KAN head against a parameter-matched MLP head: a control run, not a figure method.
 CONTROL_METHODS = ("cnnmatched-happo",)
+# Mixed at evaluation, no training: (users' policy, UAVs' policy), each the stored policy of that
+# method's job with the same seed at the same point.
+MIXED_METHODS = {
+    "ckan-users+heuristic-uavs": ("ckan-happo", "heuristic"),
+    "heuristic-users+ckan-uavs": ("heuristic", "ckan-happo"),
+}
+ALL_METHODS = METHODS + CONTROL_METHODS + tuple(MIXED_METHODS)
 # In the order `reproduce` runs them: the curves and chapter 9's studies first, then the sweeps.
 FIGURES = ("3", "4", "ablations", "5", "6")
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
@@ -42,6 +56,10 @@ ABLATIONS = {
     "shared-critic": {"critic": "shared"},
     "lr-x0.3": {"actor_lr_users": 3e-4, "actor_lr_uavs": 3e-5},
     "lr-x3": {"actor_lr_users": 3e-3, "actor_lr_uavs": 3e-4},
+    # HAPPO's premise: no sequential correction (M = 1, simultaneous updates) ...
+    "no-sequential-correction": {"sequential_correction": False},
+    # ... and every user its own network and its own block (the paper's "each agent its own actor").
+    "separate-user-actors": {"share_actor_types": ()},
 }
 
 # Fig. 5: the number of UAVs at K = 20; Fig. 6: the UAV CPU frequency at K = 20, U = 5 (the paper's text
@@ -49,6 +67,7 @@ ABLATIONS = {
 FIG5_NUM_UAVS = (1, 2, 3, 4, 5, 6)
 FIG6_UAV_CPU_HZ = (2e9, 4e9, 6e9, 8e9, 10e9)
 DEFAULT_RESULTS_DIR = Path(__file__).resolve().parent.parent / "book" / "results"
+RUNS_DIR = DEFAULT_RESULTS_DIR / "runs"  # the records of `python -m mcs reproduce`, with their policies
 
 
 @dataclass(frozen=True)
@@ -58,10 +77,10 @@ class Budget:
     name: str
     episodes: int  # training episodes of every learned method (SB3 PPO gets the same env-steps)
     num_envs: int  # parallel environments during training
-    eval_episodes: int  # mean-action evaluation episodes on held-out seeds
+    eval_episodes: int  # mean-action evaluation episodes, on the validation and on the test streams
     curve_seeds: int  # seeds of Fig. 3 and Fig. 4
     point_seeds: int  # seeds of every point of Fig. 5 and Fig. 6
-    heuristic_episodes: int  # training episodes per grid point of the heuristic's time-partition search
+    heuristic_episodes: int  # validation episodes per grid point of the heuristic's time-partition search
     fig5_num_uavs: tuple[int, ...] = FIG5_NUM_UAVS  # the x values of Fig. 5
     fig6_uav_cpu_hz: tuple[float, ...] = FIG6_UAV_CPU_HZ  # the x values of Fig. 6
 
@@ -69,7 +88,7 @@ class Budget:
 BUDGETS = {
     # The budget the figures use: long enough for the processed-Mbit curve to flatten (see
     # `python -m mcs.bench train --report`).
-    "paper": Budget("paper", episodes=PAPER_EPISODES, num_envs=32, eval_episodes=64, curve_seeds=5, point_seeds=3,
+    "paper": Budget("paper", episodes=PAPER_EPISODES, num_envs=32, eval_episodes=64, curve_seeds=5, point_seeds=5,
                     heuristic_episodes=64),
     # Everything shrunk so the whole pipeline runs in a test.
     "smoke": Budget("smoke", episodes=16, num_envs=8, eval_episodes=4, curve_seeds=2, point_seeds=1,
@@ -88,14 +107,15 @@ class Job:
     trainer: tuple[tuple[str, object], ...] = ()  # HAPPOConfig overrides, sorted by name
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS + CONTROL_METHODS:
-            raise ValueError(f"Job.method must be one of {METHODS + CONTROL_METHODS}, got {self.method!r}")
+        if self.method not in ALL_METHODS:
+            raise ValueError(f"Job.method must be one of {ALL_METHODS}, got {self.method!r}")
         if self.trainer and self.method not in LEARNED_METHODS + CONTROL_METHODS:
             raise ValueError(f"Job.trainer overrides need a HAPPO method, got {self.method!r}")
         if self.budget not in BUDGETS:
             raise ValueError(f"Job.budget must be one of {tuple(BUDGETS)}, got {self.budget!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"Job.seed must be a non-negative integer, got {self.seed!r}")
+        check_seeds("training", [self.seed])
         self.config()  # validates the overrides
 
     def config(self) -> ScenarioConfig:
@@ -118,14 +138,20 @@ class Job:
 
 
 def _format_value(value) -> str:
+    if isinstance(value, tuple):
+        return "+".join(map(str, value)) or "none"
     if isinstance(value, float) and value >= 1e6:
         return f"{value / 1e9:g}GHz" if value >= 1e9 else f"{value:g}"
     return str(value)
 
 
 def make_job(method: str, seed: int, budget: str, trainer: dict | None = None, **scenario) -> Job:
-    return Job(method=method, scenario=tuple(sorted(scenario.items())), seed=seed, budget=budget,
-               trainer=tuple(sorted((trainer or {}).items())))
+    """A job; list values (as JSON gives them back) become tuples, so a record's fields remake its name."""
+    def frozen(items):
+        return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in items))
+
+    return Job(method=method, scenario=frozen(scenario.items()), seed=seed, budget=budget,
+               trainer=frozen((trainer or {}).items()))
 
 
 def figure_jobs(figure: str, budget: str, seeds: int | None = None,
@@ -137,11 +163,13 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
     if figure in ("3", "4"):  # reward curves of the three HAPPO variants at the default scenario
         n = seeds or spec.curve_seeds
         return [make_job(m, s, budget) for m in LEARNED_METHODS if m in methods for s in range(n)]
-    if figure == "ablations":  # chapter 9: CKAN-HAPPO variants and the matched-MLP-head control
+    if figure == "ablations":  # CKAN-HAPPO variants, the matched-MLP-head control and the mixed policies
         n = seeds or spec.point_seeds
         jobs = [make_job("ckan-happo", s, budget, trainer=overrides)
                 for overrides in ABLATIONS.values() for s in range(n)]
-        return jobs + [make_job(m, s, budget) for m in CONTROL_METHODS for s in range(n)]
+        jobs += [make_job(m, s, budget) for m in CONTROL_METHODS for s in range(n)]
+        sources = sorted({m for pair in MIXED_METHODS.values() for m in pair})  # what the mixed ones load
+        return jobs + [make_job(m, s, budget) for m in sources + list(MIXED_METHODS) for s in range(n)]
     n = seeds or spec.point_seeds
     if figure == "5":
         points = [{"num_uavs": u} for u in spec.fig5_num_uavs]
@@ -158,16 +186,16 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
 
 def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
              methods: tuple[str, ...] | None = None) -> list[Job]:
-    """The union of the figures' jobs, each once, in a stable order; only ``methods``' jobs if given."""
-    all_methods = METHODS + CONTROL_METHODS
-    if methods is not None and (not methods or any(m not in all_methods for m in methods)):
-        raise ValueError(f"methods must be a non-empty selection of {all_methods}, got {methods!r}")
+    """The union of the figures' jobs, each once, in a stable order (the default scenario's first, the
+    mixed policies, which load other jobs' policies, last); only ``methods``' jobs if given."""
+    if methods is not None and (not methods or any(m not in ALL_METHODS for m in methods)):
+        raise ValueError(f"methods must be a non-empty selection of {ALL_METHODS}, got {methods!r}")
     seen: dict[str, Job] = {}
     for figure in figures:
         for job in figure_jobs(figure, budget, seeds):
             if methods is None or job.method in methods:
                 seen.setdefault(job.name, job)
-    return list(seen.values())
+    return sorted(seen.values(), key=lambda job: (job.method in MIXED_METHODS, bool(job.scenario)))
 
 
 # --------------------------------------------------------------------------- provenance
@@ -204,41 +232,80 @@ def write_report(out: Path | str, data: dict, lines: list[str]) -> None:
 # --------------------------------------------------------------------------- running
 
 
-def run_job(job: Job, commit: str | None = None) -> dict:
-    """Train (if the method learns) and evaluate one job; returns the result record.
-
-    ``commit`` names the code that runs (default: the working tree's commit now); :func:`reproduce`
-    passes the commit of the tree its workers imported, which later commits do not change.
-    """
-    import torch
-
-    from mcs.evaluate import RandomPolicy, evaluate
+def _train(job: Job, cfg: ScenarioConfig, spec: Budget):
+    """The job's policy, its training curves and the trainer's configuration (None for a baseline)."""
+    from mcs.evaluate import RandomPolicy
     from mcs.heuristic import heuristic_policy
 
-    torch.set_num_threads(1)
-    cfg = job.config()
-    spec = BUDGETS[job.budget]
-    start = time.perf_counter()
-    curves: dict = {}
-    trainer_config = None
     if job.method in LEARNED_METHODS + CONTROL_METHODS:
         from mcs.train import train
 
         result = train(job.method, cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
                        **dict(job.trainer))
-        policy = result.policy
-        curves = {k: np.asarray(v).tolist() for k, v in result.curves.items()}
-        trainer_config = result.config.to_dict()
-    elif job.method == "sb3-ppo":
+        return result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict()
+    if job.method == "sb3-ppo":
         from mcs.sb3_baseline import train_sb3_ppo
 
-        policy = train_sb3_ppo(cfg, total_env_steps=spec.episodes * cfg.num_slots, seed=job.seed)
-    elif job.method == "heuristic":
-        policy = heuristic_policy(cfg, training_episodes=spec.heuristic_episodes)
+        return train_sb3_ppo(cfg, total_env_steps=spec.episodes * cfg.num_slots, seed=job.seed), {}, None
+    if job.method == "heuristic":  # the partition is searched on the validation episodes
+        return heuristic_policy(cfg, search_episodes=spec.heuristic_episodes, search_seed=VALIDATION_SEED), {}, None
+    return RandomPolicy(cfg, seed=job.seed), {}, None
+
+
+def mixed_sources(job: Job) -> dict[str, Job]:
+    """The jobs whose stored policies a mixed job combines: ``{"users": job, "uavs": job}``."""
+    users, uavs = MIXED_METHODS[job.method]
+    scenario = dict(job.scenario)
+    return {"users": make_job(users, job.seed, job.budget, **scenario),
+            "uavs": make_job(uavs, job.seed, job.budget, **scenario)}
+
+
+def _mixed(job: Job, out_dir: Path | None):
+    from mcs.evaluate import MixedPolicy
+
+    if out_dir is None:
+        raise ValueError(f"job {job.name} combines stored policies: give the results folder out_dir")
+    parts, entry = {}, {"kind": "mixed"}
+    for role, source in mixed_sources(job).items():
+        path = record_path(out_dir, source.name)
+        if not path.is_file():
+            raise ValueError(f"job {job.name} needs the result of job {source.name} in {out_dir}")
+        parts[role] = load_record_policy(read_record(path), out_dir)
+        entry[role] = source.name
+    return MixedPolicy(parts["users"], parts["uavs"]), entry
+
+
+def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = None) -> tuple[dict, dict, object]:
+    """Train (if the method learns) and evaluate one job; returns ``(record, curves, policy)``.
+
+    The policy is scored on the validation episodes and on the test episodes (``evaluation``), each
+    starting from a fresh copy (the random policy's draws start again). ``commit`` names the code that
+    runs (default: the working tree's commit now); :func:`reproduce` passes the commit of the tree its
+    workers imported, which later commits do not change. A mixed job reads its two source jobs'
+    stored policies from ``out_dir``; ``policy`` is then the record's ``policy`` entry.
+    """
+    import torch
+
+    from mcs.evaluate import evaluate
+
+    torch.set_num_threads(1)
+    cfg = job.config()
+    spec = BUDGETS[job.budget]
+    start = time.perf_counter()
+    if job.method in MIXED_METHODS:
+        policy, entry = _mixed(job, None if out_dir is None else Path(out_dir))
+        curves, trainer_config, stored = {}, None, entry
     else:
-        policy = RandomPolicy(cfg, seed=job.seed)
-    evaluation = evaluate(policy, cfg, episodes=spec.eval_episodes, seed=10_000 + 1000 * job.seed)
-    return {
+        policy, curves, trainer_config = _train(job, cfg, spec)
+        stored = policy
+
+    def fresh():
+        return _train(job, cfg, spec)[0] if job.method == "random" else policy
+
+    scores = {name: evaluate(fresh(), cfg, episodes=spec.eval_episodes, seed=first)
+              for name, first in (("evaluation", TEST_SEED), ("validation", VALIDATION_SEED))}
+    trains = job.method in LEARNED_METHODS + CONTROL_METHODS + ("sb3-ppo",) or job.method in MIXED_METHODS
+    record = {
         "job": job.name,
         "commit": commit or git_commit(),
         "config": cfg.to_dict(),
@@ -246,24 +313,25 @@ def run_job(job: Job, commit: str | None = None) -> dict:
         "trainer": dict(job.trainer),
         "trainer_config": trainer_config,
         "seed": job.seed,
+        "seeds": {"training": [job.seed] if trains else [],
+                  "validation": batch_seeds(VALIDATION_SEED, spec.eval_episodes, None),
+                  "test": batch_seeds(TEST_SEED, spec.eval_episodes, None)},
         "budget": job.budget,
         "budget_spec": dataclasses.asdict(spec),
         "method": job.method,
         "wall_s": round(time.perf_counter() - start, 3),
         "machine": machine_info(),
-        "curves": curves,
-        "evaluation": {k: (float(v) if isinstance(v, (int, float, np.number)) else v)
-                       for k, v in evaluation.items()},
+        **{name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v) for k, v in score.items()}
+           for name, score in scores.items()},
     }
-
-
-def result_path(out_dir: Path, job: Job) -> Path:
-    return Path(out_dir) / f"{job.name}.json"
+    if job.method == "heuristic":
+        record["seeds"]["search"] = batch_seeds(VALIDATION_SEED, spec.heuristic_episodes, None)
+    return record, curves, stored
 
 
 def is_done(out_dir: Path, job: Job) -> bool:
-    """A job is done when its file exists, parses and names the job."""
-    path = result_path(out_dir, job)
+    """A job is done when its record exists, parses and names the job."""
+    path = record_path(out_dir, job.name)
     try:
         return json.loads(path.read_text()).get("job") == job.name
     except (OSError, ValueError):
@@ -272,17 +340,19 @@ def is_done(out_dir: Path, job: Job) -> bool:
 
 def _run_and_write(args: tuple[Job, str, str]) -> str:
     job, out_dir, commit = args
-    write_json_atomic(result_path(Path(out_dir), job), run_job(job, commit))
+    record, curves, policy = run_job(job, commit, out_dir)
+    write_record(out_dir, record, curves, policy)
     return job.name
 
 
 def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
-              jobs: int = 1, out_dir: Path | str = DEFAULT_RESULTS_DIR, progress: bool = True,
+              jobs: int = 1, out_dir: Path | str = RUNS_DIR, progress: bool = True,
               methods: tuple[str, ...] | None = None) -> list[str]:
-    """Run every job of ``figures`` that has no result file yet, in ``jobs`` processes.
+    """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
-    between machines or to rerun one method after a change to it. Returns the names of the jobs run now.
+    between machines or to rerun one method after a change to it. The mixed jobs run last, in this
+    process, once the jobs they load are done. Returns the names of the jobs run now.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
@@ -295,7 +365,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
     done: list[str] = []
     commit = git_commit()  # the code the workers import now
-    work = [(job, str(out_dir), commit) for job in todo]
+    work = [(job, str(out_dir), commit) for job in todo if job.method not in MIXED_METHODS]
     if jobs == 1:
         for item in work:
             done.append(_run_and_write(item))
@@ -307,23 +377,18 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
             for name in pool.imap_unordered(_run_and_write, work):
                 done.append(name)
                 bar.update()
+    for job in todo:
+        if job.method in MIXED_METHODS:
+            done.append(_run_and_write((job, str(out_dir), commit)))
+            bar.update()
     bar.close()
     return done
 
 
 def load_results(out_dir: Path | str = DEFAULT_RESULTS_DIR, budget: str | None = None) -> list[dict]:
-    """Every result file under ``out_dir`` (optionally of one budget), sorted by job name."""
-    records = []
-    for path in sorted(Path(out_dir).glob("*.json")):
-        try:
-            record = json.loads(path.read_text())
-        except ValueError as exc:
-            raise ValueError(f"result file {path} is not valid JSON: {exc}") from exc
-        if "job" not in record:
-            continue  # other reports (benchmarks) live beside the results
-        if budget is None or record["budget"] == budget:
-            records.append(record)
-    return records
+    """Every result record under ``out_dir`` (optionally of one budget), sorted by job name, with
+    its curves (:func:`mcs.records.load_results`)."""
+    return records.load_results(out_dir, budget)
 
 
 def load_report(name: str, out_dir: Path | str = DEFAULT_RESULTS_DIR) -> dict:
@@ -381,10 +446,11 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
     """
     path = Path(path)
     try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
+        record = read_record(path)
+    except OSError as exc:
         raise ValueError(f"cannot read result file {path}: {exc}") from exc
-    again = run_job(job_from_record(record))
+    again, curves, _ = run_job(job_from_record(record), out_dir=path.parent)
+    stored_curves = record.get("curves", {})
 
     def summary(r: dict) -> dict:
         return {"commit": r["commit"], "machine": r["machine"], "wall_s": r["wall_s"],
@@ -398,7 +464,8 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
         "difference_mbit": difference,
         "within_noise": abs(difference) <= record["evaluation"]["processed_mbit_ci95"],
         "identical_evaluation": again["evaluation"] == record["evaluation"],
-        "identical_curves": again["curves"] == record["curves"],
+        "identical_curves": curves.keys() == stored_curves.keys() and all(  # stored as float32
+            np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves),
     }
     if out is not None:
         write_json_atomic(Path(out), report)
@@ -416,8 +483,8 @@ def add_reproduce_arguments(parser) -> None:
                         help="seeds per curve / point (default: the budget's)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--budget", default="paper", choices=tuple(BUDGETS))
-    parser.add_argument("--out", type=Path, default=DEFAULT_RESULTS_DIR, help="result folder")
-    parser.add_argument("--method", action="append", choices=METHODS + CONTROL_METHODS, dest="methods",
+    parser.add_argument("--out", type=Path, default=RUNS_DIR, help="result folder")
+    parser.add_argument("--method", action="append", choices=ALL_METHODS, dest="methods",
                         help="run only this method's jobs (repeatable; default: every method)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 

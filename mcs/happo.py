@@ -11,7 +11,9 @@ One iteration
     1. Roll out ``E`` environments for ``T`` steps with the current stochastic policy.
     2. Values ``V_i(s_t)`` of all critics in one call; GAE per value head (:func:`mcs.buffer.compute_gae`,
        ``delta_t = r_t + gamma V(s_{t+1}) - V(s_t)``: the paper prints ``+ V(s_t)``, an erratum).
-    3. Draw a random permutation of the *agent blocks* from the trainer's seeded generator; ``M = 1``.
+    3. Draw a random permutation of the *agent blocks* from the trainer's seeded generator; ``M = 1``
+       (``sequential_correction=False`` keeps ``M = 1`` for every block: the blocks' updates no longer
+       depend on one another, as in MAPPO's simultaneous update).
        For each block in that order: ``ppo_epochs`` epochs of the clipped surrogate
        ``min(rho A_hat, clip(rho, 1 - eps, 1 + eps) A_hat) * M`` (``rho`` the agent's ratio, ``A_hat`` its
        normalised advantage), minus ``entropy_coef`` times the entropy, gradient-norm clipping and the
@@ -118,6 +120,7 @@ class HAPPOConfig:
     entropy_coef: float = 0.0
     max_grad_norm: float = 10.0  # per network (per critic for per-agent critics)
     normalize_advantages: bool = True  # A_hat = (A - mean) / std per agent
+    sequential_correction: bool = True  # HAPPO's M <- M * block ratio; False: M = 1 for every block (MAPPO-style)
 
     _POSITIVE = ("value_norm_beta", "obs_clip", "actor_lr", "actor_lr_users", "actor_lr_uavs", "critic_lr",
                  "adam_eps", "max_grad_norm")
@@ -125,7 +128,7 @@ class HAPPOConfig:
     _NON_NEGATIVE = ("clip_eps", "entropy_coef")
     _COUNTS = ("num_envs", "ppo_epochs", "critic_epochs", "num_minibatches")
     _FLAGS = ("agent_one_hot", "user_relative_features", "value_norm", "normalize_obs", "bootstrap_truncation",
-              "normalize_advantages")
+              "normalize_advantages", "sequential_correction")
 
     def __post_init__(self):
         for name in ("share_actor_types", "critic_hidden"):
@@ -563,7 +566,9 @@ class HAPPOTrainer:
             if self.config.normalize_advantages:
                 adv = (adv - adv.mean(0)) / (adv.std(0) + 1e-8)
             factors.append(factor)
-            factor = factor * self._update_block(block, factor, adv)  # M <- M * block ratio (detached)
+            ratio = self._update_block(block, factor, adv)
+            if self.config.sequential_correction:
+                factor = factor * ratio  # M <- M * block ratio (detached)
             block_s.append(time.perf_counter() - start)
         start = time.perf_counter()
         self._update_critic(returns)

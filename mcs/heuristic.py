@@ -25,11 +25,11 @@ Every agent acts on its own observation only, like a trained actor
   starts at 0, as at every reset
   (book: Modelling decisions, 'Chosen constants of the default scenario').
 
-The fixed partition is chosen by :func:`grid_search_partition` on training seeds (below
-``mcs.evaluate.EVAL_SEED``): a coarse grid, then hill climbs on finer and finer lattices until no
+The fixed partition is chosen by :func:`grid_search_partition` on episodes that are never test
+episodes (a training stream by default, the validation episodes in the book's result files): a coarse grid, then hill climbs on finer and finer lattices until no
 neighbour on the 0.025 lattice is better. :func:`heuristic_policy` runs it for its ``cfg`` and memoises
 the result per (cfg, search settings) in-process. At the paper scenario it evaluates ~55 partitions
-on 64 training episodes each, ~4-7 s on one core (``GridSearchResult.seconds`` records it).
+on 64 episodes each, ~4-7 s on one core (``GridSearchResult.seconds`` records it).
 """
 
 from __future__ import annotations
@@ -358,10 +358,10 @@ class GridSearchResult:
 
     Attributes:
         xi: the chosen (xi1, xi2), the best evaluated point.
-        processed_mbit: its mean processed Mbit per episode on the training episodes.
+        processed_mbit: its mean processed Mbit per episode on the search episodes.
         values: every evaluated point, ``{(xi1, xi2): processed_mbit_mean}``.
         lattice_step: spacing of the fine lattice; every lattice neighbour of ``xi`` was evaluated.
-        episodes, seed: the training episodes (``evaluate(..., episodes, seed)``).
+        episodes, seed: the search episodes (``evaluate(..., episodes, seed)``).
         seconds: wall time of the search.
     """
 
@@ -382,7 +382,7 @@ LATTICE = 40  # fine lattice xi = n / 40 (step 0.025), n in 1..39
 def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64, seed: int = 0,
                           coarse=COARSE_STEPS, refine=REFINE_STEPS,
                           lattice: int = LATTICE) -> GridSearchResult:
-    """Choose the heuristic's fixed (xi1, xi2) by maximising processed Mbit on training episodes.
+    """Choose the heuristic's fixed (xi1, xi2) by maximising processed Mbit on the given episodes.
 
     Points live on the lattice xi = n / ``lattice`` (step 0.025 by default). First every pair of the
     coarse grid (indices ``coarse`` in each coordinate: 0.1, 0.3, ..., 0.9, 25 points), then for each
@@ -439,22 +439,22 @@ def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64,
 _SEARCH_CACHE: dict = {}
 
 
-def heuristic_policy(cfg: ScenarioConfig | None = None, xi=None, training_episodes: int = 64,
-                     training_seed: int = 0) -> HeuristicPolicy:
+def heuristic_policy(cfg: ScenarioConfig | None = None, xi=None, search_episodes: int = 64,
+                     search_seed: int = 0) -> HeuristicPolicy:
     """The heuristic baseline for ``cfg``; usable wherever a trained policy is.
 
     Args:
         cfg: the scenario (``None``: the paper's).
-        xi: a fixed (xi1, xi2); ``None`` runs :func:`grid_search_partition` for ``cfg`` on the training
-            episodes ``evaluate(..., training_episodes, training_seed)`` (seeds below
-            ``mcs.evaluate.EVAL_SEED``), memoised per (cfg, training_episodes, training_seed) for the
-            life of the process.
+        xi: a fixed (xi1, xi2); ``None`` runs :func:`grid_search_partition` for ``cfg`` on the episodes
+            ``evaluate(..., search_episodes, search_seed)``, memoised per (cfg, search_episodes,
+            search_seed) for the life of the process. The default, stream 0, is a training stream; the
+            book's result files search on the validation episodes (``mcs.seeds.VALIDATION_SEED``).
     """
     cfg = resolve_cfg(cfg)
     if xi is not None:
         return HeuristicPolicy(cfg, xi=xi)
-    key = (cfg, training_episodes, training_seed)
+    key = (cfg, search_episodes, search_seed)
     if key not in _SEARCH_CACHE:
-        _SEARCH_CACHE[key] = grid_search_partition(cfg, episodes=training_episodes, seed=training_seed)
+        _SEARCH_CACHE[key] = grid_search_partition(cfg, episodes=search_episodes, seed=search_seed)
     search = _SEARCH_CACHE[key]
     return HeuristicPolicy(cfg, xi=search.xi, search=search)

@@ -51,7 +51,7 @@ def curve_stats(records: list[dict], key: str, window: int = 200) -> dict[str, t
     out = {}
     for method in LEARNED_METHODS:
         runs = [r["curves"][key] for r in records
-                if r["method"] == method and _default_scenario(r) and r["curves"].get(key)]
+                if r["method"] == method and _default_scenario(r) and len(r["curves"].get(key, ()))]
         if not runs:
             continue
         length = min(len(run) for run in runs)

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from mcs.atomic import save_torch_atomic
 from mcs.multiagent import AgentGroup
 from mcs.networks import ActorConfig, BatchedActors, make_actor
 
@@ -284,11 +285,7 @@ class HAPPOPolicy:
             "obs_norm": {name: norm.state_dict() for name, norm in self.obs_norm.items()},
             "features": {name: f.to_dict() for name, f in self.features.items()},
         }
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(payload, tmp)
-        tmp.replace(path)
+        save_torch_atomic(path, payload)
 
 
 def load_policy(path) -> HAPPOPolicy:

@@ -281,7 +281,7 @@ def by_label(groups: dict[str, list]) -> dict[str, list]:
 def curve_runs(records: list[dict], methods: tuple[str, ...] = LEARNED_METHODS) -> dict[str, list[dict]]:
     """Per method, its default-scenario, default-trainer runs that have training curves, by seed
     (chapter 9, the curve runs of the paper's Fig. 3 and Fig. 4)."""
-    return {m: [r for r in select_records(records, m) if r["curves"].get("processed_mbit")] for m in methods}
+    return {m: [r for r in select_records(records, m) if len(r["curves"].get("processed_mbit", ()))] for m in methods}
 
 
 def reward_table(runs: dict[str, list[dict]]) -> Table:

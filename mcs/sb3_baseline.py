@@ -26,8 +26,10 @@ Seeds: the training copies share one generator, ``PCG64(seed)`` (the evaluation 
 
 from __future__ import annotations
 
+import io
 import math
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +37,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from mcs.atomic import write_atomic
 from mcs.centralized_env import CentralizedEnv, split_joint_actions, team_rewards
 from mcs.config import ScenarioConfig
 from mcs.evaluate import check_int, resolve_cfg
@@ -183,9 +186,17 @@ class SB3Policy:
         return split_joint_actions(actions, K, U)
 
     def save(self, path) -> None:
-        """SB3's own zip file; the scenario travels inside it (the model attribute ``mcs_scenario``)."""
+        """SB3's own zip file, written atomically; the scenario travels inside it (the model attribute
+        ``mcs_scenario``). The optimizer's state is left out: the file is for acting, not for training on."""
         self.model.mcs_scenario = self.cfg.to_dict()
-        self.model.save(Path(path))
+        buffer = io.BytesIO()
+        optimizer = self.model.policy.optimizer
+        moments, optimizer.state = optimizer.state, defaultdict(dict)  # Adam's moments: 2/3 of the file
+        try:
+            self.model.save(buffer)
+        finally:
+            optimizer.state = moments
+        write_atomic(path, lambda handle: handle.write(buffer.getvalue()), binary=True)
 
     @classmethod
     def load(cls, path) -> "SB3Policy":

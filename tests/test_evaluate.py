@@ -65,6 +65,7 @@ def test_evaluate_equals_a_manual_loop_exactly():
     assert result["processed_mbit_mean"] == processed.mean()
     assert result["processed_mbit_std"] == processed.std(ddof=1)
     assert result["objective_mbit_mean"] == objective.mean()
+    assert result["objective_mbit_episodes"] == objective.tolist()
     assert result["user_reward_mean"] == user_ret.mean()
     assert result["uav_reward_mean"] == uav_ret.mean()
     assert result["violation_rate"] == violating / (5 * N * (K + U))

@@ -59,6 +59,18 @@ def test_factor_is_the_product_of_the_earlier_blocks_ratios_without_gradient():
     assert (factors[2] - 1.0).abs().max() > 1e-3  # the earlier updates really moved the policy
 
 
+def test_without_the_sequential_correction_every_block_sees_M_equal_one():
+    trainer = tiny_trainer(sequential_correction=False)
+    trainer.train_iteration()
+    factors = trainer.last_update["factors"]
+    assert len(factors) == 3
+    for factor in factors + [trainer.last_update["final_factor"]]:
+        assert torch.equal(factor, torch.ones_like(factor))
+    # the blocks really moved, so the correction would have been far from 1
+    moved = [block_log_ratio(trainer, block).abs().max() for block in trainer.blocks]
+    assert min(moved) > 1e-3
+
+
 def test_permutation_changes_between_iterations_and_is_seeded():
     def orders(seed):
         trainer = tiny_trainer(seed=seed, ppo_epochs=1, critic_epochs=1)

@@ -17,10 +17,10 @@ from mcs.experiments import (
     figure_jobs,
     is_done,
     make_job,
-    result_path,
     write_json_atomic,
 )
 from mcs.plotting import moving_average, point_stats, violation_table
+from mcs.records import record_path
 from mcs.stats import mean_ci95
 
 
@@ -64,7 +64,7 @@ def test_job_names_are_unique_and_stable():
 
 def test_atomic_write_and_is_done(tmp_path):
     job = make_job("random", 0, "smoke")
-    path = result_path(tmp_path, job)
+    path = record_path(tmp_path, job.name)
     assert not is_done(tmp_path, job)
     path.write_text('{"job": "' + job.name + '", "trunc')  # a torn file is not a result
     assert not is_done(tmp_path, job)
@@ -128,11 +128,13 @@ def test_point_stats_groups_by_parameter_and_default():
 
 
 def test_ablation_jobs_and_records_stay_out_of_the_figures():
-    from mcs.experiments import ABLATIONS, CONTROL_METHODS
+    from mcs.experiments import ABLATIONS, CONTROL_METHODS, MIXED_METHODS
 
     jobs = figure_jobs("ablations", "paper")
     seeds = BUDGETS["paper"].point_seeds
-    assert len(jobs) == (len(ABLATIONS) + len(CONTROL_METHODS)) * seeds
+    sources = {"ckan-happo", "heuristic"}  # the default-scenario jobs the mixed policies load
+    assert len(jobs) == (len(ABLATIONS) + len(CONTROL_METHODS) + len(sources) + len(MIXED_METHODS)) * seeds
+    assert all_jobs(("ablations",), "paper")[-2 * seeds:] == [j for j in jobs if j.method in MIXED_METHODS]
     assert len({j.name for j in jobs}) == len(jobs)
     shared = make_job("ckan-happo", 0, "paper", trainer={"critic": "shared"})
     assert "critic=shared" in shared.name and shared.name != make_job("ckan-happo", 0, "paper").name
@@ -224,7 +226,7 @@ def test_job_status_groups_done_and_missing(tmp_path):
     jobs = figure_jobs("3", "smoke")
     done = [j for j in jobs if j.method == "ckan-happo" and j.seed == 0]
     for job in done:
-        write_json_atomic(result_path(tmp_path, job), {"job": job.name, "budget": "smoke"})
+        write_json_atomic(record_path(tmp_path, job.name), {"job": job.name, "budget": "smoke"})
     status = job_status(jobs, load_results(tmp_path))
     # the same verdict as is_done on the folder
     assert [j.seed for j in jobs if j.method == "ckan-happo" and is_done(tmp_path, j)] == status[0]["done"]

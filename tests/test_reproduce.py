@@ -10,11 +10,16 @@ from pathlib import Path
 
 import pytest
 
-from mcs.experiments import FIGURES, all_jobs, load_results, result_path
+from mcs.config import ScenarioConfig
+from mcs.evaluate import evaluate
+from mcs.experiments import BUDGETS, FIGURES, MIXED_METHODS, all_jobs, load_results
 from mcs.plotting import plot_processed_vs, plot_reward_curves, violation_table
+from mcs.records import load_record_policy, record_path
+from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 
 REPO = Path(__file__).resolve().parent.parent
-REQUIRED_KEYS = {"commit", "config", "seed", "budget", "method", "wall_s", "machine", "curves", "evaluation"}
+REQUIRED_KEYS = {"commit", "config", "seed", "seeds", "budget", "method", "wall_s", "machine", "policy",
+                 "validation", "evaluation"}
 
 
 def _command(out: Path) -> list[str]:
@@ -52,7 +57,7 @@ def test_interrupted_run_resumes_and_loses_nothing(smoke_results):
     for name, content in before.items():
         assert (out / name).read_bytes() == content, f"{name} was rewritten"
     for job in jobs:
-        record = json.loads(result_path(out, job).read_text())
+        record = json.loads(record_path(out, job.name).read_text())
         assert REQUIRED_KEYS <= set(record), job.name
         assert record["job"] == job.name and record["budget"] == "smoke" and record["seed"] == job.seed
         assert record["machine"]["cores"] >= 1 and record["commit"]
@@ -70,7 +75,54 @@ def test_records_hold_curves_and_evaluations(smoke_results):
         if record["method"].endswith("happo"):
             assert len(record["curves"]["processed_mbit"]) == 16  # the smoke budget's episodes
         else:
-            assert record["curves"] == {}
+            assert record["curves"] == {} and "curves_file" not in record
+
+
+def test_records_name_disjoint_seeds_and_share_test_episodes(smoke_results):
+    out, _, _ = smoke_results
+    records = load_results(out, budget="smoke")
+    tuning = set()
+    test_by_point: dict = {}
+    for record in records:
+        seeds = record["seeds"]
+        assert all(s in TRAINING_SEEDS for s in seeds["training"]), record["job"]
+        assert seeds["validation"] and all(s in VALIDATION_SEEDS for s in seeds["validation"]), record["job"]
+        assert seeds["test"] and all(s in TEST_SEEDS for s in seeds["test"]), record["job"]
+        tuning |= set(seeds["validation"]) | set(seeds.get("search", []))
+        test_by_point.setdefault(json.dumps(record["config"], sort_keys=True), set()).add(tuple(seeds["test"]))
+    test = {s for r in records for s in r["seeds"]["test"]}
+    assert not tuning & test
+    # common random numbers: one set of test episodes per scenario point, whatever the method and seed
+    assert all(len(sets) == 1 for sets in test_by_point.values())
+    assert {r["method"] for r in records if r["method"] == "heuristic" and r["seeds"]["search"]}
+
+
+def test_every_stored_policy_reevaluates_to_its_record_exactly(smoke_results):
+    out, _, _ = smoke_results
+    records = [r for r in load_results(out, budget="smoke") if not r["scenario"] and r["seed"] == 0]
+    kinds = set()
+    for record in records:
+        policy = load_record_policy(record, out)
+        kinds.add(record["policy"]["kind"])
+        again = evaluate(policy, ScenarioConfig.from_dict(record["config"]),
+                         episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
+        assert again == record["evaluation"], record["job"]
+    assert kinds == {"happo", "sb3", "heuristic", "random", "mixed"}
+
+
+def test_the_mixed_policies_take_users_and_uavs_from_their_sources(smoke_results):
+    out, _, _ = smoke_results
+    by_job = {r["job"]: r for r in load_results(out, budget="smoke")}
+    mixed = [r for r in by_job.values() if r["method"] in MIXED_METHODS]
+    assert len(mixed) == len(MIXED_METHODS) * BUDGETS["smoke"].point_seeds
+    for record in mixed:
+        users, uavs = MIXED_METHODS[record["method"]]
+        assert by_job[record["policy"]["users"]]["method"] == users
+        assert by_job[record["policy"]["uavs"]]["method"] == uavs
+        assert by_job[record["policy"]["users"]]["seed"] == record["seed"]
+        # mixing changes the outcome: neither source's number
+        sources = {by_job[record["policy"][role]]["evaluation"]["processed_mbit_mean"] for role in ("users", "uavs")}
+        assert record["evaluation"]["processed_mbit_mean"] not in sources
 
 
 def test_figures_draw_from_the_smoke_results(smoke_results):
@@ -94,27 +146,31 @@ def test_figures_draw_from_the_smoke_results(smoke_results):
 
 
 def test_a_job_rerun_from_its_record_reproduces_its_evaluation(smoke_results):
+    import numpy as np
+
     from mcs.experiments import make_job, run_job
 
     out, _, _ = smoke_results
     record = next(r for r in load_results(out, budget="smoke")
-                  if r["method"] == "ckan-happo" and not r["scenario"] and r["seed"] == 1)
+                  if r["method"] == "ckan-happo" and not r["scenario"] and not r["trainer"] and r["seed"] == 1)
     job = make_job(record["method"], record["seed"], record["budget"], trainer=record["trainer"],
                    **record["scenario"])
     assert job.name == record["job"]
-    again = run_job(job)
+    again, curves, _ = run_job(job)
     assert again["config"] == record["config"]
-    assert again["curves"] == record["curves"]
+    assert {k: np.asarray(v, dtype=np.float32).tolist() for k, v in curves.items()} == \
+        {k: v.tolist() for k, v in record["curves"].items()}
     assert again["evaluation"] == record["evaluation"]
+    assert again["validation"] == record["validation"]
 
 
 def test_rerun_command_compares_a_record_with_a_fresh_run(smoke_results, tmp_path, capsys):
     from mcs.__main__ import main
-    from mcs.experiments import job_from_record, result_path
+    from mcs.experiments import job_from_record
 
     out, _, _ = smoke_results
     record = next(r for r in load_results(out, budget="smoke") if r["method"] == "mlp-happo")
-    path = result_path(out, job_from_record(record))
+    path = record_path(out, job_from_record(record).name)
     report_path = tmp_path / "rerun.json"
     assert main(["rerun", str(path), "--out", str(report_path)]) == 0
     report = json.loads(report_path.read_text())
@@ -124,7 +180,7 @@ def test_rerun_command_compares_a_record_with_a_fresh_run(smoke_results, tmp_pat
     assert "bitwise identical" in capsys.readouterr().out
     # a record whose fields do not make its job name is refused, naming both
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({**record, "seed": record["seed"] + 7}))
+    bad.write_text(json.dumps({**json.loads(path.read_text()), "seed": record["seed"] + 7}))
     with pytest.raises(ValueError, match="names job"):
         job_from_record(json.loads(bad.read_text()))
     assert main(["rerun", str(tmp_path / "missing.json")]) == 2

@@ -1,0 +1,148 @@
+"""Result records on disk: one JSON record per job, with its training curves and its trained policy
+beside it (book: Modelling decisions, 'Figures and intervals').
+
+The files of job ``<name>`` in a results folder:
+
+- ``<name>.json``: the record (:func:`mcs.experiments.run_job`), written last, so a record that
+  exists names a complete job;
+- ``<name>.curves.npz``: the per-episode training curves of a HAPPO method, compressed float32 arrays
+  (the record's ``curves_file``);
+- ``<name>.policy.pt`` (a HAPPO policy, :func:`mcs.load_policy`) or ``<name>.sb3.zip`` (an SB3 model,
+  :meth:`mcs.sb3_baseline.SB3Policy.load`): the policy the record evaluated (its ``policy`` entry
+  names the file). The heuristic and the random policy need no file: the entry holds the heuristic's
+  partition and the random policy's seed; a mixed policy's entry names the two records it combines.
+
+Every file is written atomically, so a run killed at any point leaves complete files only, and
+:func:`load_record_policy` rebuilds the exact policy of any record, so an evaluation can be redone
+without training again.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mcs.atomic import write_atomic, write_json_atomic
+
+CURVES_SUFFIX = ".curves.npz"
+POLICY_SUFFIXES = {"happo": ".policy.pt", "sb3": ".sb3.zip"}
+
+
+def record_path(out_dir: Path | str, name: str) -> Path:
+    return Path(out_dir) / f"{name}.json"
+
+
+def write_curves(path: Path | str, curves: dict) -> None:
+    """``curves`` (name -> 1-D sequence) as a compressed ``.npz`` of float32 arrays, atomically."""
+    arrays = {key: np.asarray(values, dtype=np.float32) for key, values in curves.items()}
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    write_atomic(path, lambda handle: handle.write(buffer.getvalue()), binary=True)
+
+
+def read_curves(path: Path | str) -> dict[str, np.ndarray]:
+    with np.load(Path(path)) as data:
+        return {key: data[key] for key in data.files}
+
+
+def policy_entry(policy, out_dir: Path | str, name: str) -> dict:
+    """Store ``policy`` for the record of job ``name``; returns the record's ``policy`` entry."""
+    from mcs.evaluate import RandomPolicy
+    from mcs.heuristic import HeuristicPolicy
+    from mcs.policy import HAPPOPolicy
+    from mcs.sb3_baseline import SB3Policy
+
+    if isinstance(policy, dict):  # an entry already made (a mixed policy names its source records)
+        return policy
+    if isinstance(policy, HAPPOPolicy):
+        file = name + POLICY_SUFFIXES["happo"]
+        policy.save(Path(out_dir) / file)
+        return {"kind": "happo", "file": file, "parameters": policy.num_parameters()}
+    if isinstance(policy, SB3Policy):
+        file = name + POLICY_SUFFIXES["sb3"]
+        policy.save(Path(out_dir) / file)
+        return {"kind": "sb3", "file": file,
+                "parameters": {"joint": sum(p.numel() for p in policy.model.policy.parameters())}}
+    if isinstance(policy, HeuristicPolicy):
+        search = policy.search
+        return {"kind": "heuristic", "xi": list(policy.xi),
+                "search": None if search is None else {"episodes": search.episodes, "seed": search.seed,
+                                                       "processed_mbit": search.processed_mbit}}
+    if isinstance(policy, RandomPolicy):
+        return {"kind": "random", "seed": policy.seed}
+    raise ValueError(f"cannot store a policy of type {type(policy).__name__}")
+
+
+def write_record(out_dir: Path | str, record: dict, curves: dict | None = None, policy=None) -> Path:
+    """Write the curves and the policy of ``record`` beside it, then the record (atomically, last)."""
+    out_dir = Path(out_dir)
+    name = record["job"]
+    record = dict(record)
+    if curves:
+        record["curves_file"] = name + CURVES_SUFFIX
+        write_curves(out_dir / record["curves_file"], curves)
+    if policy is not None:
+        record["policy"] = policy_entry(policy, out_dir, name)
+    path = record_path(out_dir, name)
+    write_json_atomic(path, record)
+    return path
+
+
+def read_record(path: Path | str) -> dict:
+    """One record with its curves as arrays (``{}`` for a method that does not train)."""
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+    except ValueError as exc:
+        raise ValueError(f"result file {path} is not valid JSON: {exc}") from exc
+    if "curves_file" in record:
+        record["curves"] = read_curves(path.parent / record["curves_file"])
+    record.setdefault("curves", {})
+    return record
+
+
+def load_results(out_dir: Path | str, budget: str | None = None) -> list[dict]:
+    """Every result record under ``out_dir`` (optionally of one budget), sorted by job name."""
+    records = []
+    for path in sorted(Path(out_dir).glob("*.json")):
+        record = read_record(path)
+        if "job" not in record:
+            continue  # other reports (benchmarks) live beside the results
+        if budget is None or record["budget"] == budget:
+            records.append(record)
+    return records
+
+
+def load_record_policy(record: dict, out_dir: Path | str):
+    """The policy a record evaluated, rebuilt from its ``policy`` entry (and file, in ``out_dir``)."""
+    from mcs.config import ScenarioConfig
+    from mcs.evaluate import RandomPolicy
+    from mcs.heuristic import HeuristicPolicy
+
+    entry = record.get("policy")
+    if not isinstance(entry, dict) or "kind" not in entry:
+        raise ValueError(f"record {record.get('job')!r} has no stored policy")
+    cfg = ScenarioConfig.from_dict(record["config"])
+    kind = entry["kind"]
+    if kind == "happo":
+        from mcs.policy import load_policy
+
+        return load_policy(Path(out_dir) / entry["file"])
+    if kind == "sb3":
+        from mcs.sb3_baseline import SB3Policy
+
+        return SB3Policy.load(Path(out_dir) / entry["file"])
+    if kind == "heuristic":
+        return HeuristicPolicy(cfg, xi=entry["xi"])
+    if kind == "random":
+        return RandomPolicy(cfg, seed=entry["seed"])
+    if kind == "mixed":
+        from mcs.evaluate import MixedPolicy
+
+        users, uavs = (load_record_policy(read_record(record_path(out_dir, entry[role])), out_dir)
+                       for role in ("users", "uavs"))
+        return MixedPolicy(users, uavs)
+    raise ValueError(f"record {record.get('job')!r}: unknown policy kind {kind!r}")
