@@ -58,3 +58,11 @@ def uav_computed_bits(uav_cpu_hz, xi1, xi2, cycles_per_bit, cfg: ScenarioConfig)
     xi2 = check_time_fraction("xi2", xi2)
     return np.asarray(uav_cpu_hz, dtype=np.float64) * ((1.0 - xi1) * (1.0 - xi2) * cfg.slot_s) \
         / np.asarray(cycles_per_bit, dtype=np.float64)
+
+
+def processed_bits(local_bits, offloaded_bits, sensed_bits, computed_bits):
+    """The data a user's slot processes, ``D_loc + min(D^comp, D^t, D^s - D_loc)`` in bit: the UAV
+    computes at most what arrived, and nothing counts twice (book: Modelling decisions, 'The
+    processed-data metric'). The energy conditions (a user or UAV over its budget) are the caller's."""
+    sent = np.minimum(offloaded_bits, np.maximum(sensed_bits - local_bits, 0.0))  # D^t <= D^s - D_loc
+    return local_bits + np.minimum(computed_bits, sent)  # D^comp <= D^t

@@ -72,7 +72,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcs.channel import large_scale_gain, link_distance, rician_power_gain, uplink_rate
-from mcs.computing import local_bits, offloaded_bits, sensed_bits, uav_computed_bits
+from mcs.computing import local_bits, offloaded_bits, processed_bits, sensed_bits, uav_computed_bits
 from mcs.config import ScenarioConfig
 from mcs.energy import flight_power, local_cpu_energy, sensing_energy, transmit_energy, uav_cpu_energy
 from mcs.mobility import gauss_markov_stationary_speed, gauss_markov_step, uav_kinematics_step
@@ -421,10 +421,10 @@ class VectorUAVMCS:
         uav_over = uav_energy > self.uav_energy_budget_j + tolerance
         data_violation = d_local + d_sent > d_sensed + DATA_TOLERANCE_BITS
         idle_cpu = scheduled & (d_computed > d_sent)
-        sent_capped = np.minimum(d_sent, np.maximum(d_sensed - d_local, 0.0))  # D^t <= D^s - D_loc
-        computed_capped = np.minimum(d_computed, sent_capped)  # D^comp <= D^t
-        computed_capped[uav_over.reshape(n_slots)[user_uav].reshape(E, K)] = 0.0  # UAV over budget
-        user_processed = np.where(scheduled & ~user_over, d_local + computed_capped, 0.0) / BITS_PER_MBIT
+        # a UAV over its budget computes nothing
+        d_computed_ok = np.where(uav_over.reshape(n_slots)[user_uav].reshape(E, K), 0.0, d_computed)
+        d_processed = processed_bits(d_local, d_sent, d_sensed, d_computed_ok)
+        user_processed = np.where(scheduled & ~user_over, d_processed, 0.0) / BITS_PER_MBIT
         area_violation = out_of_area > 0.0
         separation_violation = shortfall_sum > 0.0
         violations = {

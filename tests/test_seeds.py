@@ -4,13 +4,21 @@ import pytest
 
 from mcs.evaluate import EVAL_SEED
 from mcs.experiments import make_job
-from mcs.seeds import (SEED_RANGES, TEST_SEED, TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEED, VALIDATION_SEEDS,
-                       batch_seeds, check_seeds)
+from mcs.seeds import (
+    SEED_RANGES,
+    TEST_SEED,
+    TEST_SEEDS,
+    TRAINING_SEEDS,
+    VALIDATION_SEED,
+    VALIDATION_SEEDS,
+    batch_seeds,
+    check_seeds,
+)
 
 
 def test_ranges_are_disjoint_and_ordered():
     ranges = list(SEED_RANGES.values())
-    for a, b in zip(ranges, ranges[1:]):
+    for a, b in zip(ranges, ranges[1:], strict=False):
         assert a.stop <= b.start
     assert not set(TRAINING_SEEDS) & set(VALIDATION_SEEDS)
     assert not set(VALIDATION_SEEDS) & set(TEST_SEEDS)
