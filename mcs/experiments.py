@@ -11,7 +11,9 @@ validation episodes and on its test episodes, the same for every method and seed
 (:mod:`mcs.seeds`). A record has the keys ``job``, ``commit``, ``config``, ``scenario``, ``trainer``,
 ``trainer_config``, ``seed``, ``seeds`` (``training``, ``validation``, ``test``), ``budget``,
 ``budget_spec``, ``method``, ``wall_s``, ``machine``, ``policy``, ``validation`` and ``evaluation``
-(the test episodes), and ``curves_file`` for a method that trains.
+(the test episodes), and ``curves_file`` for a method that trains. An analysis job (the upper bound of
+a point's test episodes, the oracles on stored policies' UAV trajectories) has ``bound`` or ``oracles``
+instead of ``policy``, ``validation`` and ``evaluation``.
 """
 
 from __future__ import annotations
@@ -47,9 +49,16 @@ MIXED_METHODS = {
     "ckan-users+heuristic-uavs": ("ckan-happo", "heuristic"),
     "heuristic-users+ckan-uavs": ("heuristic", "ckan-happo"),
 }
-ALL_METHODS = METHODS + CONTROL_METHODS + tuple(MIXED_METHODS)
+# How far from optimal (chapter 11), computed from the episodes and the stored policies, no training:
+# the upper bound of every test episode at a point (seed 0 only: it depends on no seed), and the
+# oracles on the UAV trajectories of each of ORACLE_SOURCES' stored policies of the same seed.
+ANALYSIS_METHODS = ("upper-bound", "oracles")
+ORACLE_SOURCES = ("heuristic",) + LEARNED_METHODS
+ALL_METHODS = METHODS + CONTROL_METHODS + tuple(MIXED_METHODS) + ANALYSIS_METHODS
+# jobs that read other jobs' stored policies: `reproduce` runs them after the others
+DEPENDENT_METHODS = tuple(MIXED_METHODS) + ("oracles",)
 # In the order `reproduce` runs them: the curves and chapter 9's studies first, then the sweeps.
-FIGURES = ("3", "4", "ablations", "5", "6")
+FIGURES = ("3", "4", "ablations", "5", "6", "optimality")
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
 # overrides (HAPPOConfig fields) per study, beside the unchanged default.
 ABLATIONS = {
@@ -171,23 +180,37 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
         sources = sorted({m for pair in MIXED_METHODS.values() for m in pair})  # what the mixed ones load
         return jobs + [make_job(m, s, budget) for m in sources + list(MIXED_METHODS) for s in range(n)]
     n = seeds or spec.point_seeds
-    if figure == "5":
-        points = [{"num_uavs": u} for u in spec.fig5_num_uavs]
-    else:
-        points = [{"uav_cpu_hz": f} for f in spec.fig6_uav_cpu_hz]
+    if figure == "optimality":  # the bound at every point of Fig. 5 and 6, the oracles at the default one
+        bounds = [make_job("upper-bound", 0, budget, **point) for point in sweep_points(spec)]
+        oracles = [make_job(m, s, budget) for m in ORACLE_SOURCES + ("oracles",) for s in range(n)]
+        return bounds + oracles
     jobs = []
-    for point in points:
-        # The default scenario is written with no overrides, so the jobs it shares with other figures
-        # have one name.
-        overrides = {k: v for k, v in point.items() if getattr(ScenarioConfig(), k) != v}
-        jobs += [make_job(m, s, budget, **overrides) for m in methods for s in range(n)]
+    for point in sweep_points(spec, figure):
+        jobs += [make_job(m, s, budget, **point) for m in methods for s in range(n)]
     return jobs
+
+
+def sweep_points(spec: Budget, figure: str | None = None) -> list[dict]:
+    """The scenario overrides of the points of Fig. 5, of Fig. 6, or (``None``) of both, each once.
+    The default scenario is written with no overrides, so the jobs it shares with other figures have
+    one name."""
+    points = []
+    if figure in ("5", None):
+        points += [{"num_uavs": u} for u in spec.fig5_num_uavs]
+    if figure in ("6", None):
+        points += [{"uav_cpu_hz": f} for f in spec.fig6_uav_cpu_hz]
+    unique = []
+    for point in points:
+        overrides = {k: v for k, v in point.items() if getattr(ScenarioConfig(), k) != v}
+        if overrides not in unique:
+            unique.append(overrides)
+    return unique
 
 
 def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
              methods: tuple[str, ...] | None = None) -> list[Job]:
     """The union of the figures' jobs, each once, in a stable order (the default scenario's first, the
-    mixed policies, which load other jobs' policies, last); only ``methods``' jobs if given."""
+    jobs that load other jobs' policies last); only ``methods``' jobs if given."""
     if methods is not None and (not methods or any(m not in ALL_METHODS for m in methods)):
         raise ValueError(f"methods must be a non-empty selection of {ALL_METHODS}, got {methods!r}")
     seen: dict[str, Job] = {}
@@ -195,7 +218,7 @@ def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
         for job in figure_jobs(figure, budget, seeds):
             if methods is None or job.method in methods:
                 seen.setdefault(job.name, job)
-    return sorted(seen.values(), key=lambda job: (job.method in MIXED_METHODS, bool(job.scenario)))
+    return sorted(seen.values(), key=lambda job: (job.method in DEPENDENT_METHODS, bool(job.scenario)))
 
 
 # --------------------------------------------------------------------------- provenance
@@ -252,6 +275,34 @@ def _train(job: Job, cfg: ScenarioConfig, spec: Budget):
     return RandomPolicy(cfg, seed=job.seed), {}, None
 
 
+def _analyse(job: Job, cfg: ScenarioConfig, spec: Budget, out_dir: Path | None) -> dict:
+    """The record entries of an analysis job: ``bound`` (:func:`mcs.bounds.upper_bounds` on the test
+    episodes) or ``oracles`` (:func:`mcs.oracles.oracles` per source method, fitted on the validation
+    episodes, scored on the test episodes)."""
+    if job.method == "upper-bound":
+        from mcs.bounds import upper_bounds
+
+        return {"bound": upper_bounds(cfg, spec.eval_episodes, TEST_SEED)}
+    from mcs.oracles import oracles
+
+    found = {}
+    for method in ORACLE_SOURCES:
+        source = make_job(method, job.seed, job.budget, **dict(job.scenario))
+        policy = load_record_policy(_source_record(job, source, out_dir), out_dir)
+        found[method] = oracles(policy, cfg, VALIDATION_SEED, TEST_SEED, spec.eval_episodes)
+    return {"oracles": found}
+
+
+def _source_record(job: Job, source: Job, out_dir: Path | None) -> dict:
+    """The record of ``source`` in ``out_dir``, which ``job`` reads; ValueError naming both if missing."""
+    if out_dir is None:
+        raise ValueError(f"job {job.name} reads stored policies: give the results folder out_dir")
+    path = record_path(out_dir, source.name)
+    if not path.is_file():
+        raise ValueError(f"job {job.name} needs the result of job {source.name} in {out_dir}")
+    return read_record(path)
+
+
 def mixed_sources(job: Job) -> dict[str, Job]:
     """The jobs whose stored policies a mixed job combines: ``{"users": job, "uavs": job}``."""
     users, uavs = MIXED_METHODS[job.method]
@@ -263,14 +314,9 @@ def mixed_sources(job: Job) -> dict[str, Job]:
 def _mixed(job: Job, out_dir: Path | None):
     from mcs.evaluate import MixedPolicy
 
-    if out_dir is None:
-        raise ValueError(f"job {job.name} combines stored policies: give the results folder out_dir")
     parts, entry = {}, {"kind": "mixed"}
     for role, source in mixed_sources(job).items():
-        path = record_path(out_dir, source.name)
-        if not path.is_file():
-            raise ValueError(f"job {job.name} needs the result of job {source.name} in {out_dir}")
-        parts[role] = load_record_policy(read_record(path), out_dir)
+        parts[role] = load_record_policy(_source_record(job, source, out_dir), out_dir)
         entry[role] = source.name
     return MixedPolicy(parts["users"], parts["uavs"]), entry
 
@@ -278,11 +324,13 @@ def _mixed(job: Job, out_dir: Path | None):
 def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = None) -> tuple[dict, dict, object]:
     """Train (if the method learns) and evaluate one job; returns ``(record, curves, policy)``.
 
-    The policy is scored on the validation episodes and on the test episodes (``evaluation``), each
-    starting from a fresh copy (the random policy's draws start again). ``commit`` names the code that
-    runs (default: the working tree's commit now); :func:`reproduce` passes the commit of the tree its
-    workers imported, which later commits do not change. A mixed job reads its two source jobs'
-    stored policies from ``out_dir``; ``policy`` is then the record's ``policy`` entry.
+    The policy is scored on the validation episodes (``validation``) and on the test episodes
+    (``evaluation``), each time from a fresh copy (the random policy's draws start again). A mixed job
+    reads its two source jobs' stored policies from ``out_dir`` (``policy`` is then the record's
+    ``policy`` entry); an analysis job (:data:`ANALYSIS_METHODS`) evaluates no policy of its own and
+    writes ``bound`` or ``oracles`` instead. ``commit`` names the code that runs (default: the working
+    tree's commit now); :func:`reproduce` passes the commit of the tree its workers imported, which
+    later commits do not change.
     """
     import torch
 
@@ -291,20 +339,31 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
     torch.set_num_threads(1)
     cfg = job.config()
     spec = BUDGETS[job.budget]
+    out_dir = None if out_dir is None else Path(out_dir)
     start = time.perf_counter()
-    if job.method in MIXED_METHODS:
-        policy, entry = _mixed(job, None if out_dir is None else Path(out_dir))
-        curves, trainer_config, stored = {}, None, entry
+    curves, trainer_config, stored, results = {}, None, None, {}
+    if job.method in ANALYSIS_METHODS:
+        results = _analyse(job, cfg, spec, out_dir)
     else:
-        policy, curves, trainer_config = _train(job, cfg, spec)
-        stored = policy
+        if job.method in MIXED_METHODS:
+            policy, stored = _mixed(job, out_dir)
+        else:
+            policy, curves, trainer_config = _train(job, cfg, spec)
+            stored = policy
 
-    def fresh():
-        return _train(job, cfg, spec)[0] if job.method == "random" else policy
+        def fresh():
+            return _train(job, cfg, spec)[0] if job.method == "random" else policy
 
-    scores = {name: evaluate(fresh(), cfg, episodes=spec.eval_episodes, seed=first)
-              for name, first in (("evaluation", TEST_SEED), ("validation", VALIDATION_SEED))}
-    trains = job.method in LEARNED_METHODS + CONTROL_METHODS + ("sb3-ppo",) or job.method in MIXED_METHODS
+        for name, first in (("evaluation", TEST_SEED), ("validation", VALIDATION_SEED)):
+            score = evaluate(fresh(), cfg, episodes=spec.eval_episodes, seed=first)
+            results[name] = {k: (float(v) if isinstance(v, (int, float, np.number)) else v) for k, v in score.items()}
+    trains = job.method in LEARNED_METHODS + CONTROL_METHODS + ("sb3-ppo",) + tuple(MIXED_METHODS) + ("oracles",)
+    uses_validation = job.method not in ("upper-bound",)
+    seeds = {"training": [job.seed] if trains else [],
+             "validation": batch_seeds(VALIDATION_SEED, spec.eval_episodes, None) if uses_validation else [],
+             "test": batch_seeds(TEST_SEED, spec.eval_episodes, None)}
+    if job.method == "heuristic":
+        seeds["search"] = batch_seeds(VALIDATION_SEED, spec.heuristic_episodes, None)
     record = {
         "job": job.name,
         "commit": commit or git_commit(),
@@ -313,19 +372,14 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
         "trainer": dict(job.trainer),
         "trainer_config": trainer_config,
         "seed": job.seed,
-        "seeds": {"training": [job.seed] if trains else [],
-                  "validation": batch_seeds(VALIDATION_SEED, spec.eval_episodes, None),
-                  "test": batch_seeds(TEST_SEED, spec.eval_episodes, None)},
+        "seeds": seeds,
         "budget": job.budget,
         "budget_spec": dataclasses.asdict(spec),
         "method": job.method,
         "wall_s": round(time.perf_counter() - start, 3),
         "machine": machine_info(),
-        **{name: {k: (float(v) if isinstance(v, (int, float, np.number)) else v) for k, v in score.items()}
-           for name, score in scores.items()},
+        **results,
     }
-    if job.method == "heuristic":
-        record["seeds"]["search"] = batch_seeds(VALIDATION_SEED, spec.heuristic_episodes, None)
     return record, curves, stored
 
 
@@ -351,8 +405,9 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
-    between machines or to rerun one method after a change to it. The mixed jobs run last, in this
-    process, once the jobs they load are done. Returns the names of the jobs run now.
+    between machines or to rerun one method after a change to it. The jobs that read other jobs'
+    stored policies (:data:`DEPENDENT_METHODS`) run last, in this process. Returns the names of the
+    jobs run now.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
@@ -365,7 +420,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
     done: list[str] = []
     commit = git_commit()  # the code the workers import now
-    work = [(job, str(out_dir), commit) for job in todo if job.method not in MIXED_METHODS]
+    work = [(job, str(out_dir), commit) for job in todo if job.method not in DEPENDENT_METHODS]
     if jobs == 1:
         for item in work:
             done.append(_run_and_write(item))
@@ -378,7 +433,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
                 done.append(name)
                 bar.update()
     for job in todo:
-        if job.method in MIXED_METHODS:
+        if job.method in DEPENDENT_METHODS:
             done.append(_run_and_write((job, str(out_dir), commit)))
             bar.update()
     bar.close()

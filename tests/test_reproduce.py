@@ -12,7 +12,7 @@ import pytest
 
 from mcs.config import ScenarioConfig
 from mcs.evaluate import evaluate
-from mcs.experiments import BUDGETS, FIGURES, MIXED_METHODS, all_jobs, load_results
+from mcs.experiments import ANALYSIS_METHODS, BUDGETS, FIGURES, MIXED_METHODS, ORACLE_SOURCES, all_jobs, load_results
 from mcs.plotting import plot_processed_vs, plot_reward_curves, violation_table
 from mcs.records import load_record_policy, record_path
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
@@ -58,7 +58,11 @@ def test_interrupted_run_resumes_and_loses_nothing(smoke_results):
         assert (out / name).read_bytes() == content, f"{name} was rewritten"
     for job in jobs:
         record = json.loads(record_path(out, job.name).read_text())
-        assert REQUIRED_KEYS <= set(record), job.name
+        if job.method in ANALYSIS_METHODS:
+            assert {"bound" if job.method == "upper-bound" else "oracles"} <= set(record), job.name
+            assert not {"policy", "evaluation"} & set(record), job.name
+        else:
+            assert REQUIRED_KEYS <= set(record), job.name
         assert record["job"] == job.name and record["budget"] == "smoke" and record["seed"] == job.seed
         assert record["machine"]["cores"] >= 1 and record["commit"]
     assert not [p for p in out.iterdir() if p.suffix == ".tmp"]
@@ -69,6 +73,8 @@ def test_records_hold_curves_and_evaluations(smoke_results):
     records = load_results(out, budget="smoke")
     assert len(records) == len(jobs)
     for record in records:
+        if record["method"] in ANALYSIS_METHODS:
+            continue
         evaluation = record["evaluation"]
         assert evaluation["processed_mbit_mean"] > 0
         assert 0.0 <= evaluation["violation_rate"] <= 1.0
@@ -86,7 +92,8 @@ def test_records_name_disjoint_seeds_and_share_test_episodes(smoke_results):
     for record in records:
         seeds = record["seeds"]
         assert all(s in TRAINING_SEEDS for s in seeds["training"]), record["job"]
-        assert seeds["validation"] and all(s in VALIDATION_SEEDS for s in seeds["validation"]), record["job"]
+        assert (seeds["validation"] or record["method"] == "upper-bound") and \
+            all(s in VALIDATION_SEEDS for s in seeds["validation"]), record["job"]
         assert seeds["test"] and all(s in TEST_SEEDS for s in seeds["test"]), record["job"]
         tuning |= set(seeds["validation"]) | set(seeds.get("search", []))
         test_by_point.setdefault(json.dumps(record["config"], sort_keys=True), set()).add(tuple(seeds["test"]))
@@ -99,7 +106,8 @@ def test_records_name_disjoint_seeds_and_share_test_episodes(smoke_results):
 
 def test_every_stored_policy_reevaluates_to_its_record_exactly(smoke_results):
     out, _, _ = smoke_results
-    records = [r for r in load_results(out, budget="smoke") if not r["scenario"] and r["seed"] == 0]
+    records = [r for r in load_results(out, budget="smoke")
+               if not r["scenario"] and r["seed"] == 0 and r["method"] not in ANALYSIS_METHODS]
     kinds = set()
     for record in records:
         policy = load_record_policy(record, out)
@@ -184,3 +192,32 @@ def test_rerun_command_compares_a_record_with_a_fresh_run(smoke_results, tmp_pat
     with pytest.raises(ValueError, match="names job"):
         job_from_record(json.loads(bad.read_text()))
     assert main(["rerun", str(tmp_path / "missing.json")]) == 2
+
+
+def test_no_method_exceeds_the_upper_bound_on_any_test_episode(smoke_results):
+    out, _, _ = smoke_results
+    records = load_results(out, budget="smoke")
+    bounds = {json.dumps(r["config"], sort_keys=True): r for r in records if r["method"] == "upper-bound"}
+    assert len(bounds) == 3  # the smoke budget's default point, two UAVs, 4 GHz
+    checked = 0
+    for record in records:
+        if record["method"] in ANALYSIS_METHODS:
+            continue
+        bound = bounds[json.dumps(record["config"], sort_keys=True)]  # every point has its bound
+        assert bound["seeds"]["test"] == record["seeds"]["test"]
+        assert all(p <= b for p, b in zip(record["evaluation"]["processed_mbit_episodes"],
+                                          bound["bound"]["bound_mbit_episodes"], strict=True)), record["job"]
+        checked += 1
+    assert checked == sum(r["method"] not in ANALYSIS_METHODS for r in records)
+
+
+def test_the_oracles_rank_their_rules_on_every_source(smoke_results):
+    out, _, _ = smoke_results
+    records = load_results(out, budget="smoke")
+    (oracle,) = [r for r in records if r["method"] == "oracles"]
+    (bound,) = [r for r in records if r["method"] == "upper-bound" and not r["scenario"]]
+    assert set(oracle["oracles"]) == set(ORACLE_SOURCES)
+    for found in oracle["oracles"].values():
+        fixed, full = found["fixed"]["processed_mbit_episodes"], found["full"]["processed_mbit_episodes"]
+        assert all(f >= x for f, x in zip(full, fixed, strict=True))
+        assert all(f <= b for f, b in zip(full, bound["bound"]["bound_mbit_episodes"], strict=True))
