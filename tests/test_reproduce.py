@@ -12,7 +12,15 @@ import pytest
 
 from mcs.config import ScenarioConfig
 from mcs.evaluate import evaluate
-from mcs.experiments import ANALYSIS_METHODS, BUDGETS, FIGURES, MIXED_METHODS, ORACLE_SOURCES, all_jobs, load_results
+from mcs.experiments import (
+    ANALYSIS_METHODS,
+    BUDGETS,
+    FIGURES,
+    MIXED_METHODS,
+    ORACLE_SOURCES,
+    all_jobs,
+    load_results,
+)
 from mcs.plotting import plot_processed_vs, plot_reward_curves, violation_table
 from mcs.records import load_record_policy, record_path
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
