@@ -1,0 +1,90 @@
+"""The committed result records of ``python -m mcs reproduce``: their seeds, their common test
+episodes, their stored policies (a sample re-evaluates exactly) and the upper bound."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from mcs.config import ScenarioConfig
+from mcs.evaluate import evaluate
+from mcs.experiments import ANALYSIS_METHODS, DEFAULT_RESULTS_DIR, RUNS_DIR, load_results
+from mcs.records import load_record_policy
+from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
+
+
+@pytest.fixture(scope="module")
+def records():
+    found = load_results(RUNS_DIR, budget="paper")
+    assert found, f"no committed records under {RUNS_DIR}"
+    return found
+
+
+def _point(record) -> str:
+    return json.dumps(record["config"], sort_keys=True)
+
+
+def test_every_record_names_its_seeds_and_no_tuning_seed_is_a_test_episode(records):
+    tuning, test = set(), set()
+    for record in records:
+        seeds = record["seeds"]
+        assert all(s in TRAINING_SEEDS for s in seeds["training"]), record["job"]
+        assert all(s in VALIDATION_SEEDS for s in seeds["validation"] + seeds.get("search", [])), record["job"]
+        assert seeds["test"] and all(s in TEST_SEEDS for s in seeds["test"]), record["job"]
+        tuning |= set(seeds["validation"]) | set(seeds.get("search", []))
+        test |= set(seeds["test"])
+    assert tuning and not tuning & test
+
+
+def test_every_method_at_a_point_shares_its_test_episodes(records):
+    by_point: dict[str, set] = {}
+    for record in records:
+        by_point.setdefault(_point(record), set()).add(tuple(record["seeds"]["test"]))
+    assert all(len(sets) == 1 for sets in by_point.values())
+
+
+def test_every_trained_job_stores_its_policy(records):
+    for record in records:
+        if record["method"] in ANALYSIS_METHODS:
+            continue
+        entry = record["policy"]
+        if entry["kind"] in ("happo", "sb3"):
+            assert (RUNS_DIR / entry["file"]).is_file(), record["job"]
+        if record["method"].endswith("-happo"):
+            assert (RUNS_DIR / record["curves_file"]).is_file(), record["job"]
+
+
+def test_a_sample_of_stored_policies_reevaluates_to_its_record_exactly(records):
+    """The first record (by job name) of every kind of policy, on its own test episodes."""
+    sample: dict[str, dict] = {}
+    for record in records:
+        kind = record.get("policy", {}).get("kind")
+        if kind is not None:
+            sample.setdefault(kind, record)
+    assert "happo" in sample
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as the runs evaluated: the same reductions in the same order
+    try:
+        for record in sample.values():
+            again = evaluate(load_record_policy(record, RUNS_DIR), ScenarioConfig.from_dict(record["config"]),
+                             episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
+            assert again == record["evaluation"], record["job"]
+    finally:
+        torch.set_num_threads(threads)
+
+
+def test_no_method_exceeds_the_upper_bound_on_any_test_episode(records):
+    bounds = {_point(r): r["bound"]["bound_mbit_episodes"] for r in records if r["method"] == "upper-bound"}
+    for record in records:
+        if record["method"] in ANALYSIS_METHODS or _point(record) not in bounds:
+            continue
+        episodes = record["evaluation"]["processed_mbit_episodes"]
+        assert all(p <= b for p, b in zip(episodes, bounds[_point(record)], strict=True)), record["job"]
+
+
+def test_the_results_stay_compact():
+    total = sum(p.stat().st_size for p in Path(DEFAULT_RESULTS_DIR).rglob("*") if p.is_file())
+    assert total < 150e6, f"book/results holds {total / 1e6:.0f} MB"
