@@ -1,0 +1,183 @@
+"""Paired comparisons of methods from result records: the contrasts, Holm's correction over a
+family of claims, aggregate scores in the style of Agarwal et al. (2021), the violations per agent
+type, and how far each method is from the upper bound and the oracles
+(book: Modelling decisions, 'Figures and intervals').
+
+Every method at a scenario point is scored on the same test episodes, and the runs of two methods
+with the same training seed form a pair (book: Modelling decisions, 'Training, validation and test
+seeds'), so a comparison is a paired contrast over the seeds both have (:func:`mcs.stats.paired_contrast`).
+The statistics are :mod:`mcs.stats`'; this module selects the records and formats the tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcs.plotting import NOT_MEASURED, select_records
+from mcs.report import PM, Table, label
+from mcs.stats import holm, iqm, paired_contrast, probability_of_improvement_ci, stratified_bootstrap_ci
+
+# the two metrics of every comparison: the book's capped processed data and the paper's objective
+METRICS = {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
+ALPHA = 0.05  # family-wise error rate of Holm's correction
+USER_SLOT = ("user_energy", "data")  # violation rates per user-slot
+UAV_SLOT = ("uav_energy", "area", "separation")  # per UAV-slot
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One side of a comparison: a method with its scenario and trainer overrides (None: defaults)."""
+
+    method: str
+    scenario: dict | None = None
+    trainer: dict | None = None
+
+    def values(self, records: list[dict], metric: str) -> dict[int, float]:
+        """Training seed -> the metric of the test evaluation."""
+        return {r["seed"]: float(r["evaluation"][metric])
+                for r in select_records(records, self.method, self.scenario, self.trainer)}
+
+
+def paired_claim(text: str, a: Arm, b: Arm, records: list[dict], metric: str = "processed_mbit_mean") -> dict:
+    """The paired contrast ``a - b`` of ``metric`` over the seeds both arms have; the claim is "a > b".
+
+    Returns a row: ``claim``, ``metric``, ``n`` (pairs), and (with at least 2 pairs) ``mean``,
+    ``low``, ``high`` (the 95% t-interval), ``wins`` (pairs with a > b) and ``p`` (two-sided).
+    """
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {tuple(METRICS)}, got {metric!r}")
+    left, right = a.values(records, metric), b.values(records, metric)
+    seeds = sorted(set(left) & set(right))
+    row = {"claim": text, "metric": metric, "n": len(seeds)}
+    if len(seeds) < 2:
+        return row
+    result = paired_contrast([left[s] for s in seeds], [right[s] for s in seeds])
+    return {**row, "mean": result.mean, "low": result.low, "high": result.high, "wins": result.wins,
+            "p": result.p_value}
+
+
+def holm_verdicts(rows: list[dict], alpha: float = ALPHA) -> list[dict]:
+    """The rows with ``p_holm`` (Holm-adjusted over the whole family: every measured row) and a
+    ``verdict``: ``"a > b"`` or ``"a < b"`` where Holm rejects "no difference" at ``alpha``, ``"no
+    difference shown"`` where it does not, ``"not yet measured"`` below 2 pairs."""
+    measured = [i for i, row in enumerate(rows) if "p" in row]
+    out = [dict(row, verdict=NOT_MEASURED) for row in rows]
+    if measured:
+        result = holm([rows[i]["p"] for i in measured], alpha)
+        for i, adjusted, reject in zip(measured, result.adjusted, result.reject, strict=True):
+            sign = "a > b" if out[i]["mean"] > 0 else "a < b"
+            out[i].update(p_holm=float(adjusted), verdict=sign if reject else "no difference shown")
+    return out
+
+
+def comparison_table(rows: list[dict], title: str = "", digits: int = 1) -> Table:
+    """The rows of :func:`holm_verdicts`: the difference with its 95% interval, the wins, the Holm p."""
+    body = []
+    for row in rows:
+        if "mean" not in row:
+            body.append((row["claim"], METRICS[row["metric"]], "-", f"0/{row['n']}", "-", row["verdict"]))
+            continue
+        half = (row["high"] - row["low"]) / 2.0
+        body.append((row["claim"], METRICS[row["metric"]], f"{row['mean']:+.{digits}f} {PM} {half:.{digits}f}",
+                     f"{row['wins']}/{row['n']}", f"{row['p_holm']:.3f}", row["verdict"]))
+    return Table(("claim (a vs b)", "metric", "a - b (Mbit)", "a wins", "Holm p", "verdict"), body, title=title,
+                 notes=(f"paired by training seed on common test episodes; Holm's correction over the "
+                        f"{sum('p' in r for r in rows)} measured rows at family-wise level {ALPHA}",),
+                 align="llrrrl")
+
+
+def violation_type_table(records: list[dict], methods: tuple[str, ...], scenario: dict | None = None) -> Table:
+    """Violation rates in percent by constraint, per user-slot and per UAV-slot, mean over seeds."""
+    rows = []
+    for method in methods:
+        runs = select_records(records, method, scenario)
+        if runs:
+            values = [100.0 * np.mean([r["evaluation"][f"violation_rate_{c}"] for r in runs]) for c in USER_SLOT + UAV_SLOT]
+            rows.append((label(method), str(len(runs)), *(f"{v:.2f}" for v in values)))
+    columns = ("method", "seeds", "user energy", "user data", "UAV energy", "UAV area", "UAV separation")
+    return Table(columns, rows, title="violations (% of user-slots, % of UAV-slots)")
+
+
+def relative_scores(records: list[dict], methods: tuple[str, ...], points: list[dict],
+                    metric: str = "processed_mbit_mean", reference: str = "heuristic") -> dict[str, np.ndarray]:
+    """Per method a (seeds, points) array of ``metric`` divided by the ``reference`` method's mean at the
+    same point; only the seeds every method has at every point."""
+    seeds = None
+    for method in methods:
+        for point in points:
+            have = {r["seed"] for r in select_records(records, method, point)}
+            seeds = have if seeds is None else seeds & have
+    seeds = sorted(seeds or ())
+    if not seeds:
+        raise ValueError("no seed is common to every method at every point")
+    scale = []
+    for point in points:
+        base = [float(r["evaluation"][metric]) for r in select_records(records, reference, point)]
+        if not base:
+            raise ValueError(f"no {reference} record at the point {point}")
+        scale.append(np.mean(base))
+    out = {}
+    for method in methods:
+        table = np.empty((len(seeds), len(points)))
+        for j, point in enumerate(points):
+            by_seed = {r["seed"]: float(r["evaluation"][metric]) for r in select_records(records, method, point)}
+            table[:, j] = [by_seed[s] / scale[j] for s in seeds]
+        out[method] = table
+    return out
+
+
+def aggregate_table(scores: dict[str, np.ndarray], reference: str = "heuristic", reps: int = 2000) -> Table:
+    """Interquartile mean of each method's (seeds, points) relative scores with its stratified
+    bootstrap 95% interval (:func:`mcs.stats.stratified_bootstrap_ci`)."""
+    rows = []
+    for method, table in scores.items():
+        interval = stratified_bootstrap_ci(table, iqm, reps=reps)
+        rows.append((label(method), str(table.shape[0]), str(table.shape[1]),
+                     f"{interval.estimate:.3f}", f"[{interval.low:.3f}, {interval.high:.3f}]"))
+    return Table(("method", "seeds", "points", f"IQM (x {label(reference)})", "95% interval"), rows)
+
+
+def improvement_table(scores: dict[str, np.ndarray], pairs: list[tuple[str, str]], reps: int = 2000) -> Table:
+    """The probability that a run of X beats a run of Y at the same point, averaged over the points,
+    with its stratified bootstrap 95% interval (:func:`mcs.stats.probability_of_improvement_ci`)."""
+    rows = []
+    for x, y in pairs:
+        interval = probability_of_improvement_ci(scores[x], scores[y], reps=reps)
+        rows.append((f"{label(x)} over {label(y)}", f"{interval.estimate:.2f}",
+                     f"[{interval.low:.2f}, {interval.high:.2f}]"))
+    return Table(("P(X beats Y)", "estimate", "95% interval"), rows)
+
+
+def optimality_table(records: list[dict], methods: tuple[str, ...]) -> Table:
+    """Every method at the default scenario as a percentage of the upper bound and of each oracle
+    (the oracles on the heuristic's UAV trajectories, and on the method's own where they were run):
+    the ratio of the mean processed data over the test episodes, mean over seeds."""
+    (bound,) = [r for r in select_records(records, "upper-bound")] or [None]
+    oracle_runs = select_records(records, "oracles")
+    if bound is None or not oracle_runs:
+        raise ValueError("the default point needs its upper-bound record and its oracles records")
+    bound_mean = float(np.mean(bound["bound"]["bound_mbit_episodes"]))
+
+    def oracle_mean(source: str, rule: str, seed: int | None = None) -> float | None:
+        runs = [r for r in oracle_runs if seed is None or r["seed"] == seed]
+        values = [r["oracles"][source][rule]["processed_mbit_mean"] for r in runs if source in r["oracles"]]
+        return float(np.mean(values)) if values else None
+
+    rows = []
+    for method in methods:
+        runs = select_records(records, method)
+        if not runs:
+            continue
+        processed = [float(r["evaluation"]["processed_mbit_mean"]) for r in runs]
+        cells = [f"{np.mean(processed):.1f}", f"{100 * np.mean(processed) / bound_mean:.1f}"]
+        for rule in ("fixed", "observed", "full"):
+            cells.append(f"{100 * np.mean(processed) / oracle_mean('heuristic', rule):.1f}")
+        own = [oracle_mean(method, "full", r["seed"]) for r in runs]
+        cells.append("-" if None in own else
+                     f"{100 * np.mean([p / o for p, o in zip(processed, own, strict=True)]):.1f}")
+        rows.append((label(method), str(len(runs)), *cells))
+    return Table(("method", "seeds", "Mbit", "% bound", "% fixed*", "% observed*", "% full*", "% own full"), rows,
+                 notes=(f"upper bound {bound_mean:.1f} Mbit per episode; * the oracles on the heuristic's "
+                        "UAV trajectories; own full: full information on the method's own UAV trajectories",))
