@@ -11,6 +11,7 @@ The statistics are :mod:`mcs.stats`'; this module selects the records and format
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,7 @@ from mcs.stats import holm, iqm, paired_contrast, probability_of_improvement_ci,
 
 # the two metrics of every comparison: the book's capped processed data and the paper's objective
 METRICS = {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
+SPLITS = ("evaluation", "validation")  # the test episodes, the validation episodes
 ALPHA = 0.05  # family-wise error rate of Holm's correction
 USER_SLOT = ("user_energy", "data")  # violation rates per user-slot
 UAV_SLOT = ("uav_energy", "area", "separation")  # per UAV-slot
@@ -34,21 +36,25 @@ class Arm:
     scenario: dict | None = None
     trainer: dict | None = None
 
-    def values(self, records: list[dict], metric: str) -> dict[int, float]:
-        """Training seed -> the metric of the test evaluation."""
-        return {r["seed"]: float(r["evaluation"][metric])
+    def values(self, records: list[dict], metric: str, split: str = "evaluation") -> dict[int, float]:
+        """Training seed -> the metric of the test evaluation (``split="validation"``: of the validation one)."""
+        return {r["seed"]: float(r[split][metric])
                 for r in select_records(records, self.method, self.scenario, self.trainer)}
 
 
-def paired_claim(text: str, a: Arm, b: Arm, records: list[dict], metric: str = "processed_mbit_mean") -> dict:
+def paired_claim(text: str, a: Arm, b: Arm, records: list[dict], metric: str = "processed_mbit_mean",
+                 split: str = "evaluation") -> dict:
     """The paired contrast ``a - b`` of ``metric`` over the seeds both arms have; the claim is "a > b".
 
-    Returns a row: ``claim``, ``metric``, ``n`` (pairs), and (with at least 2 pairs) ``mean``,
-    ``low``, ``high`` (the 95% t-interval), ``wins`` (pairs with a > b) and ``p`` (two-sided).
+    ``split``: ``"evaluation"`` (the test episodes) or ``"validation"``. Returns a row: ``claim``,
+    ``metric``, ``n`` (pairs), and (with at least 2 pairs) ``mean``, ``low``, ``high`` (the 95%
+    t-interval), ``wins`` (pairs with a > b) and ``p`` (two-sided).
     """
     if metric not in METRICS:
         raise ValueError(f"metric must be one of {tuple(METRICS)}, got {metric!r}")
-    left, right = a.values(records, metric), b.values(records, metric)
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+    left, right = a.values(records, metric, split), b.values(records, metric, split)
     seeds = sorted(set(left) & set(right))
     row = {"claim": text, "metric": metric, "n": len(seeds)}
     if len(seeds) < 2:
@@ -181,3 +187,65 @@ def optimality_table(records: list[dict], methods: tuple[str, ...]) -> Table:
     return Table(("method", "seeds", "Mbit", "% bound", "% fixed*", "% observed*", "% full*", "% own full"), rows,
                  notes=(f"upper bound {bound_mean:.1f} Mbit per episode; * the oracles on the heuristic's "
                         "UAV trajectories; own full: full information on the method's own UAV trajectories",))
+
+
+# --------------------------------------------------------------------------- chapter 11's families of claims
+def claims(records: list[dict], pairs: list[tuple[str, Arm, Arm]], split: str = "evaluation") -> list[dict]:
+    """Every ``(text, a, b)`` under both metrics (:data:`METRICS`), in that order: one family."""
+    return [paired_claim(text, a, b, records, metric, split) for text, a, b in pairs for metric in METRICS]
+
+
+def ablation_pairs(ablations: dict[str, dict], reference: str = "ckan-happo") -> list[tuple[str, Arm, Arm]]:
+    """Each trainer override of ``ablations`` (name -> HAPPOConfig overrides) against the default trainer."""
+    return [(f"{name} vs default", Arm(reference, trainer=overrides), Arm(reference)) for name, overrides in ablations.items()]
+
+
+def bound_check(records: list[dict]) -> dict:
+    """Every test episode of every evaluated record against its point's upper bound: ``episodes``
+    compared, ``exceeded`` (how many lie above it) and ``largest_ratio`` (processed / bound)."""
+    def point(record):
+        return json.dumps(record["config"], sort_keys=True)
+
+    bounds = {point(r): r["bound"]["bound_mbit_episodes"] for r in records if r["method"] == "upper-bound"}
+    compared, exceeded, largest = 0, 0, 0.0
+    for record in records:
+        if "evaluation" not in record or point(record) not in bounds:
+            continue
+        for value, bound in zip(record["evaluation"]["processed_mbit_episodes"], bounds[point(record)], strict=True):
+            compared += 1
+            exceeded += value > bound
+            largest = max(largest, value / bound)
+    return {"points": len(bounds), "episodes": compared, "exceeded": exceeded, "largest_ratio": largest}
+
+
+def oracle_table(records: list[dict]) -> Table:
+    """Per source policy at the default scenario: its own processed data and the three rules on its UAV
+    trajectories (mean over seeds of the test-episode means), and full information as a multiple of it."""
+    runs = select_records(records, "oracles")
+    rows = []
+    sources = list(runs[0]["oracles"]) if runs else []
+    for source in sources:
+        own = {r["seed"]: float(r["evaluation"]["processed_mbit_mean"]) for r in select_records(records, source)}
+        seeds = [r["seed"] for r in runs if r["seed"] in own]
+        rule = {name: np.mean([r["oracles"][source][name]["processed_mbit_mean"] for r in runs if r["seed"] in own])
+                for name in ("fixed", "observed", "full")}
+        mine = np.mean([own[s] for s in seeds])
+        rows.append((label(source), str(len(seeds)), f"{mine:.1f}", f"{rule['fixed']:.1f}", f"{rule['observed']:.1f}",
+                     f"{rule['full']:.1f}", f"{rule['full'] / mine:.3f}"))
+    return Table(("UAV trajectories of", "seeds", "policy itself", "fixed", "observed", "full", "full / itself"), rows,
+                 title="the oracles' rules on each policy's UAV trajectories (Mbit per episode, test episodes)",
+                 notes=("nearest-UAV association and equal splits in every rule; fixed and observed fitted on "
+                        "the validation episodes",))
+
+
+def parameter_table(records: list[dict], arms: dict[str, Arm]) -> Table:
+    """The trained actors' parameters of each arm (from the stored policies' entries), per agent group."""
+    rows = []
+    for name, arm in arms.items():
+        runs = select_records(records, arm.method, arm.scenario, arm.trainer)
+        counts = runs[0]["policy"].get("parameters") if runs else None
+        if counts:
+            rows.append((name, *(f"{counts.get(group, 0):,}" for group in ("user", "uav")),
+                         f"{sum(counts.values()):,}"))
+    return Table(("configuration", "users' actors", "UAVs' actors", "all actors"), rows,
+                 title="trained actor parameters (all networks of a group)")

@@ -19,6 +19,8 @@ METHOD_LABELS = {
     "ckan-happo": "CKAN-HAPPO", "cnn-happo": "CNN-HAPPO", "mlp-happo": "MLP-HAPPO",
     "random": "random", "heuristic": "heuristic", "sb3-ppo": "SB3 PPO (centralised)",
     "cnnmatched-happo": "CNN + matched MLP head",
+    "ckan-users+heuristic-uavs": "CKAN users + heuristic UAVs",
+    "heuristic-users+ckan-uavs": "heuristic users + CKAN UAVs",
 }
 # the labels under the bars of chapter 10's default-scenario figure
 SHORT_LABELS = {**METHOD_LABELS, "cnnmatched-happo": "CNN + matched\nMLP head", "sb3-ppo": "SB3 PPO"}
@@ -368,3 +370,26 @@ def plot_sweep(ax, records: list[dict], parameter: str, values: tuple, xscale: f
     ax.set_xlim(planned.min() - 0.5 * step, planned.max() + 0.5 * step)
     ax.set_title(title, fontsize=10)
     return data
+
+
+def plot_kan_edges(ax, layer, inputs: np.ndarray, output: int, title: str = "") -> np.ndarray:
+    """Every learned function ``phi_{output, i}`` of a KAN layer on the middle 98% of the values its
+    input ``i`` took (``inputs`` (M, in), e.g. :func:`mcs.kan_functions.layer_inputs`), each shifted to
+    0 at the median input so their shapes compare; the colour is the straight-line fit's R^2
+    (:func:`mcs.kan_functions.linear_fits`). Returns the R^2 of the output's edges (in,)."""
+    import matplotlib.pyplot as plt
+
+    from mcs.kan_functions import edge_functions, linear_fits
+
+    r2 = linear_fits(layer, inputs)["r2"][output]
+    cmap = plt.get_cmap("viridis")
+    for i in range(layer.in_features):
+        low, middle, high = np.quantile(inputs[:, i], [0.01, 0.5, 0.99])
+        z = np.linspace(low, high, 101)
+        values = edge_functions(layer, np.append(z, middle))[output, i]
+        ax.plot(z, values[:-1] - values[-1], color=cmap(float(r2[i])), lw=1.2)
+    ax.set_xlabel("KAN input z_i (its observed range)")
+    ax.set_ylabel("phi(z) - phi(median z)")
+    ax.set_title(title)
+    ax.figure.colorbar(plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1)), ax=ax, label="R^2 of a line")
+    return r2

@@ -111,3 +111,53 @@ def test_optimality_table_divides_by_the_bound_and_the_oracles():
     assert row[7] == f"{100 * np.mean([800 / 1250, 801 / 1250]):.1f}"
     with pytest.raises(ValueError, match="upper-bound"):
         optimality_table(records[:2], ("ckan-happo",))
+
+
+def test_claims_cover_both_metrics_and_the_validation_split():
+    from mcs.comparisons import ablation_pairs, claims
+
+    records = []
+    for s in range(3):
+        plain = _record("ckan-happo", s, 100.0 + s)
+        plain["validation"] = {"processed_mbit_mean": 90.0 + s, "objective_mbit_mean": 95.0 + s}
+        ablated = dict(_record("ckan-happo", s, 99.0 + s + 0.1 * s), trainer={"critic": "shared"})
+        ablated["validation"] = {"processed_mbit_mean": 91.0 + s, "objective_mbit_mean": 96.0 + s + 0.1 * s}
+        records += [plain, ablated]
+    pairs = ablation_pairs({"shared-critic": {"critic": "shared"}})
+    test = claims(records, pairs)
+    assert [r["metric"] for r in test] == ["processed_mbit_mean", "objective_mbit_mean"]
+    assert test[0]["mean"] == pytest.approx(-0.9)
+    validation = claims(records, pairs, split="validation")
+    assert validation[0]["mean"] == pytest.approx(1.0) and validation[1]["mean"] == pytest.approx(1.1)
+    with pytest.raises(ValueError, match="split must be one of"):
+        claims(records, pairs, split="test")
+
+
+def test_bound_check_oracle_and_parameter_tables():
+    from mcs.comparisons import Arm, bound_check, oracle_table, parameter_table
+
+    config = {"num_users": 20, "sensing_rate_bps": [1.0, 2.0]}
+    records = []
+    for s in range(2):
+        for method, value in (("heuristic", 1000.0), ("ckan-happo", 1050.0 + s)):
+            record = _record(method, s, value)
+            record["config"] = config
+            record["evaluation"]["processed_mbit_episodes"] = [value - 10.0, value + 10.0]
+            record["policy"] = {"kind": "happo", "parameters": {"user": 3319, "uav": 55815}}
+            records.append(record)
+        found = {m: {rule: {"processed_mbit_mean": v} for rule, v in (("fixed", 1000.0), ("observed", 1100.0),
+                                                                     ("full", 1300.0))}
+                 for m in ("heuristic", "ckan-happo")}
+        records.append({"method": "oracles", "seed": s, "scenario": {}, "trainer": {}, "config": config,
+                        "oracles": found})
+    records.append({"method": "upper-bound", "seed": 0, "scenario": {}, "trainer": {}, "config": config,
+                    "bound": {"bound_mbit_episodes": [1500.0, 1061.0]}})
+    check = bound_check(records)
+    assert check == {"points": 1, "episodes": 8, "exceeded": 0, "largest_ratio": pytest.approx(1061.0 / 1061.0)}
+    records[-1]["bound"]["bound_mbit_episodes"] = [1500.0, 1060.5]
+    assert bound_check(records)["exceeded"] == 1
+    rows = oracle_table(records).rows
+    assert rows[0][:3] == ("heuristic", "2", "1000.0") and rows[0][5] == "1300.0" and rows[0][6] == "1.300"
+    assert rows[1][2] == "1050.5"
+    table = parameter_table(records, {"CKAN-HAPPO": Arm("ckan-happo"), "missing": Arm("mlp-happo")})
+    assert table.rows == [("CKAN-HAPPO", "3,319", "55,815", "59,134")]

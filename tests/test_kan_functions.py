@@ -80,3 +80,20 @@ def test_layer_inputs_and_the_linearised_policy():
     assert not torch.equal(group_layer(policy, "user").spline_coeff, layer.spline_coeff)
     with pytest.raises(ValueError, match="one shared network with a KAN head"):
         group_layer(policy, "uav")
+
+
+def test_plot_kan_edges_draws_one_line_per_input():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mcs.plotting import plot_kan_edges
+
+    layer = _layer()
+    inputs = np.random.default_rng(1).uniform(-0.8, 0.8, (300, 4))
+    fig, ax = plt.subplots()
+    r2 = plot_kan_edges(ax, layer, inputs, output=1)
+    assert len(ax.lines) == 4 and r2.shape == (4,)
+    np.testing.assert_array_equal(r2, linear_fits(layer, inputs)["r2"][1])
+    plt.close(fig)
