@@ -97,3 +97,25 @@ def linearised(policy, group: str, inputs: np.ndarray):
     layer.base_weight.zero_()
     copy.actors[group].refresh()
     return copy
+
+
+def linearisation_study(records: list[dict], out_dir, group: str = "user") -> list[dict]:
+    """For every stored policy in ``records`` (CKAN-HAPPO runs): the straight-line fits of its
+    ``group`` KAN layer on the inputs of its validation episodes, and the linearised policy scored on
+    its test episodes. One row per record: ``seed``, ``r2`` (every edge's), ``processed`` (the record's
+    test score) and ``linearised`` (the linearised policy's, same episodes)."""
+    from mcs.config import ScenarioConfig
+    from mcs.records import load_record_policy
+
+    rows = []
+    for record in records:
+        cfg = ScenarioConfig.from_dict(record["config"])
+        episodes = record["budget_spec"]["eval_episodes"]
+        policy = load_record_policy(record, out_dir)
+        inputs = layer_inputs(policy, group, cfg, episodes, record["seeds"]["validation"][0])
+        lines = linearised(policy, group, inputs)
+        score = evaluate(lines, cfg, episodes=episodes, seed=record["seeds"]["test"][0])
+        rows.append({"seed": record["seed"], "r2": linear_fits(group_layer(policy, group), inputs)["r2"],
+                     "processed": record["evaluation"]["processed_mbit_mean"],
+                     "linearised": score["processed_mbit_mean"], "inputs": inputs})
+    return rows
