@@ -97,3 +97,22 @@ def test_plot_kan_edges_draws_one_line_per_input():
     assert len(ax.lines) == 4 and r2.shape == (4,)
     np.testing.assert_array_equal(r2, linear_fits(layer, inputs)["r2"][1])
     plt.close(fig)
+
+
+def test_linearisation_study_scores_the_lines_on_the_test_episodes(tmp_path):
+    from mcs.evaluate import evaluate
+    from mcs.kan_functions import linearisation_study
+    from mcs.records import policy_entry
+
+    config = HAPPOConfig(actor_kind="ckan", num_envs=2)
+    policy = HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=2, seed=0), config, seed=0).snapshot()
+    record = {"job": "tiny", "seed": 3, "config": TINY.to_dict(), "budget_spec": {"eval_episodes": 2},
+              "seeds": {"validation": [10_000], "test": [20_000]},
+              "evaluation": evaluate(policy, TINY, episodes=2, seed=20_000),
+              "policy": policy_entry(policy, tmp_path, "tiny")}
+    (row,) = linearisation_study([record], tmp_path)
+    inputs = layer_inputs(policy, "user", TINY, episodes=2, seed=10_000)
+    np.testing.assert_array_equal(row["inputs"], inputs)
+    expected = evaluate(linearised(policy, "user", inputs), TINY, episodes=2, seed=20_000)["processed_mbit_mean"]
+    assert row["seed"] == 3 and row["linearised"] == expected
+    assert row["processed"] == record["evaluation"]["processed_mbit_mean"] and row["r2"].shape == (2 + TINY.num_uavs, 16)
