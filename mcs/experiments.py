@@ -286,10 +286,9 @@ def _analyse(job: Job, cfg: ScenarioConfig, spec: Budget, out_dir: Path | None) 
     from mcs.oracles import oracles
 
     found = {}
-    for method in ORACLE_SOURCES:
-        source = make_job(method, job.seed, job.budget, **dict(job.scenario))
+    for source in sources(job):
         policy = load_record_policy(_source_record(job, source, out_dir), out_dir)
-        found[method] = oracles(policy, cfg, VALIDATION_SEED, TEST_SEED, spec.eval_episodes)
+        found[source.method] = oracles(policy, cfg, VALIDATION_SEED, TEST_SEED, spec.eval_episodes)
     return {"oracles": found}
 
 
@@ -301,6 +300,16 @@ def _source_record(job: Job, source: Job, out_dir: Path | None) -> dict:
     if not path.is_file():
         raise ValueError(f"job {job.name} needs the result of job {source.name} in {out_dir}")
     return read_record(path)
+
+
+def sources(job: Job) -> list[Job]:
+    """The jobs whose stored policies ``job`` reads (none for a job that trains or evaluates its own)."""
+    scenario = dict(job.scenario)
+    if job.method in MIXED_METHODS:
+        return list(mixed_sources(job).values())
+    if job.method == "oracles":
+        return [make_job(m, job.seed, job.budget, **scenario) for m in ORACLE_SOURCES]
+    return []
 
 
 def mixed_sources(job: Job) -> dict[str, Job]:
@@ -406,8 +415,9 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
     between machines or to rerun one method after a change to it. The jobs that read other jobs'
-    stored policies (:data:`DEPENDENT_METHODS`) run last, in this process. Returns the names of the
-    jobs run now.
+    stored policies (:data:`DEPENDENT_METHODS`) run last, in this process, each once all its sources
+    (:func:`sources`) have records; the others wait for a later call. Returns the names of the jobs
+    run now.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
@@ -432,11 +442,18 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
             for name in pool.imap_unordered(_run_and_write, work):
                 done.append(name)
                 bar.update()
+    waiting = []
     for job in todo:
         if job.method in DEPENDENT_METHODS:
-            done.append(_run_and_write((job, str(out_dir), commit)))
+            if all(is_done(out_dir, source) for source in sources(job)):
+                done.append(_run_and_write((job, str(out_dir), commit)))
+            else:
+                waiting.append(job.name)
             bar.update()
     bar.close()
+    if waiting:
+        print(f"{len(waiting)} job(s) wait for the results they read (run the command again once those "
+              f"exist): {', '.join(waiting)}")
     return done
 
 
@@ -550,7 +567,8 @@ def cmd_reproduce(args) -> int:
     total = len(all_jobs(figures, args.budget, args.seeds, methods))
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
                     progress=not args.no_progress, methods=methods)
-    print(f"{len(ran)} job(s) run, {total - len(ran)} already done; results in {args.out}")
+    done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods))
+    print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
     return 0
 
 

@@ -270,3 +270,15 @@ def test_compute_time_sums_wall_seconds_per_method():
     assert summary["hours_on_workers"] == pytest.approx(241.5 / 2 / 3600)
     with pytest.raises(ValueError, match="workers"):
         compute_time(records, workers=0)
+
+
+def test_a_job_that_reads_other_jobs_waits_for_them(tmp_path, capsys):
+    from mcs.experiments import reproduce, sources
+
+    mixed = make_job("ckan-users+heuristic-uavs", 0, "smoke")
+    assert [j.method for j in sources(mixed)] == ["ckan-happo", "heuristic"]
+    assert [j.method for j in sources(make_job("oracles", 1, "smoke"))] == ["heuristic", "ckan-happo", "cnn-happo", "mlp-happo"]
+    assert sources(make_job("heuristic", 0, "smoke")) == []
+    ran = reproduce(("ablations",), budget="smoke", out_dir=tmp_path, methods=("ckan-users+heuristic-uavs",))
+    assert ran == [] and not is_done(tmp_path, mixed)
+    assert "1 job(s) wait for the results they read" in capsys.readouterr().out

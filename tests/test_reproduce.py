@@ -56,7 +56,7 @@ def smoke_results(tmp_path_factory):
     # Second run: finishes the rest and leaves the finished files alone.
     second = subprocess.run(_command(out), cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
     assert second.returncode == 0, second.stderr[-2000:]
-    assert f"{len(jobs) - len(before)} job(s) run, {len(before)} already done" in second.stdout
+    assert f"{len(jobs) - len(before)} job(s) run, {len(before)} already done, 0 still to run" in second.stdout
     return out, jobs, before
 
 
