@@ -10,8 +10,9 @@ Each job trains on stream ``seed`` (a training seed), and its policy is scored o
 validation episodes and on its test episodes, the same for every method and seed at a point
 (:mod:`mcs.seeds`). A record has the keys ``job``, ``commit``, ``config``, ``scenario``, ``trainer``,
 ``trainer_config``, ``seed``, ``seeds`` (``training``, ``validation``, ``test``), ``budget``,
-``budget_spec``, ``method``, ``wall_s``, ``machine``, ``policy``, ``validation`` and ``evaluation``
-(the test episodes), and ``curves_file`` for a method that trains. An analysis job (the upper bound of
+``budget_spec``, ``method``, ``wall_s`` and ``cpu_s`` (the job's wall and CPU seconds), ``machine``,
+``policy``, ``validation`` and ``evaluation`` (the test episodes), and ``curves_file`` for a method
+that trains. An analysis job (the upper bound of
 a point's test episodes, the oracles on stored policies' UAV trajectories) has ``bound`` or ``oracles``
 instead of ``policy``, ``validation`` and ``evaluation``.
 """
@@ -349,7 +350,7 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
     cfg = job.config()
     spec = BUDGETS[job.budget]
     out_dir = None if out_dir is None else Path(out_dir)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     curves, trainer_config, stored, results = {}, None, None, {}
     if job.method in ANALYSIS_METHODS:
         results = _analyse(job, cfg, spec, out_dir)
@@ -386,6 +387,7 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
         "budget_spec": dataclasses.asdict(spec),
         "method": job.method,
         "wall_s": round(time.perf_counter() - start, 3),
+        "cpu_s": round(time.process_time() - cpu_start, 3),  # this process only: robust to other load
         "machine": machine_info(),
         **results,
     }

@@ -73,6 +73,7 @@ def test_interrupted_run_resumes_and_loses_nothing(smoke_results):
             assert REQUIRED_KEYS <= set(record), job.name
         assert record["job"] == job.name and record["budget"] == "smoke" and record["seed"] == job.seed
         assert record["machine"]["cores"] >= 1 and record["commit"]
+        assert record["cpu_s"] > 0
     assert not [p for p in out.iterdir() if p.suffix == ".tmp"]
 
 
