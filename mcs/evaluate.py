@@ -70,6 +70,33 @@ def resolve_cfg(cfg) -> ScenarioConfig:
     return cfg
 
 
+def policy_scenario(policy) -> ScenarioConfig | None:
+    """The scenario a policy was made for, when it says: a trained HAPPO policy's
+    ``meta["scenario"]``, a baseline's ``cfg``; ``None`` otherwise."""
+    cfg = getattr(policy, "cfg", None)
+    if isinstance(cfg, ScenarioConfig):
+        return cfg
+    meta = getattr(policy, "meta", None)
+    if isinstance(meta, dict) and isinstance(meta.get("scenario"), dict):
+        return ScenarioConfig.from_dict(meta["scenario"])
+    return None
+
+
+def scenario_for(policy, cfg) -> ScenarioConfig:
+    """The scenario to run ``policy`` in: ``cfg`` if given, else the policy's own, else the paper's.
+
+    Raises ``ValueError`` naming both sizes when ``cfg`` has other numbers of users or UAVs than the
+    policy was made for (its actions would not fit)."""
+    own = policy_scenario(policy)
+    if cfg is None:
+        return own or ScenarioConfig()
+    cfg = resolve_cfg(cfg)
+    if own is not None and (own.num_users, own.num_uavs) != (cfg.num_users, cfg.num_uavs):
+        raise ValueError(f"the policy was made for K={own.num_users} users and U={own.num_uavs} UAVs, "
+                         f"but the scenario has K={cfg.num_users} and U={cfg.num_uavs}")
+    return cfg
+
+
 def confidence_half_width(values, level: float = 0.95) -> float:
     """Half-width of the t-distribution confidence interval of the mean of ``values``.
 
@@ -90,7 +117,9 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
 
     Args:
         policy: an object with ``act`` (and optionally ``reset(num_envs)``), see the module docstring.
-        cfg: the scenario; ``None`` is the paper's (``ScenarioConfig()``).
+        cfg: the scenario; ``None`` is the one the policy was made for (:func:`policy_scenario`: a
+            trained policy's, a baseline's ``cfg``), or the paper's when the policy does not say. A
+            scenario with other numbers of users or UAVs than the policy's raises ``ValueError``.
         episodes: number of episodes, >= 1.
         seed: seed of the first batch; batch ``b`` uses ``seed + b`` (default ``EVAL_SEED``, the first
             validation stream, held out from training).
@@ -118,11 +147,11 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
     Raises:
         ValueError: bad ``episodes``, ``seed``, ``num_envs``, ``cfg`` or a policy without ``act``.
     """
-    cfg = resolve_cfg(cfg)
-    batches = evaluation_batches(episodes, seed, num_envs)
-    episodes = sum(size for _, size in batches)
     if not callable(getattr(policy, "act", None)):
         raise ValueError(f"policy must have an act(user_obs, uav_obs, deterministic) method, got {policy!r}")
+    cfg = scenario_for(policy, cfg)
+    batches = evaluation_batches(episodes, seed, num_envs)
+    episodes = sum(size for _, size in batches)
 
     K, U, N = cfg.num_users, cfg.num_uavs, cfg.num_slots
     processed, objective, user_return, uav_return, violating = [], [], [], [], 0

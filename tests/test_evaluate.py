@@ -200,3 +200,22 @@ def test_constant_policy_broadcasts_and_checks():
         ConstantPolicy(np.zeros(3)).act(user_obs, uav_obs)
     with pytest.raises(ValueError, match="uav_action"):
         ConstantPolicy(0.0, np.nan)
+
+
+def test_a_policy_is_evaluated_in_its_own_scenario_unless_told_otherwise():
+    from mcs.evaluate import policy_scenario
+    from mcs.heuristic import HeuristicPolicy
+    from mcs.train import train
+
+    wide = ScenarioConfig(area_x_m=3000.0, area_y_m=3000.0)
+    heuristic = HeuristicPolicy(wide, xi=(0.45, 0.3))
+    own = evaluate(heuristic, episodes=2)
+    assert own == evaluate(heuristic, wide, episodes=2)
+    assert own["processed_mbit_mean"] != evaluate(heuristic, ScenarioConfig(), episodes=2)["processed_mbit_mean"]
+    small = ScenarioConfig(num_users=3, num_uavs=2, num_slots=4)
+    trained = train("mlp-happo", small, episodes=4, seed=0, num_envs=2, progress=False).policy
+    assert policy_scenario(trained) == small
+    assert evaluate(trained, episodes=2) == evaluate(trained, small, episodes=2)
+    with pytest.raises(ValueError, match="made for K=3 users and U=2 UAVs, but the scenario has K=20 and U=5"):
+        evaluate(trained, ScenarioConfig(), episodes=2)
+    assert policy_scenario(ConstantPolicy()) is None  # says nothing: the paper's scenario
