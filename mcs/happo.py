@@ -365,6 +365,9 @@ class HAPPOTrainer:
         if T is None:
             raise ValueError("HAPPOConfig.rollout_length must be set: the environment has no fixed episode length")
         self.rollout_length = T
+        unused = ignored_settings(config, [g.name for g in self.groups])
+        if unused:
+            raise ValueError("; ".join(unused))
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.generator = torch.Generator().manual_seed(seed)
         self.features = dict(features or {})
@@ -645,6 +648,45 @@ class HAPPOTrainer:
         self._episode_metric = {name: m.numpy().copy() for name, m in state["episode_metric"].items()}
         self._episode_steps = state["episode_steps"].numpy().copy()
         self.curves = {name: list(values) for name, values in state["curves"].items()}
+
+
+def ignored_settings(config: HAPPOConfig, group_names: list[str]) -> list[str]:
+    """Why each field that ``config`` changes from its default would have no effect on the agent
+    groups ``group_names`` (empty: every change matters). A changed value that equals the value in
+    effect (as in the :meth:`HAPPOConfig.harl` preset) is no mistake and is not reported."""
+    default = HAPPOConfig()
+    types = sorted({_type_of(name) for name in group_names})
+    suffixed = all(t in TYPE_SUFFIX for t in types)
+    out = []
+
+    def changed(name):
+        return getattr(config, name) != getattr(default, name)
+
+    def in_effect(prefix):
+        return {f"{prefix}_{TYPE_SUFFIX[t]}": getattr(config, f"{prefix}_{TYPE_SUFFIX[t]}") for t in types}
+
+    for prefix in ("actor_lr", "gamma"):
+        if prefix == "gamma" and config.critic == "shared":
+            continue  # the shared critic discounts with gamma
+        used = in_effect(prefix) if suffixed else {}
+        if suffixed and changed(prefix) and any(v != getattr(config, prefix) for v in used.values()):
+            names = ", ".join(f"{k} = {v}" for k, v in used.items())
+            out.append(f"HAPPOConfig.{prefix} = {getattr(config, prefix)} has no effect on agents of types "
+                       f"{types}: {names} take effect")
+    if config.critic == "shared":
+        for t in types:
+            name = f"gamma_{TYPE_SUFFIX[t]}" if t in TYPE_SUFFIX else None
+            if name and changed(name) and getattr(config, name) != config.gamma:
+                out.append(f"HAPPOConfig.{name} = {getattr(config, name)} has no effect with critic='shared': "
+                           f"the shared critic discounts with gamma = {config.gamma}")
+    if changed("agent_one_hot") and not any(n in config.share_actor_types or _type_of(n) in config.share_actor_types
+                                            for n in group_names):
+        out.append("HAPPOConfig.agent_one_hot has no effect: no agent type shares a network "
+                   f"(share_actor_types = {config.share_actor_types})")
+    for name, switch in (("value_norm_beta", "value_norm"), ("obs_clip", "normalize_obs")):
+        if changed(name) and not getattr(config, switch):
+            out.append(f"HAPPOConfig.{name} has no effect with {switch}=False")
+    return out
 
 
 def _type_of(group_name: str) -> str:

@@ -114,3 +114,10 @@ def test_parse_overrides():
         parse_overrides(["no_such_field=1"])
     with pytest.raises(ValueError, match="key=value"):
         parse_overrides(["actor_lr"])
+
+
+def test_a_setting_with_no_effect_is_refused_by_name(tmp_path):
+    result = run(tmp_path / "run", 8, "--set", "gamma=0.5")
+    assert result.returncode == 2
+    assert "HAPPOConfig.gamma = 0.5 has no effect" in result.stderr and "gamma_users = 0.0" in result.stderr
+    assert not (tmp_path / "run" / "policy.pt").exists()
