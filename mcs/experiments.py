@@ -387,7 +387,7 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
         "budget_spec": dataclasses.asdict(spec),
         "method": job.method,
         "wall_s": round(time.perf_counter() - start, 3),
-        "cpu_s": round(time.process_time() - cpu_start, 3),  # this process only: robust to other load
+        "cpu_s": round(time.process_time() - cpu_start, 3),  # this process only: less affected by other load
         "machine": machine_info(),
         **results,
     }
