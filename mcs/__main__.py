@@ -1,6 +1,7 @@
-"""Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``
-(and ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
-``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its file).
+"""Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``, then
+``python -m mcs evaluate DIR`` and ``python -m mcs compare DIR ... --heuristic --random``
+(:mod:`mcs.runs`); ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
+``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its file.
 
 ``train`` writes into ``DIR``:
 
@@ -10,6 +11,9 @@
   statistics, the generators of numpy, torch and the environments, the iteration and the curves),
   written every ``--checkpoint-every`` iterations, at the end and on Ctrl-C;
 - ``policy.pt``: the trained policy at the end (``mcs.policy.load_policy``).
+
+At the end ``train`` prints the trained policy's evaluation beside the heuristic's and random's
+(``--no-summary`` skips it).
 
 Run again with the same ``DIR`` and it resumes from ``checkpoint.pt`` (a larger ``--episodes`` trains
 on); the result equals that of an uninterrupted run. ``--set key=value`` overrides a
@@ -62,6 +66,12 @@ def parse_overrides(items: list[str]) -> tuple[dict, dict]:
     return happo, scenario
 
 
+def parse_scenario(items: list[str]) -> dict:
+    """``["key=value", ...]`` of ScenarioConfig fields only (``--scenario``)."""
+    _, scenario = parse_overrides([f"scenario.{item}" if "=" in item else item for item in items])
+    return scenario
+
+
 def save_checkpoint(path: Path, run) -> None:
     save_torch_atomic(path, run.state_dict())
 
@@ -109,6 +119,26 @@ def cmd_train(args) -> int:
     save_checkpoint(checkpoint, run)
     write_outputs(out, run)
     run.result().policy.save(out / "policy.pt")
+    if not args.no_summary:
+        from mcs.runs import compare
+
+        print(compare([out], episodes=args.eval_episodes))
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from mcs.runs import compare
+
+    print(compare([args.run], heuristic=False, random=False, episodes=args.episodes, seed=args.seed,
+                  overrides=parse_scenario(args.scenario or [])))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from mcs.runs import compare
+
+    print(compare(args.runs, heuristic=args.heuristic, random=args.random, episodes=args.episodes, seed=args.seed,
+                  overrides=parse_scenario(args.scenario or [])))
     return 0
 
 
@@ -117,7 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="python -m mcs", description="CKAN-HAPPO for UAV-assisted crowdsensing")
     commands = parser.add_subparsers(dest="command", required=True)
-    train = commands.add_parser("train", help="train a HAPPO variant (resumable)")
+    train = commands.add_parser("train", help="train a HAPPO variant (resumable)",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     train.add_argument("--algo", choices=sorted(ALGORITHMS), default="ckan-happo")
     train.add_argument("--episodes", type=int, default=PAPER_EPISODES)
     train.add_argument("--seed", type=int, default=0)
@@ -128,7 +159,24 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--checkpoint-every", type=int, default=10, help="iterations between checkpoints")
     train.add_argument("--threads", type=int, default=1, help="torch threads")
     train.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    train.add_argument("--eval-episodes", type=int, default=32,
+                       help="episodes of the closing comparison with the heuristic and random")
+    train.add_argument("--no-summary", action="store_true", help="skip the closing comparison")
     train.set_defaults(func=cmd_train)
+    for name, helptext in (("evaluate", "evaluate one trained run (or policy.pt) on held-out episodes"),
+                           ("compare", "compare trained runs with each other and the baselines on the same episodes")):
+        sub = commands.add_parser(name, help=helptext, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        if name == "evaluate":
+            sub.add_argument("run", help="a run folder of python -m mcs train, or its policy.pt")
+        else:
+            sub.add_argument("runs", nargs="+", help="run folders or policy.pt files")
+            sub.add_argument("--heuristic", action="store_true", help="add the heuristic baseline")
+            sub.add_argument("--random", action="store_true", help="add the random policy")
+        sub.add_argument("--episodes", type=int, default=32, help="held-out episodes")
+        sub.add_argument("--seed", type=int, default=10_000, help="first episode seed (validation episodes)")
+        sub.add_argument("--scenario", action="append", metavar="KEY=VALUE",
+                         help="change a ScenarioConfig field of the run's own scenario (repeatable)")
+        sub.set_defaults(func=cmd_evaluate if name == "evaluate" else cmd_compare)
     _add_reproduce_parser(commands)
     _add_rerun_parser(commands)
     return parser

@@ -1,0 +1,97 @@
+"""A training run's folder, as ``python -m mcs train --out DIR`` writes it, for a student's own
+experiments: load its policy and scenario, evaluate it, and compare runs with the baselines on the
+same episodes (``python -m mcs evaluate`` and ``python -m mcs compare``).
+
+Every comparison here is on common episodes: each policy plays the same held-out episodes (by
+default the validation episodes of :data:`mcs.evaluate.EVAL_SEED`, never the book's test episodes),
+so the difference of two policies is taken episode by episode (a paired interval over episodes,
+:func:`mcs.stats.paired_contrast`). That interval says how sure the numbers are about *these*
+trained policies on such episodes; whether another training seed would do the same needs more
+runs (chapter 9, "Statistics over seeds").
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mcs.config import ScenarioConfig
+from mcs.evaluate import EVAL_SEED, RandomPolicy, evaluate, policy_scenario
+from mcs.report import Table, interval
+from mcs.stats import mean_ci95, paired_contrast
+
+DETERMINISTIC_NOTE = ("the trained policy acts with its mean action (no exploration noise) on held-out "
+                      "episodes; the training curve is the exploring policy on its training episodes, so "
+                      "the two can differ, most after a short run")
+
+
+def policy_file(path: Path | str) -> Path:
+    """``path`` itself if it is a file, else the ``policy.pt`` of the run folder ``path``."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "policy.pt"
+    if not path.is_file():
+        raise ValueError(f"no trained policy at {path} (train to the end first: python -m mcs train --out DIR)")
+    return path
+
+
+def load_run(path: Path | str):
+    """The trained policy of a run folder or a ``policy.pt`` file (:func:`mcs.load_policy`)."""
+    from mcs.policy import load_policy
+
+    return load_policy(policy_file(path))
+
+
+def run_label(path: Path | str) -> str:
+    """A run's name in tables: its folder's name, with the algorithm and seed when config.json says them."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    config = folder / "config.json"
+    if config.is_file():
+        meta = json.loads(config.read_text())
+        return f"{folder.name} ({meta.get('algo', '?')}, seed {meta.get('seed', '?')})"
+    return folder.name
+
+
+def scenario_of(policy, overrides: dict | None = None) -> ScenarioConfig:
+    """The policy's own scenario, with ``overrides`` (ScenarioConfig fields) applied."""
+    return (policy_scenario(policy) or ScenarioConfig()).replace(**(overrides or {}))
+
+
+def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: int = 32, seed: int = EVAL_SEED,
+            overrides: dict | None = None) -> Table:
+    """Every run of ``paths`` (folders or policy files) and the chosen baselines on the same episodes of
+    the first run's scenario (with ``overrides``): processed data and paper objective per episode with
+    95% intervals over the episodes, the violation rate, and each run's paired difference from the
+    heuristic (when it is shown)."""
+    if not paths:
+        raise ValueError("compare needs at least one run")
+    policies = {}
+    for path in paths:
+        name = run_label(path)
+        if name in policies:  # the same run named twice: keep both rows apart
+            name = f"{name} #{sum(key.startswith(name) for key in policies) + 1}"
+        policies[name] = load_run(path)
+    cfg = scenario_of(next(iter(policies.values())), overrides)
+    if heuristic:
+        from mcs.heuristic import heuristic_policy
+
+        policies["heuristic"] = heuristic_policy(cfg)
+    if random:
+        policies["random"] = RandomPolicy(cfg, seed=0)
+    scores = {name: evaluate(policy, cfg, episodes=episodes, seed=seed) for name, policy in policies.items()}
+    rows = []
+    for name, score in scores.items():
+        processed = score["processed_mbit_episodes"]
+        difference = "-"
+        if heuristic and name != "heuristic":
+            pair = paired_contrast(processed, scores["heuristic"]["processed_mbit_episodes"])
+            difference = interval(pair.mean, pair.half_width)
+        mean, half = mean_ci95(processed)
+        objective, objective_half = mean_ci95(score["objective_mbit_episodes"])
+        rows.append((name, interval(float(mean), float(half)), interval(float(objective), float(objective_half)),
+                     f"{score['violation_rate']:.3f}", difference))
+    return Table(("policy", "processed (Mbit)", "objective (Mbit)", "violations", "- heuristic (Mbit)"), rows,
+                 title=f"{episodes} episodes from seed {seed}, K={cfg.num_users}, U={cfg.num_uavs}",
+                 notes=("intervals: 95% over the episodes; the difference is paired episode by episode",
+                        DETERMINISTIC_NOTE), align="lrrrr")
