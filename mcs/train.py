@@ -148,10 +148,27 @@ class TrainingRun:
         if state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"not a training checkpoint (format {CHECKPOINT_FORMAT})")
         if state["run"] != self.describe():
-            raise ValueError("the checkpoint belongs to a different run (algorithm, seed or configuration differ): "
-                             f"{state['run']} vs {self.describe()}")
+            raise ValueError("the checkpoint belongs to a different run: " + "; ".join(run_differences(state["run"],
+                                                                                                     self.describe())))
         self.trainer.load_state_dict(state["trainer"])
         self.wall_s = float(state["wall_s"])
+        if self.trainer.episodes_done > self.episodes:
+            raise ValueError(f"the checkpoint has trained {self.trainer.episodes_done} episodes, more than the "
+                             f"{self.episodes} asked for: ask for at least {self.trainer.episodes_done} to go on, "
+                             "or train into another folder")
+
+
+def run_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str]:
+    """``"field: saved -> wanted"`` for every field in which two run descriptions differ (nested dicts
+    by dotted names)."""
+    out = []
+    for key in sorted(set(saved) | set(wanted)):
+        a, b = saved.get(key), wanted.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += run_differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}: {a!r} in the checkpoint, {b!r} now")
+    return out
 
 
 def train(algo: str, cfg: ScenarioConfig | None = None, episodes: int = PAPER_EPISODES, seed: int = 0,

@@ -101,8 +101,13 @@ def test_killed_run_resumes_from_its_checkpoint_and_matches(tmp_path, uninterrup
 def test_resume_refuses_a_different_configuration(uninterrupted):
     before = (uninterrupted / "checkpoint.pt").read_bytes()
     other = run(uninterrupted, 96, "--set", "clip_eps=0.1")
-    assert other.returncode == 2 and "different run" in other.stderr
+    assert other.returncode == 2 and "different run: config.clip_eps: 0.2 in the checkpoint, 0.1 now" in other.stderr
+    assert len(other.stderr) < 300  # the differing field only, not two whole configurations
     assert (uninterrupted / "checkpoint.pt").read_bytes() == before
+    files = {name: (uninterrupted / name).read_bytes() for name in ("config.json", "curves.json", "policy.pt")}
+    fewer = run(uninterrupted, 8)
+    assert fewer.returncode == 2 and "more than the 8 asked for" in fewer.stderr
+    assert {name: (uninterrupted / name).read_bytes() for name in files} == files  # nothing rewritten
 
 
 def test_parse_overrides():
