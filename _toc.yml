@@ -1,6 +1,6 @@
 # Table of contents (Jupyter Book 1.x, jb-book format). List only files that exist: the build uses
 # only_build_toc_files, so a listed file that is missing fails `make book`.
-# The two middle parts are numbered (chapters 1-10, continuing across parts through
+# The two middle parts are numbered (chapters 1-11, continuing across parts through
 # use_multitoc_numbering in _config.yml), so figures and tables are numbered per chapter
 # (Figure 10.2), apart from the paper's own figure numbers.
 
@@ -27,6 +27,7 @@ parts:
     chapters:
       - file: notebooks/09_training_and_convergence
       - file: notebooks/10_uavs_and_cpu_frequency
+      - file: notebooks/11_how_far_from_optimal
   - caption: Back matter
     chapters:
       - file: book/decisions

@@ -1,7 +1,7 @@
 """The results chapters read as a book: short visible cells, the paper's figures told apart from the
 book's, and no reference to documents outside the book.
 
-Chapters 9 and 10 call ``mcs.plotting`` and ``mcs.report``; a code cell that is longer than
+Chapters 9, 10 and 11 call ``mcs.plotting``, ``mcs.report`` and ``mcs.comparisons``; a code cell that is longer than
 ``MAX_LINES`` lines must be tagged ``hide-input`` (the page then shows its output with a "show code"
 toggle), so the reader never scrolls through plotting or table-formatting code.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
-CHAPTERS = ("09_training_and_convergence.ipynb", "10_uavs_and_cpu_frequency.ipynb")
+CHAPTERS = ("09_training_and_convergence.ipynb", "10_uavs_and_cpu_frequency.ipynb", "11_how_far_from_optimal.ipynb")
 MAX_LINES = 10
 
 
