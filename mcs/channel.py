@@ -100,3 +100,11 @@ def uplink_rate(bandwidth_hz, channel_power_gain, cfg: ScenarioConfig):
     snr = (cfg.tx_power_w / cfg.noise_w_per_hz) * channel_power_gain / safe_band
     # log1p keeps full precision at low SNR, where log2(1 + snr) would round snr away
     return np.where(has_band, (safe_band / _LN2) * np.log1p(snr), 0.0)
+
+
+def rate_at(horizontal_m, altitude_m, bandwidth_hz, cfg: ScenarioConfig, fading=1.0):
+    """Uplink rate (bit/s) of a user at a horizontal distance from a UAV at an altitude, with the
+    small-scale power gain ``fading`` (1: its mean): ``uplink_rate`` at the 3-D distance
+    (book: chapter 2, 'The OFDMA uplink rate')."""
+    distance = np.sqrt(np.square(horizontal_m) + np.square(altitude_m))
+    return uplink_rate(bandwidth_hz, large_scale_gain(distance, cfg) * fading, cfg)

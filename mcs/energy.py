@@ -106,3 +106,13 @@ def flight_power_high_speed_limit(velocity, cfg: ScenarioConfig):
     with np.errstate(divide="ignore"):
         induced = (cfg.induced_power_w * cfg.hover_induced_velocity_mps) / np.sqrt(speed_sq)
     return profile + induced + parasite + cfg.climb_weight_n * np.maximum(climb, 0.0)
+
+
+def top_speed(budget_j: float, cfg: ScenarioConfig, climb_mps: float = 0.0, compute_j: float = 0.0) -> float:
+    """The largest horizontal speed (m/s, on a 1 mm/s grid) whose flight energy in one slot plus
+    ``compute_j`` fits ``budget_j``; NaN if not even hovering fits (book: chapter 3, 'What the energy
+    budgets mean')."""
+    grid = np.linspace(0.0, cfg.max_speed_mps, 30001)
+    velocity = np.stack([grid, np.zeros_like(grid), np.full_like(grid, climb_mps)], axis=-1)
+    fits = flight_power(velocity, cfg) * cfg.slot_s + compute_j <= budget_j
+    return float(grid[fits].max()) if fits.any() else float("nan")

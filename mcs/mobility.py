@@ -161,3 +161,31 @@ def uav_kinematics_step(position, velocity, accel_action, cfg: ScenarioConfig):
         excursion_sq = excursion_sq + excess * excess
     out_of_area_m = np.sqrt(excursion_sq)
     return new_position, new_velocity, acceleration, out_of_area_m
+
+
+def uav_reach_m(t_s, cfg: ScenarioConfig):
+    """Distance (m) a UAV covers from rest in ``t_s`` seconds at full acceleration, capped at full
+    speed: the farthest it can get (book: chapter 0, 'How far can anything move in one episode?')."""
+    t_full = cfg.max_speed_mps / cfg.max_accel_mps2
+    accelerating = 0.5 * cfg.max_accel_mps2 * np.minimum(t_s, t_full) ** 2
+    cruising = cfg.max_speed_mps * np.maximum(np.asarray(t_s) - t_full, 0.0)
+    return accelerating + cruising
+
+
+def clipped_speed_stationary(cfg: ScenarioConfig, grid_step: float = 0.01, top: float = 10.0,
+                             iterations: int = 200) -> tuple[float, float, float]:
+    """Mean, standard deviation and P(v = 0) of the stationary law of the clipped speed chain
+    ``v' = max(0, c1 v + (1 - c1) v_bar + sqrt(1 - c1^2) sigma N(0, 1))``, by iterating its transition
+    kernel on a grid (book: chapter 1, 'The bias from clipping the speed at zero')."""
+    from scipy import stats
+
+    c1, v_bar, sigma = cfg.gm_speed_memory, cfg.gm_mean_speed_mps, cfg.gm_speed_noise_mps
+    grid = np.arange(0.0, top + grid_step / 2, grid_step)
+    edges = np.concatenate([[-np.inf], grid[:-1] + grid_step / 2, [np.inf]])  # cell 0 holds all v <= 0
+    centre = c1 * grid + (1 - c1) * v_bar
+    transition = np.diff(stats.norm.cdf((edges[None, :] - centre[:, None]) / (np.sqrt(1 - c1**2) * sigma)))
+    law = np.full(len(grid), 1.0 / len(grid))
+    for _ in range(iterations):
+        law = law @ transition
+    mean = float(law @ grid)
+    return mean, float(np.sqrt(law @ (grid - mean) ** 2)), float(law[0])
