@@ -1,6 +1,7 @@
 """Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``, then
-``python -m mcs evaluate DIR`` and ``python -m mcs compare DIR ... --heuristic --random``
-(:mod:`mcs.runs`); ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
+``python -m mcs evaluate DIR``, ``python -m mcs compare DIR ... --heuristic --random``,
+``python -m mcs plot DIR ... --out curves.png`` and ``python -m mcs render DIR --out episode.gif``
+(:mod:`mcs.runs`, :mod:`mcs.render`); ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
 ``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its file.
 
 ``train`` writes into ``DIR``:
@@ -134,6 +135,25 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from mcs.runs import plot_runs
+
+    plot_runs(args.runs, args.out, key=args.key, window=args.window)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from mcs.render import episode_trace, save_trajectories
+    from mcs.runs import load_run, scenario_of
+
+    policy = load_run(args.run)
+    trace = episode_trace(policy, scenario_of(policy, parse_scenario(args.scenario or [])), seed=args.seed)
+    save_trajectories(trace, args.out)
+    print(f"wrote {args.out}: {trace['processed_mbit'].sum():.1f} Mbit processed in the episode of seed {args.seed}")
+    return 0
+
+
 def cmd_compare(args) -> int:
     from mcs.runs import compare
 
@@ -177,6 +197,22 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--scenario", action="append", metavar="KEY=VALUE",
                          help="change a ScenarioConfig field of the run's own scenario (repeatable)")
         sub.set_defaults(func=cmd_evaluate if name == "evaluate" else cmd_compare)
+    plot = commands.add_parser("plot", help="draw the learning curves of one or more runs",
+                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    plot.add_argument("runs", nargs="+", help="run folders of python -m mcs train")
+    plot.add_argument("--out", required=True, help="the .png file to write")
+    plot.add_argument("--key", default="processed_mbit",
+                      help="curve: processed_mbit, objective_mbit, user_reward, uav_reward or violation_rate")
+    plot.add_argument("--window", type=int, default=50, help="moving-average window (episodes)")
+    plot.set_defaults(func=cmd_plot)
+    render = commands.add_parser("render", help="draw one episode of a trained policy (.png, or .gif per slot)",
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    render.add_argument("run", help="a run folder of python -m mcs train, or its policy.pt")
+    render.add_argument("--out", required=True, help="the .png or .gif file to write")
+    render.add_argument("--seed", type=int, default=10_000, help="the episode's seed (validation episodes)")
+    render.add_argument("--scenario", action="append", metavar="KEY=VALUE",
+                        help="change a ScenarioConfig field of the run's own scenario (repeatable)")
+    render.set_defaults(func=cmd_render)
     _add_reproduce_parser(commands)
     _add_rerun_parser(commands)
     return parser

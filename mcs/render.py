@@ -125,3 +125,81 @@ def render_env(env, index: int = 0, **kwargs) -> np.ndarray:
     return render_rgb_array(
         vector.cfg, vector.user_position[index], vector.uav_position[index], vector.association[index], **kwargs
     )
+
+
+def episode_trace(policy, cfg: ScenarioConfig | None = None, seed: int = 10_000) -> dict:
+    """One episode of ``policy`` (its mean action), slot by slot: ``user_xy (N + 1, K, 2)`` and
+    ``uav_xyz (N + 1, U, 3)`` (the positions at the start of every slot and after the last one),
+    ``association (N, K)`` (-1 = not scheduled) and ``processed_mbit (N,)``. ``cfg``: the policy's own
+    scenario by default (:func:`mcs.evaluate.scenario_for`); ``seed``: the episode's stream (the first
+    validation episode by default)."""
+    from mcs.evaluate import scenario_for
+    from mcs.vector_env import VectorUAVMCS
+
+    cfg = scenario_for(policy, cfg)
+    env = VectorUAVMCS(cfg, num_envs=1, seed=seed)
+    user_obs, uav_obs = env.reset(seed=seed)
+    if callable(getattr(policy, "reset", None)):
+        policy.reset(1)
+    users, uavs, association, processed = [env.user_position[0].copy()], [env.uav_position[0].copy()], [], []
+    for _ in range(cfg.num_slots):
+        step = env.step(*policy.act(user_obs, uav_obs, deterministic=True))
+        user_obs, uav_obs = step.user_obs, step.uav_obs
+        users.append(env.user_position[0].copy())
+        uavs.append(env.uav_position[0].copy())
+        association.append(step.info["association"][0].copy())
+        processed.append(float(step.info["processed_mbit"][0]))
+    return {"cfg": cfg, "user_xy": np.array(users), "uav_xyz": np.array(uavs),
+            "association": np.array(association), "processed_mbit": np.array(processed)}
+
+
+def draw_trajectories(ax, trace: dict, slot: int | None = None, title: str | None = None):
+    """An episode of :func:`episode_trace` on ``ax``: every UAV's path (a line) and every user's (a
+    thin one) up to ``slot`` (default: the whole episode), and the scene at that slot (users, UAVs
+    coloured by altitude, the associations of the slot before it)."""
+    cfg, users, uavs = trace["cfg"], trace["user_xy"], trace["uav_xyz"]
+    last = len(trace["association"]) if slot is None else int(slot)
+    if not 0 <= last <= len(trace["association"]):
+        raise ValueError(f"slot must lie in [0, {len(trace['association'])}], got {slot!r}")
+    for k in range(users.shape[1]):
+        ax.plot(users[: last + 1, k, 0], users[: last + 1, k, 1], color="tab:blue", lw=0.5, alpha=0.4)
+    for u in range(uavs.shape[1]):
+        ax.plot(uavs[: last + 1, u, 0], uavs[: last + 1, u, 1], color="k", lw=1.2, alpha=0.7)
+    association = trace["association"][last - 1] if last > 0 else None
+    done = float(trace["processed_mbit"][:last].sum())
+    return draw_scene(ax, cfg, users[last], uavs[last], association, colorbar=False,
+                      title=title or f"after slot {last} of {cfg.num_slots}: {done:.0f} Mbit processed")
+
+
+def save_trajectories(trace: dict, out) -> None:
+    """The episode as a picture (``.png``: the whole episode) or an animation (``.gif``: one frame per
+    slot, matplotlib's Pillow writer), written atomically to ``out``."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    out = Path(out)
+    if out.suffix not in (".png", ".gif"):
+        raise ValueError(f"out must end in .png or .gif, got {out.name!r}")
+    fig = Figure(figsize=(6.4, 5.6), dpi=90)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=out.suffix)
+    os.close(fd)
+    try:
+        if out.suffix == ".png":
+            draw_trajectories(ax, trace)
+            fig.tight_layout()
+            fig.savefig(tmp)
+        else:
+            from matplotlib.animation import FuncAnimation, PillowWriter
+
+            def frame(n):
+                ax.clear()
+                draw_trajectories(ax, trace, slot=n)
+
+            FuncAnimation(fig, frame, frames=len(trace["association"]) + 1).save(tmp, writer=PillowWriter(fps=3))
+        os.replace(tmp, out)
+    finally:
+        Path(tmp).unlink(missing_ok=True)

@@ -1,6 +1,7 @@
 """A training run's folder, as ``python -m mcs train --out DIR`` writes it, for a student's own
-experiments: load its policy and scenario, evaluate it, and compare runs with the baselines on the
-same episodes (``python -m mcs evaluate`` and ``python -m mcs compare``).
+experiments: load its policy and scenario, evaluate it, compare runs with the baselines on the
+same episodes, and draw their learning curves (``python -m mcs evaluate``, ``compare`` and ``plot``;
+``python -m mcs render`` draws an episode of a trained policy, :mod:`mcs.render`).
 
 Every comparison here is on common episodes: each policy plays the same held-out episodes (by
 default the validation episodes of :data:`mcs.evaluate.EVAL_SEED`, never the book's test episodes),
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+
+import numpy as np
 
 from mcs.config import ScenarioConfig
 from mcs.evaluate import EVAL_SEED, RandomPolicy, evaluate, policy_scenario
@@ -95,3 +98,43 @@ def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: 
                  title=f"{episodes} episodes from seed {seed}, K={cfg.num_users}, U={cfg.num_uavs}",
                  notes=("intervals: 95% over the episodes; the difference is paired episode by episode",
                         DETERMINISTIC_NOTE), align="lrrrr")
+
+
+def run_curves(path: Path | str) -> dict:
+    """The per-episode curves of a run folder (``curves.json``), as arrays."""
+    path = Path(path)
+    file = (path if path.is_dir() else path.parent) / "curves.json"
+    if not file.is_file():
+        raise ValueError(f"no curves.json in {file.parent} (a run folder of python -m mcs train)")
+    return {key: np.asarray(values) for key, values in json.loads(file.read_text())["curves"].items()}
+
+
+def plot_runs(paths: list, out: Path | str, key: str = "processed_mbit", window: int = 50) -> None:
+    """The learning curves (``key``, moving average over ``window`` episodes) of every run of ``paths``
+    in one figure, written atomically to the ``.png`` file ``out``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from mcs.atomic import write_atomic
+    from mcs.plotting import moving_average
+
+    if not paths:
+        raise ValueError("plot needs at least one run")
+    if Path(out).suffix != ".png":
+        raise ValueError(f"out must end in .png, got {Path(out).name!r}")
+    fig = Figure(figsize=(7, 4), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    for path in paths:
+        curves = run_curves(path)
+        if key not in curves:
+            raise ValueError(f"key must be one of {sorted(curves)}, got {key!r}")
+        curve = curves[key]
+        smooth = moving_average(curve, min(window, len(curve)))
+        ax.plot(np.arange(1, len(smooth) + 1), smooth, label=run_label(path))
+    ax.set_xlabel("training episode")
+    ax.set_ylabel(f"{key} ({window}-episode moving average)")
+    ax.set_title("training curves (the exploring policy on its training episodes)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    write_atomic(out, lambda handle: fig.savefig(handle, format="png"), binary=True)

@@ -68,6 +68,29 @@ def test_compare_pairs_each_run_with_the_heuristic(trained):
 
 
 def test_every_command_shows_its_defaults():
-    for command in ("train", "evaluate", "compare"):
+    for command in ("train", "evaluate", "compare", "plot", "render"):
         text = mcs(command, "--help").stdout
         assert "(default:" in text, command
+
+
+def test_plot_and_render_write_their_pictures(trained, tmp_path):
+    from PIL import Image
+
+    from mcs.render import episode_trace
+
+    out, _ = trained
+    plotted = mcs("plot", str(out), str(out), "--out", str(tmp_path / "curves.png"), "--window", "2")
+    assert plotted.returncode == 0, plotted.stderr
+    assert Image.open(tmp_path / "curves.png").size[0] > 300
+    rendered = mcs("render", str(out), "--out", str(tmp_path / "episode.gif"), "--seed", "10001")
+    assert rendered.returncode == 0, rendered.stderr
+    trace = episode_trace(load_run(out), seed=10_001)
+    assert f"{trace['processed_mbit'].sum():.1f} Mbit processed" in rendered.stdout
+    with Image.open(tmp_path / "episode.gif") as gif:
+        assert gif.n_frames == 5 + 1  # one frame per slot and the start
+    assert trace["uav_xyz"].shape == (6, 2, 3) and trace["association"].shape == (5, 3)
+    png = mcs("render", str(out), "--out", str(tmp_path / "episode.png"))
+    assert png.returncode == 0 and (tmp_path / "episode.png").is_file()
+    bad = mcs("render", str(out), "--out", str(tmp_path / "episode.jpg"))
+    assert bad.returncode == 2 and "must end in .png or .gif" in bad.stderr
+    assert not list(tmp_path.glob(".*"))  # no temporary file left behind
