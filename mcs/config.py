@@ -7,17 +7,25 @@ bit, energy budgets) are given as ``(low, high)`` ranges of a uniform distributi
 of the rewards (book: Modelling decisions, 'Penalty factors') live here too, so that one object
 describes one experiment.
 
-Every field is validated on construction; a bad value raises ``ValueError`` naming the field.
+Every field is validated on construction; a bad value raises ``ValueError`` naming the field. A
+valid value that is implausible by orders of magnitude (a bandwidth below 1 kHz, a separation the
+area cannot hold, ...) gives one :class:`ImplausibleScenarioWarning` listing everything that looks
+wrong (:meth:`ScenarioConfig.implausible`), and the scenario is built all the same.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 from numbers import Real
 
 USER_REWARDS = ("objective", "paper")
+
+
+class ImplausibleScenarioWarning(UserWarning):
+    """A scenario whose values are valid but implausible by orders of magnitude (a typo, usually)."""
 
 
 def db_to_linear(db: float) -> float:
@@ -160,6 +168,28 @@ class ScenarioConfig:
             )
         if self.user_reward not in USER_REWARDS:
             raise ValueError(f"ScenarioConfig.user_reward must be one of {USER_REWARDS}, got {self.user_reward!r}")
+        doubts = self.implausible()
+        if doubts:
+            warnings.warn("ScenarioConfig looks implausible: " + "; ".join(doubts), ImplausibleScenarioWarning,
+                          stacklevel=3)
+
+    def implausible(self) -> list[str]:
+        """What looks wrong by orders of magnitude (empty for the paper's scenario and its variants)."""
+        checks = (
+            (self.bandwidth_hz < 1e3, f"bandwidth_hz = {self.bandwidth_hz:g} is below 1 kHz"),
+            (self.uav_cpu_hz < 1e6, f"uav_cpu_hz = {self.uav_cpu_hz:g} is below 1 MHz"),
+            (self.user_cpu_hz < 1e6, f"user_cpu_hz = {self.user_cpu_hz:g} is below 1 MHz"),
+            (self.sensing_rate_bps[1] < 1e3, f"sensing_rate_bps = {self.sensing_rate_bps} is below 1 kbit/s"),
+            (min(self.area_x_m, self.area_y_m) < 10.0 or max(self.area_x_m, self.area_y_m) > 1e5,
+             f"the area {self.area_x_m:g} m x {self.area_y_m:g} m is outside 10 m to 100 km"),
+            (self.min_separation_m > math.hypot(self.area_x_m, self.area_y_m),
+             f"min_separation_m = {self.min_separation_m:g} exceeds the area's diagonal "
+             f"{math.hypot(self.area_x_m, self.area_y_m):.0f} m"),
+            (self.tx_power_w > 100.0, f"tx_power_w = {self.tx_power_w:g} is above 100 W"),
+            (self.max_speed_mps > 200.0, f"max_speed_mps = {self.max_speed_mps:g} is above 200 m/s"),
+            (self.slot_s > 3600.0, f"slot_s = {self.slot_s:g} is above an hour"),
+        )
+        return [text for bad, text in checks if bad]
 
     # --- derived quantities ---
     @property

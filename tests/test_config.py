@@ -206,3 +206,19 @@ def test_from_dict_names_the_class_and_the_unknown_fields():
         with pytest.raises(ValueError, match=rf"{cls.__name__}.from_dict needs a dict"):
             cls.from_dict([("bogus", 1)])
         assert cls.from_dict(cls().to_dict()) == cls()
+
+
+def test_implausible_values_warn_and_list_everything_that_looks_wrong():
+    import warnings
+
+    from mcs.config import ImplausibleScenarioWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ScenarioConfig()  # the paper's scenario: no warning
+        ScenarioConfig(num_users=3, num_uavs=2, area_x_m=200.0, area_y_m=200.0)
+    with pytest.warns(ImplausibleScenarioWarning) as caught:
+        cfg = ScenarioConfig(bandwidth_hz=5.0, min_separation_m=5000.0)
+    assert cfg.bandwidth_hz == 5.0  # built all the same
+    (message,) = [str(w.message) for w in caught]
+    assert "bandwidth_hz = 5 is below 1 kHz" in message and "min_separation_m = 5000 exceeds the area's diagonal 1414 m" in message
