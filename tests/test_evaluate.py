@@ -100,6 +100,7 @@ def test_ci95_is_the_t_interval():
         confidence_half_width(result["processed_mbit_episodes"]), rel=1e-15)
 
 
+@pytest.mark.filterwarnings("ignore::mcs.config.ImplausibleScenarioWarning")  # a 10 m area on purpose
 def test_violation_rates_of_a_hand_constructed_case():
     """A 10 m x 10 m area at one altitude: every pair of UAVs is closer than d_min = 50 m, always.
 

@@ -170,7 +170,9 @@ def test_job_status_and_cost_tables():
     records = [dict(_record(j.method, 1.0, job=j.name), wall_s=36.0) for j in done]
     table = report.job_status_table("studies", jobs, records)
     assert table.title == f"studies: {len(done)} of {len(jobs)} runs committed"
-    assert [row[1] for row in table.rows] == [*ABLATIONS, "default"]
+    trainers = [row[1] for row in table.rows]
+    # the studies, then the default-trainer rows: the matched MLP head, the mixed policies and their sources
+    assert trainers[: len(ABLATIONS)] == list(ABLATIONS) and set(trainers[len(ABLATIONS):]) == {"default"}
     assert report.trainer_label({"critic": "shared"}) == "shared-critic" and report.trainer_label(None) == "default"
     cost = report.cost_table(records, workers=2)
     assert cost.rows[-1] == ("all", str(len(done)), f"{len(done) * 36 / 3600:.2f}", "")
