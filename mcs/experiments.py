@@ -165,36 +165,48 @@ def make_job(method: str, seed: int, budget: str, trainer: dict | None = None, *
 
 
 def figure_jobs(figure: str, budget: str, seeds: int | None = None,
-                methods: tuple[str, ...] = METHODS) -> list[Job]:
-    """The jobs one figure needs. ``seeds`` overrides the budget's number of seeds."""
+                methods: tuple[str, ...] = METHODS, base: dict | None = None) -> list[Job]:
+    """The jobs one figure needs. ``seeds`` overrides the budget's number of seeds; ``base`` (ScenarioConfig
+    fields) changes the scenario every job starts from (a sweep still sets its own parameter)."""
     if figure not in FIGURES:
         raise ValueError(f"figure must be one of {FIGURES}, got {figure!r}")
     spec = BUDGETS[budget]
+    start = scenario_overrides(base or {})
     if figure in ("3", "4"):  # reward curves of the three HAPPO variants at the default scenario
         n = seeds or spec.curve_seeds
-        return [make_job(m, s, budget) for m in LEARNED_METHODS if m in methods for s in range(n)]
+        return [make_job(m, s, budget, **start) for m in LEARNED_METHODS if m in methods for s in range(n)]
     if figure == "ablations":  # CKAN-HAPPO variants, the matched-MLP-head control and the mixed policies
         n = seeds or spec.point_seeds
-        jobs = [make_job("ckan-happo", s, budget, trainer=overrides)
+        jobs = [make_job("ckan-happo", s, budget, trainer=overrides, **start)
                 for overrides in ABLATIONS.values() for s in range(n)]
-        jobs += [make_job(m, s, budget) for m in CONTROL_METHODS for s in range(n)]
+        jobs += [make_job(m, s, budget, **start) for m in CONTROL_METHODS for s in range(n)]
         sources = sorted({m for pair in MIXED_METHODS.values() for m in pair})  # what the mixed ones load
-        return jobs + [make_job(m, s, budget) for m in sources + list(MIXED_METHODS) for s in range(n)]
+        return jobs + [make_job(m, s, budget, **start) for m in sources + list(MIXED_METHODS) for s in range(n)]
     n = seeds or spec.point_seeds
     if figure == "optimality":  # the bound at every point of Fig. 5 and 6, the oracles at the default one
-        bounds = [make_job("upper-bound", 0, budget, **point) for point in sweep_points(spec)]
-        oracles = [make_job(m, s, budget) for m in ORACLE_SOURCES + ("oracles",) for s in range(n)]
+        bounds = [make_job("upper-bound", 0, budget, **point) for point in sweep_points(spec, base=base)]
+        oracles = [make_job(m, s, budget, **start) for m in ORACLE_SOURCES + ("oracles",) for s in range(n)]
         return bounds + oracles
     jobs = []
-    for point in sweep_points(spec, figure):
+    for point in sweep_points(spec, figure, base):
         jobs += [make_job(m, s, budget, **point) for m in methods for s in range(n)]
     return jobs
 
 
-def sweep_points(spec: Budget, figure: str | None = None) -> list[dict]:
-    """The scenario overrides of the points of Fig. 5, of Fig. 6, or (``None``) of both, each once.
-    The default scenario is written with no overrides, so the jobs it shares with other figures have
-    one name."""
+def scenario_overrides(values: dict) -> dict:
+    """``values`` without the entries equal to the paper's scenario: a job at the default scenario is
+    written with no overrides, so the jobs it shares with other figures have one name. Unknown fields
+    raise ``ValueError``."""
+    default = ScenarioConfig()
+    unknown = sorted(set(values) - {f.name for f in dataclasses.fields(ScenarioConfig)})
+    if unknown:
+        raise ValueError(f"not ScenarioConfig fields: {unknown}")
+    return {k: v for k, v in values.items() if getattr(default, k) != v}
+
+
+def sweep_points(spec: Budget, figure: str | None = None, base: dict | None = None) -> list[dict]:
+    """The scenario overrides of the points of Fig. 5, of Fig. 6, or (``None``) of both, each once,
+    starting from ``base`` (:func:`scenario_overrides`)."""
     points = []
     if figure in ("5", None):
         points += [{"num_uavs": u} for u in spec.fig5_num_uavs]
@@ -202,24 +214,26 @@ def sweep_points(spec: Budget, figure: str | None = None) -> list[dict]:
         points += [{"uav_cpu_hz": f} for f in spec.fig6_uav_cpu_hz]
     unique = []
     for point in points:
-        overrides = {k: v for k, v in point.items() if getattr(ScenarioConfig(), k) != v}
+        overrides = scenario_overrides({**(base or {}), **point})
         if overrides not in unique:
             unique.append(overrides)
     return unique
 
 
 def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
-             methods: tuple[str, ...] | None = None) -> list[Job]:
+             methods: tuple[str, ...] | None = None, base: dict | None = None) -> list[Job]:
     """The union of the figures' jobs, each once, in a stable order (the default scenario's first, the
-    jobs that load other jobs' policies last); only ``methods``' jobs if given."""
+    jobs that load other jobs' policies last); only ``methods``' jobs if given; every job starting
+    from the scenario ``base`` (:func:`figure_jobs`)."""
     if methods is not None and (not methods or any(m not in ALL_METHODS for m in methods)):
         raise ValueError(f"methods must be a non-empty selection of {ALL_METHODS}, got {methods!r}")
+    start = scenario_overrides(base or {})
     seen: dict[str, Job] = {}
     for figure in figures:
-        for job in figure_jobs(figure, budget, seeds):
+        for job in figure_jobs(figure, budget, seeds, base=base):
             if methods is None or job.method in methods:
                 seen.setdefault(job.name, job)
-    return sorted(seen.values(), key=lambda job: (job.method in DEPENDENT_METHODS, bool(job.scenario)))
+    return sorted(seen.values(), key=lambda job: (job.method in DEPENDENT_METHODS, dict(job.scenario) != start))
 
 
 # --------------------------------------------------------------------------- provenance
@@ -412,11 +426,12 @@ def _run_and_write(args: tuple[Job, str, str]) -> str:
 
 def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
               jobs: int = 1, out_dir: Path | str = RUNS_DIR, progress: bool = True,
-              methods: tuple[str, ...] | None = None) -> list[str]:
+              methods: tuple[str, ...] | None = None, base: dict | None = None) -> list[str]:
     """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
-    between machines or to rerun one method after a change to it. The jobs that read other jobs'
+    between machines or to rerun one method after a change to it; ``base`` (ScenarioConfig fields) runs the
+    whole pipeline on another scenario (``--set`` on the command line). The jobs that read other jobs'
     stored policies (:data:`DEPENDENT_METHODS`) run last, in this process, each once all its sources
     (:func:`sources`) have records; the others wait for a later call. Returns the names of the jobs
     run now.
@@ -426,7 +441,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
     out_dir = Path(out_dir)
-    todo = [job for job in all_jobs(tuple(figures), budget, seeds, methods) if not is_done(out_dir, job)]
+    todo = [job for job in all_jobs(tuple(figures), budget, seeds, methods, base) if not is_done(out_dir, job)]
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
@@ -561,15 +576,20 @@ def add_reproduce_arguments(parser) -> None:
     parser.add_argument("--method", action="append", choices=ALL_METHODS, dest="methods",
                         help="run only this method's jobs (repeatable; default: every method)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="scenario",
+                        help="start every job from this ScenarioConfig change (repeatable; use your own --out)")
 
 
 def cmd_reproduce(args) -> int:
+    from mcs.__main__ import parse_scenario
+
     figures = FIGURES if args.figure == "all" else (args.figure,)
     methods = tuple(args.methods) if args.methods else None
-    total = len(all_jobs(figures, args.budget, args.seeds, methods))
+    base = parse_scenario(args.scenario or [])
+    total = len(all_jobs(figures, args.budget, args.seeds, methods, base))
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
-                    progress=not args.no_progress, methods=methods)
-    done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods))
+                    progress=not args.no_progress, methods=methods, base=base)
+    done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
     print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
     return 0
 

@@ -282,3 +282,19 @@ def test_a_job_that_reads_other_jobs_waits_for_them(tmp_path, capsys):
     ran = reproduce(("ablations",), budget="smoke", out_dir=tmp_path, methods=("ckan-users+heuristic-uavs",))
     assert ran == [] and not is_done(tmp_path, mixed)
     assert "1 job(s) wait for the results they read" in capsys.readouterr().out
+
+
+def test_the_pipeline_runs_on_a_students_own_scenario(tmp_path):
+    from mcs.experiments import all_jobs, load_results, reproduce, sweep_points
+
+    base = {"area_x_m": 2000.0, "num_uavs": 3}
+    jobs = all_jobs(("3", "5"), "smoke", base=base)
+    assert all(dict(j.scenario)["area_x_m"] == 2000.0 for j in jobs)
+    # the sweep of Fig. 5 sets its own number of UAVs; the curves keep the base's 3
+    assert {dict(j.scenario).get("num_uavs", 5) for j in jobs if j.method == "random"} == {2, 5}
+    assert {dict(j.scenario)["num_uavs"] for j in jobs if j.method == "ckan-happo" and j.seed == 1} == {3}  # Fig. 3 only
+    assert sweep_points(BUDGETS["smoke"], "5", {"num_uavs": 5}) == [{"num_uavs": 2}, {}]  # the default: no overrides
+    ran = reproduce(("5",), budget="smoke", out_dir=tmp_path, progress=False, methods=("random",), base=base)
+    assert len(ran) == 2 and {r["config"]["area_x_m"] for r in load_results(tmp_path)} == {2000.0}
+    with pytest.raises(ValueError, match="not ScenarioConfig fields"):
+        all_jobs(("3",), "smoke", base={"gamma": 0.5})
