@@ -65,7 +65,8 @@ def paired_claim(text: str, a: Arm, b: Arm, records: list[dict], metric: str = "
 
 
 def holm_verdicts(rows: list[dict], alpha: float = ALPHA) -> list[dict]:
-    """The rows with ``p_holm`` (Holm-adjusted over the whole family: every measured row) and a
+    """The rows with ``p_holm`` (Holm-adjusted over the whole family: every measured row), ``family``
+    (how many rows that is) and a
     ``verdict``: ``"a > b"`` or ``"a < b"`` where Holm rejects "no difference" at ``alpha``, ``"no
     difference shown"`` where it does not, ``"not yet measured"`` below 2 pairs."""
     measured = [i for i, row in enumerate(rows) if "p" in row]
@@ -75,6 +76,8 @@ def holm_verdicts(rows: list[dict], alpha: float = ALPHA) -> list[dict]:
         for i, adjusted, reject in zip(measured, result.adjusted, result.reject, strict=True):
             sign = "a > b" if out[i]["mean"] > 0 else "a < b"
             out[i].update(p_holm=float(adjusted), verdict=sign if reject else "no difference shown")
+    for row in out:
+        row["family"] = len(measured)  # the rows the correction was taken over
     return out
 
 
@@ -89,8 +92,9 @@ def comparison_table(rows: list[dict], title: str = "", digits: int = 1) -> Tabl
         body.append((row["claim"], METRICS[row["metric"]], f"{row['mean']:+.{digits}f} {PM} {half:.{digits}f}",
                      f"{row['wins']}/{row['n']}", f"{row['p_holm']:.3f}", row["verdict"]))
     return Table(("claim (a vs b)", "metric", "a - b (Mbit)", "a wins", "Holm p", "verdict"), body, title=title,
-                 notes=(f"paired by training seed on common test episodes; Holm's correction over the "
-                        f"{sum('p' in r for r in rows)} measured rows at family-wise level {ALPHA}",),
+                 notes=(f"paired by training seed on common episodes; Holm's correction over the "
+                        f"{rows[0]['family'] if rows else 0} measured rows of the family, at family-wise "
+                        f"level {ALPHA}",),
                  align="llrrrl")
 
 

@@ -64,6 +64,8 @@ def test_comparison_table_prints_the_interval_and_the_wins():
     rows = holm_verdicts([paired_claim("A vs B", Arm("a"), Arm("b"), records)])
     text = str(comparison_table(rows))
     assert "A vs B" in text and "5/5" in text and "a > b" in text
+    family = holm_verdicts([paired_claim("A vs B", Arm("a"), Arm("b"), records)] * 3)
+    assert "over the 3 measured rows of the family" in comparison_table(family[:1]).notes[0]  # a slice keeps its family
     assert f"+{rows[0]['mean']:.1f}" in text
 
 
