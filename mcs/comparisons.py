@@ -24,6 +24,7 @@ from mcs.stats import holm, iqm, paired_contrast, probability_of_improvement_ci,
 METRICS = {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
 SPLITS = ("evaluation", "validation")  # the test episodes, the validation episodes
 ALPHA = 0.05  # family-wise error rate of Holm's correction
+MIN_PAIRS = 5  # the seeds of the design: no verdict from fewer pairs
 USER_SLOT = ("user_energy", "data")  # violation rates per user-slot
 UAV_SLOT = ("uav_energy", "area", "separation")  # per UAV-slot
 
@@ -64,12 +65,13 @@ def paired_claim(text: str, a: Arm, b: Arm, records: list[dict], metric: str = "
             "p": result.p_value}
 
 
-def holm_verdicts(rows: list[dict], alpha: float = ALPHA) -> list[dict]:
+def holm_verdicts(rows: list[dict], alpha: float = ALPHA, min_pairs: int = MIN_PAIRS) -> list[dict]:
     """The rows with ``p_holm`` (Holm-adjusted over the whole family: every measured row), ``family``
     (how many rows that is) and a
     ``verdict``: ``"a > b"`` or ``"a < b"`` where Holm rejects "no difference" at ``alpha``, ``"no
-    difference shown"`` where it does not, ``"not yet measured"`` below 2 pairs."""
-    measured = [i for i, row in enumerate(rows) if "p" in row]
+    difference shown"`` where it does not, ``"not yet measured"`` below ``min_pairs`` pairs (its contrast
+    is still printed, but no verdict is drawn from fewer seeds than the design has)."""
+    measured = [i for i, row in enumerate(rows) if "p" in row and row["n"] >= min_pairs]
     out = [dict(row, verdict=NOT_MEASURED) for row in rows]
     if measured:
         result = holm([rows[i]["p"] for i in measured], alpha)
@@ -89,8 +91,9 @@ def comparison_table(rows: list[dict], title: str = "", digits: int = 1) -> Tabl
             body.append((row["claim"], METRICS[row["metric"]], "-", f"0/{row['n']}", "-", row["verdict"]))
             continue
         half = (row["high"] - row["low"]) / 2.0
+        holm_p = f"{row['p_holm']:.3f}" if "p_holm" in row else "-"
         body.append((row["claim"], METRICS[row["metric"]], f"{row['mean']:+.{digits}f} {PM} {half:.{digits}f}",
-                     f"{row['wins']}/{row['n']}", f"{row['p_holm']:.3f}", row["verdict"]))
+                     f"{row['wins']}/{row['n']}", holm_p, row["verdict"]))
     return Table(("claim (a vs b)", "metric", "a - b (Mbit)", "a wins", "Holm p", "verdict"), body, title=title,
                  notes=(f"paired by training seed on common episodes; Holm's correction over the "
                         f"{rows[0]['family'] if rows else 0} measured rows of the family, at family-wise "

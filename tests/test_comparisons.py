@@ -57,6 +57,9 @@ def test_holm_verdicts_adjust_over_the_family_and_keep_the_sign():
     out = holm_verdicts(rows)
     assert out[2]["verdict"] == "no difference shown" and out[2]["p_holm"] == pytest.approx(0.06)
     assert "p_holm" not in out[3]
+    few = holm_verdicts([{"claim": "v", "metric": "processed_mbit_mean", "n": 3, "mean": 2.0, "p": 1e-6,
+                          "low": 1.0, "high": 3.0, "wins": 3}])
+    assert few[0]["verdict"] == "not yet measured" and "3/3" in str(comparison_table(few))  # fewer than 5 seeds
 
 
 def test_comparison_table_prints_the_interval_and_the_wins():
