@@ -8,12 +8,14 @@ evaluates: it only reads records. The tables of chapters 9 and 10 are in :mod:`m
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from mcs.bench_train import CONVERGENCE_TAIL
 from mcs.config import ScenarioConfig
 from mcs.experiments import LEARNED_METHODS, METHODS
-from mcs.stats import contrast_ci95, mean_ci95
+from mcs.stats import mean_ci95
 
 METHOD_LABELS = {
     "ckan-happo": "CKAN-HAPPO", "cnn-happo": "CNN-HAPPO", "mlp-happo": "MLP-HAPPO",
@@ -112,10 +114,17 @@ def point_stats(records: list[dict], parameter: str, default_value,
     return out
 
 
+METRIC_AXES = {"processed_mbit_mean": "processed data per episode (Mbit)",
+               "objective_mbit_mean": "the paper's objective per episode (Mbit)"}
+
+
 def plot_processed_vs(ax, records: list[dict], parameter: str, default_value, xscale: float = 1.0,
-                      xlabel: str = "") -> dict[str, tuple]:
-    """Fig. 5 (``parameter='num_uavs'``) or Fig. 6 (``parameter='uav_cpu_hz'``, ``xscale=1e-9``)."""
-    data = point_stats(records, parameter, default_value)
+                      xlabel: str = "", metric: str = "processed_mbit_mean") -> dict[str, tuple]:
+    """Fig. 5 (``parameter='num_uavs'``) or Fig. 6 (``parameter='uav_cpu_hz'``, ``xscale=1e-9``), of
+    ``metric`` (a key of :data:`METRIC_AXES`)."""
+    if metric not in METRIC_AXES:
+        raise ValueError(f"metric must be one of {tuple(METRIC_AXES)}, got {metric!r}")
+    data = point_stats(records, parameter, default_value, metric)
     if not data:
         raise ValueError(f"no records varying {parameter!r}")
     for method, (xs, mean, half, counts) in data.items():
@@ -123,39 +132,26 @@ def plot_processed_vs(ax, records: list[dict], parameter: str, default_value, xs
         ax.errorbar(xs * xscale, mean, yerr=half, capsize=3, label=f"{METHOD_LABELS[method]} (n={min(counts)})",
                     color=style["color"], marker=style["marker"], ls=style.get("ls", "-"))
     ax.set_xlabel(xlabel or parameter)
-    ax.set_ylabel("processed data per episode (Mbit)")
+    ax.set_ylabel(METRIC_AXES[metric])
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return data
-
-
-def violation_table(records: list[dict]) -> list[dict]:
-    """Per method at the default scenario: mean and 95% CI of the violation rate, processed data."""
-    rows = []
-    for method in METHODS:
-        rs = [r for r in records if r["method"] == method and _default_scenario(r)]
-        if not rs:
-            continue
-        viol = np.asarray([r["evaluation"]["violation_rate"] for r in rs])
-        mbit = np.asarray([r["evaluation"]["processed_mbit_mean"] for r in rs])
-        v_mean, v_half = mean_ci95(viol)
-        m_mean, m_half = mean_ci95(mbit)
-        rows.append({"method": METHOD_LABELS[method], "seeds": len(rs),
-                     "processed_mbit": float(m_mean), "processed_mbit_ci95": float(m_half),
-                     "violation_rate": float(v_mean), "violation_rate_ci95": float(v_half)})
-    return rows
 
 
 # --------------------------------------------------------------------------- chapters 9 and 10: selections,
 # interval estimates of contrasts, claims and the state of the job list
 
 
+NOT_MEASURED = "not yet measured"  # what a table or verdict says while its runs are missing
+
+
 def select_records(records: list[dict], method: str, scenario: dict | None = None,
                    trainer: dict | None = None) -> list[dict]:
     """The records of ``method`` whose scenario and trainer overrides equal ``scenario`` and ``trainer``
-    exactly (``None`` means no overrides: the default scenario, the default trainer), sorted by seed."""
-    scenario = scenario or {}
-    trainer = trainer or {}
+    exactly (``None`` means no overrides: the default scenario, the default trainer), sorted by seed.
+    The overrides are compared as a record stores them (JSON: a tuple is a list)."""
+    scenario = json.loads(json.dumps(scenario or {}))
+    trainer = json.loads(json.dumps(trainer or {}))
     chosen = [r for r in records if r["method"] == method and r.get("scenario", {}) == scenario
               and (r.get("trainer") or {}) == trainer]
     return sorted(chosen, key=lambda r: r["seed"])
@@ -173,49 +169,6 @@ def evaluation_summary(records: list[dict],
         mean, half = mean_ci95(np.asarray([r["evaluation"][metric] for r in records], dtype=float))
         out[metric] = (float(mean), float(half))
     return out
-
-
-HELD, NOT_HELD, NOT_MEASURED = "held", "not held", "not yet measured"
-
-
-def claim(text: str, groups: dict[str, list], weights: dict[str, float], min_seeds: int = 2) -> dict:
-    """Test the claim "``sum_g weights[g] * mean(groups[g]) > 0``" on independent groups of samples.
-
-    Verdict: ``"held"`` when the 95% interval of the contrast (:func:`contrast_ci95`) lies above 0;
-    ``"not held"`` otherwise, with the detail ``"reversed"`` (the interval lies below 0) or ``"within
-    noise"`` (it contains 0); ``"not yet measured"`` while a group has fewer than ``min_seeds`` samples.
-    """
-    if min_seeds < 2:
-        raise ValueError(f"min_seeds must be at least 2 (an interval needs two samples), got {min_seeds}")
-    names = list(weights)
-    counts = {g: len(groups.get(g) or []) for g in names}
-    row = {"claim": text, "n": counts, "estimate": None, "ci95": None}
-    if min(counts.values()) < min_seeds:
-        short = [g for g in names if counts[g] < min_seeds]
-        return {**row, "verdict": NOT_MEASURED, "detail": f"fewer than {min_seeds} seeds: {', '.join(short)}"}
-    result = contrast_ci95([groups[g] for g in names], [weights[g] for g in names])
-    low, high = result["estimate"] - result["ci95"], result["estimate"] + result["ci95"]
-    if low > 0:
-        verdict, detail = HELD, "interval above 0"
-    elif high < 0:
-        verdict, detail = NOT_HELD, "reversed"
-    else:
-        verdict, detail = NOT_HELD, "within noise"
-    return {**row, "estimate": result["estimate"], "ci95": result["ci95"], "verdict": verdict, "detail": detail}
-
-
-def format_claims(rows: list[dict], unit: str = "Mbit", digits: int = 1) -> str:
-    """The rows of :func:`claim` as plain text (the claim, then its verdict, contrast and seeds per group),
-    the contrast rounded to ``digits`` decimals."""
-    lines = []
-    for row in rows:
-        seeds = ", ".join(f"{g} {n}" for g, n in row["n"].items())
-        if row["estimate"] is None:
-            value = "-"
-        else:
-            value = f"{row['estimate']:+.{digits}f} +- {row['ci95']:.{digits}f} {unit}".rstrip()
-        lines.append(f"{row['claim']}\n    {row['verdict']} ({row['detail']}); contrast {value}; seeds: {seeds}")
-    return "\n".join(lines)
 
 
 def job_status(jobs: list, records: list[dict]) -> list[dict]:
@@ -304,34 +257,21 @@ def plot_processed_curves(ax, records: list[dict], window: int = 200, tail: floa
 BAR_ORDER = ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo", "heuristic", "sb3-ppo", "random")
 
 
-def benchmark_bars(bench: dict, order: tuple[str, ...] = BAR_ORDER) -> list[tuple[str, float, float, int]]:
-    """Chapter 10, "The default scenario": ``(method, mean, ci95, seeds)`` of the benchmark report
-    (``bench_train.json``); a baseline evaluated once has no interval."""
-    learning = bench["learning"]
-    bars = []
-    for method in order:
-        runs = [r["processed_mbit"] for r in learning["runs"] if r["algo"] == method]
-        if runs:
-            mean, half = mean_ci95(np.asarray(runs))
-            bars.append((method, float(mean), float(half), len(runs)))
-        elif method in learning["baselines"]:
-            bars.append((method, float(learning["baselines"][method]["processed_mbit"]), 0.0, 1))
-    return bars
-
-
-def record_bars(records: list[dict], order: tuple[str, ...] = BAR_ORDER) -> list[tuple[str, float, float, int]]:
-    """Chapter 10, "The default scenario": ``(method, mean, ci95, seeds)`` of the processed data of the
-    records at the default scenario and trainer, every method of ``order`` that has any."""
+def record_bars(records: list[dict], order: tuple[str, ...] = BAR_ORDER,
+                metric: str = "processed_mbit_mean") -> list[tuple[str, float, float, int]]:
+    """Chapter 10, "The default scenario": ``(method, mean, ci95, seeds)`` of ``metric`` of the records
+    at the default scenario and trainer, every method of ``order`` that has any."""
     bars = []
     for method in order:
         runs = select_records(records, method)
         if runs:
-            mean, half = mean_ci95(np.asarray([r["evaluation"]["processed_mbit_mean"] for r in runs]))
+            mean, half = mean_ci95(np.asarray([r["evaluation"][metric] for r in runs]))
             bars.append((method, float(mean), float(half), len(runs)))
     return bars
 
 
-def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "") -> None:
+def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "",
+              ylabel: str = METRIC_AXES["processed_mbit_mean"]) -> None:
     """Chapter 10, "The default scenario": one bar per method with its 95% interval, the mean and the
     number of seeds above it (``bars`` from :func:`benchmark_bars` or :func:`record_bars`)."""
     if not bars:
@@ -344,23 +284,23 @@ def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "") ->
     for x, (_, mean, half, n) in zip(xs, bars, strict=True):
         ax.text(x, mean + half + 15, f"{mean:.0f}\nn={n}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(xs, [SHORT_LABELS[b[0]] for b in bars], rotation=35, ha="right", fontsize=8)
-    ax.set_ylabel("processed data per episode (Mbit)")
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.set_ylim(0, 1.2 * max(b[1] + b[2] for b in bars))
     ax.grid(alpha=0.3, axis="y")
 
 
 def plot_sweep(ax, records: list[dict], parameter: str, values: tuple, xscale: float = 1.0, xlabel: str = "",
-               title: str = "") -> dict[str, tuple]:
+               title: str = "", metric: str = "processed_mbit_mean") -> dict[str, tuple]:
     """Chapter 10, "Fig. 5" (``parameter='num_uavs'``) and "Fig. 6" (``'uav_cpu_hz'``, ``xscale=1e-9``):
     :func:`plot_processed_vs` with every planned point ``values`` as a tick, measured or not, or a panel
     that says the sweep is not measured yet. Returns :func:`point_stats` of the sweep."""
     if not values:
         raise ValueError("values must list the planned points of the sweep")
     default_value = getattr(ScenarioConfig(), parameter)
-    data = point_stats(records, parameter, default_value)
+    data = point_stats(records, parameter, default_value, metric)
     if data:
-        plot_processed_vs(ax, records, parameter, default_value, xscale=xscale, xlabel=xlabel)
+        plot_processed_vs(ax, records, parameter, default_value, xscale=xscale, xlabel=xlabel, metric=metric)
     else:
         draw_not_measured(ax, "not yet measured:\nno committed run of this sweep")
         ax.set_xlabel(xlabel or parameter)

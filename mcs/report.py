@@ -20,15 +20,11 @@ from mcs.bench_train import CONVERGENCE_TAIL, CONVERGENCE_TOLERANCE, CONVERGENCE
 from mcs.config import ScenarioConfig
 from mcs.experiments import ABLATIONS, BUDGETS, LEARNED_METHODS, METHODS, compute_time, figure_jobs
 from mcs.plotting import (
-    HELD,
     METHOD_LABELS,
-    NOT_HELD,
     NOT_MEASURED,
-    claim,
     evaluation_summary,
     job_status,
     select_records,
-    violation_table,
 )
 from mcs.stats import mean_ci95
 
@@ -36,9 +32,6 @@ from mcs.stats import mean_ci95
 TEXT_WIDTH = 80
 
 PM = "\u00b1"  # the plus-minus sign of every interval in a table
-REPRODUCED, NOT_REPRODUCED, REFUTED = "reproduced", "not reproduced", "refuted"
-
-
 # --------------------------------------------------------------------------- the table object
 
 
@@ -192,10 +185,10 @@ def budget_summary(records: list[dict], budget: str = "paper") -> str:
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {tuple(BUDGETS)}, got {budget!r}")
     spec = BUDGETS[budget]
-    return (f"{len(records)} result files of the {budget!r} budget are committed under book/results\n"
+    return (f"{len(records)} result records of the {budget!r} budget\n"
             f"budget {budget!r}: {spec.episodes} training episodes per run ({spec.num_envs} environments), "
-            f"{spec.eval_episodes} held-out\nevaluation episodes; seeds planned: {spec.curve_seeds} per curve, "
-            f"{spec.point_seeds} per study")
+            f"{spec.eval_episodes} test episodes\n(and as many validation episodes); seeds planned: "
+            f"{spec.curve_seeds} per curve, {spec.point_seeds} per study")
 
 
 def trainer_label(trainer: dict | None) -> str:
@@ -317,17 +310,6 @@ def convergence_table(groups: dict[str, list[dict]]) -> Table:
                        f"{CONVERGENCE_WINDOW} episodes")
 
 
-def reward_claims(runs: dict[str, list[dict]]) -> list[dict]:
-    """The paper's "CKAN-HAPPO achieves the highest rewards" as claims on the final rewards (mean over
-    the last 10% of training, one number per seed) of the curve runs (chapter 9, "Fig. 3 and Fig. 4")."""
-    rows = []
-    for key, agent in (("user_reward", "user"), ("uav_reward", "UAV")):
-        finals = {m: [final_mean(r, key) for r in rs] for m, rs in runs.items()}
-        for a, b in (("ckan-happo", "cnn-happo"), ("ckan-happo", "mlp-happo"), ("cnn-happo", "mlp-happo")):
-            rows.append(claim(f"final {agent} reward: {label(a)} > {label(b)}", finals, {a: 1.0, b: -1.0}))
-    return rows
-
-
 # --------------------------------------------------------------------------- chapter 9: evaluations and studies
 
 
@@ -335,12 +317,6 @@ def study_groups(records: list[dict], spec: list[tuple[str, str, dict | None]]) 
     """``{label: runs}`` for ``(label, method, trainer overrides)`` triples at the default scenario
     (chapter 9, "Sensitivity to the learning rate and to the seed"; ``mcs.plotting.select_records``)."""
     return {name: select_records(records, method, trainer=trainer) for name, method, trainer in spec}
-
-
-def metric_samples(groups: dict[str, list[dict]], metric: str = "processed_mbit_mean") -> dict[str, list[float]]:
-    """``{label: [the evaluation's metric of every run]}``, the samples a :func:`mcs.plotting.claim`
-    compares (chapter 9, "Statistics over seeds")."""
-    return {name: [float(r["evaluation"][metric]) for r in runs] for name, runs in groups.items()}
 
 
 def evaluation_table(groups: dict[str, list[dict]], title: str = "") -> Table:
@@ -380,69 +356,7 @@ def seed_spread_table(runs: dict[str, list[dict]]) -> Table:
     return Table(("method", "std across seeds (Mbit)", "range (Mbit)"), rows)
 
 
-def claim_table(rows: list[dict], unit: str = "Mbit", digits: int = 1, title: str = "") -> Table:
-    """Claims of :func:`mcs.plotting.claim`: the claim, its verdict, the contrast with its 95% Welch
-    interval in ``unit`` (``digits`` decimals) and the seeds per group (chapter 9, "Statistics over
-    seeds", eq. eq-ch9-welch)."""
-    if digits < 0:
-        raise ValueError(f"digits must be >= 0, got {digits}")
-    by_method = bool(rows) and all("method" in row for row in rows)
-    out = []
-    for row in rows:
-        value = "-" if row["estimate"] is None else f"{row['estimate']:+.{digits}f} {PM} {row['ci95']:.{digits}f}"
-        cells = (row["claim"], f"{row['verdict']} ({row['detail']})", value,
-                 ", ".join(f"{g} {n}" for g, n in row["n"].items()))
-        out.append((label(row["method"]), *cells) if by_method else cells)
-    columns = ("claim", "verdict", f"contrast ({unit})" if unit else "contrast", "seeds")
-    if by_method:
-        return Table(("method", *columns), out, title=title, align="lllrl")
-    return Table(columns, out, title=title, align="llrl")
-
-
 # --------------------------------------------------------------------------- the trainer's benchmark report
-
-
-def benchmark_table(bench: dict) -> Table:
-    """The benchmark report (``book/results/bench_train.json``): baselines evaluated once, every HAPPO
-    variant as mean and 95% interval over its seeds (chapter 9, "Fig. 3 and Fig. 4"). Its learning runs
-    are seeds 0-2 of the default result files (identical training curves), re-scored on one common set
-    of held-out episodes: a re-evaluation, not an independent measurement."""
-    learning = bench["learning"]
-    rows = [(label(name), f"{b['processed_mbit']:.1f}", "-", "",
-             f"{b['violation_rate']:.3f}", "") for name, b in learning["baselines"].items()]
-    for algo, s in learning["summary"].items():
-        seeds = [r["processed_mbit"] for r in learning["runs"] if r["algo"] == algo]
-        mean, half = mean_ci95(np.asarray(seeds))
-        rows.append((label(algo), interval(float(mean), float(half)), str(len(seeds)), f"{s['over_heuristic']:.3f}",
-                     f"{s['violation_rate_mean']:.3f}", str(s["converged"])))
-    m = bench["machine"]
-    return Table(("method", "processed (Mbit)", "seeds", "x heuristic", "violation rate", "converged"), rows,
-                 title=f"benchmark report: {len(learning['runs'])} runs, budget {bench['budget_episodes']} "
-                       f"episodes, machine {m['cores']} cores, torch {m['torch']}, {m['threads']} thread",
-                 notes=("the baselines (seeds -) are evaluated once, without an interval",))
-
-
-def benchmark_samples(bench: dict) -> dict[str, list[float]]:
-    """``{variant: [processed Mbit of each seed]}`` of the benchmark report (chapters 9 and 10): the
-    same training runs as seeds 0-2 of the default result files, scored on common held-out episodes."""
-    learning = bench["learning"]
-    return {a: [r["processed_mbit"] for r in learning["runs"] if r["algo"] == a] for a in learning["summary"]}
-
-
-def benchmark_spread(bench: dict) -> str:
-    """How far apart the benchmark report's HAPPO variants are: the range of their means, against the
-    heuristic, their order and their half-widths (chapter 10, "The default scenario")."""
-    summary = bench["learning"]["summary"]
-    means = np.asarray([s["processed_mbit_mean"] for s in summary.values()])
-    ratios = [s["over_heuristic"] for s in summary.values()]
-    order = sorted(summary, key=lambda a: -summary[a]["processed_mbit_mean"])
-    halves = ", ".join(f"{a} {mean_ci95(np.asarray(v))[1]:.1f}" for a, v in benchmark_samples(bench).items())
-    text = (f"benchmark report: the {len(means)} HAPPO variants' means span {means.min():.1f} to "
-            f"{means.max():.1f} Mbit (spread {means.max() - means.min():.1f} Mbit = "
-            f"{100 * (means.max() - means.min()) / means.mean():.2f}% of their mean), "
-            f"{min(ratios):.3f}x to {max(ratios):.3f}x the heuristic; order of the means: {' > '.join(order)}; "
-            f"95% half-widths over the seeds (Mbit): {halves}")
-    return textwrap.fill(text, TEXT_WIDTH, subsequent_indent="  ", break_on_hyphens=False)
 
 
 def docstring(obj, width: int | None = None) -> str:
@@ -455,12 +369,6 @@ def docstring(obj, width: int | None = None) -> str:
         raise ValueError(f"obj: {obj!r} has no docstring")
     paragraphs = inspect.cleandoc(obj.__doc__).split("\n\n")
     return "\n\n".join(textwrap.fill(" ".join(p.split()), width, break_on_hyphens=False) for p in paragraphs)
-
-
-def benchmark_claims(bench: dict, pairs: tuple[tuple[str, str], ...]) -> list[dict]:
-    """"A > B" claims on the benchmark report's seeds, one per pair (chapters 9 and 10)."""
-    samples = benchmark_samples(bench)
-    return [claim(f"benchmark report: {label(a)} > {label(b)}", samples, {a: 1.0, b: -1.0}) for a, b in pairs]
 
 
 def sb3_tuning_table(tuning: dict) -> Table:
@@ -503,7 +411,7 @@ def scenario_summary(records: list[dict], budget: str = "paper") -> str:
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {tuple(BUDGETS)}, got {budget!r}")
     spec, default = BUDGETS[budget], ScenarioConfig()
-    return (f"{len(records)} result files of the {budget!r} budget are committed under book/results\n"
+    return (f"{len(records)} result records of the {budget!r} budget\n"
             f"default scenario: K = {default.num_users} users, U = {default.num_uavs} UAVs, "
             f"f_u^max = {default.uav_cpu_hz / 1e9:g} GHz, B_u = {default.bandwidth_hz / 1e6:g} MHz\n"
             f"the paper's Fig. 5: U in {spec.fig5_num_uavs}\n"
@@ -534,7 +442,7 @@ def coverage_table(records: list[dict], figure: str, budget: str = "paper") -> T
                  notes=(f"{done_total} of {planned_total} planned runs committed",))
 
 
-def sweep_table(data: dict[str, tuple], parameter: str, xscale: float = 1.0) -> Table:
+def sweep_table(data: dict[str, tuple], parameter: str, xscale: float = 1.0, what: str = "processed data") -> Table:
     """Mean and 95% interval (rounded to Mbit) and seeds of every point of a sweep, one row per method,
     from :func:`mcs.plotting.point_stats` or :func:`mcs.plotting.plot_sweep` (chapter 10, "The number
     of UAVs" and "The UAVs' CPU frequency")."""
@@ -548,132 +456,23 @@ def sweep_table(data: dict[str, tuple], parameter: str, xscale: float = 1.0) -> 
         by_x = {float(x): f"{m:.0f} {PM} {h:.0f} ({n})" for x, m, h, n in zip(px, mean, half, counts, strict=True)}
         rows.append((label(method), *(by_x.get(x, "-") for x in xs)))
     names = [point_label(parameter, int(x) if parameter == "num_uavs" else x) for x in xs]
-    return Table(("method", *names), rows, title=f"processed data (Mbit per episode), mean {PM} 95% CI (seeds)")
+    return Table(("method", *names), rows, title=f"{what} (Mbit per episode), mean {PM} 95% CI (seeds)")
 
 
-def sweep_samples(records: list[dict], method: str, parameter: str, x) -> list[float]:
-    """The processed data of every seed of ``method`` at the point ``parameter = x`` (chapter 10,
-    "The paper's claims, tested")."""
-    runs = select_records(records, method, scenario=sweep_point(parameter, x))
-    return [float(r["evaluation"]["processed_mbit_mean"]) for r in runs]
+# --------------------------------------------------------------------------- chapter 10: every method at one point
 
 
-def trend_claims(records: list[dict], parameter: str, values: tuple) -> list[dict]:
-    """Per method, "increases" ``P(last) > P(first)`` and "diminishing returns" (first gain > last gain)
-    as claims (eq. eq-ch10-contrasts); each row also has ``method`` (which :func:`claim_table` shows in
-    a column of its own) and ``kind`` (``"increase"`` or ``"diminishing"``) (chapter 10, "The paper's
-    claims, tested")."""
-    if len(values) < 3:
-        raise ValueError(f"values must hold at least 3 points of the sweep, got {values!r}")
-    first, second, before_last, last = (point_label(parameter, x) for x in (values[0], values[1], values[-2], values[-1]))
+def method_table(records: list[dict], methods: tuple[str, ...] = METHODS, scenario: dict | None = None) -> Table:
+    """Processed data, the paper's objective and the violation rate per method at one point (default:
+    the paper's scenario), mean and 95% interval over seeds (chapter 10, "The default scenario")."""
     rows = []
-    for method in METHODS:
-        groups = {point_label(parameter, x): sweep_samples(records, method, parameter, x) for x in values}
-        rows.append({**claim(f"P({last}) > P({first})", groups, {last: 1.0, first: -1.0}),
-                     "method": method, "kind": "increase"})
-        rows.append({**claim(f"gain {first} -> {second} > gain {before_last} -> {last}", groups,
-                             {second: 1.0, first: -1.0, last: -1.0, before_last: 1.0}),
-                     "method": method, "kind": "diminishing"})
-    return rows
-
-
-PAIRS = (("ckan-happo", "cnn-happo"), ("cnn-happo", "mlp-happo"), ("ckan-happo", "heuristic"),
-         ("ckan-happo", "sb3-ppo"))
-
-
-def ordering_claims(records: list[dict], parameter: str, values: tuple,
-                    pairs: tuple[tuple[str, str], ...] = PAIRS) -> list[dict]:
-    """"A > B at x" for every pair and point (eq. eq-ch10-contrasts); each row also has ``x``, ``a`` and
-    ``b`` (chapter 10, "The paper's claims, tested")."""
-    rows = []
-    for a, b in pairs:
-        for x in values:
-            groups = {a: sweep_samples(records, a, parameter, x), b: sweep_samples(records, b, parameter, x)}
-            rows.append({**claim(f"{label(a)} > {label(b)} at {point_label(parameter, x)}", groups,
-                                 {a: 1.0, b: -1.0}), "x": x, "a": a, "b": b, "parameter": parameter})
-    return rows
-
-
-def ordering_table(rows: list[dict], title: str = "") -> Table:
-    """The rows of :func:`ordering_claims`, one per pair and point, with a count of the verdicts per
-    pair in the notes (chapter 10, "The paper's claims, tested")."""
-    out, notes = [], []
-    pairs = list(dict.fromkeys((r["a"], r["b"]) for r in rows))
-    for a, b in pairs:
-        chosen = [r for r in rows if (r["a"], r["b"]) == (a, b)]
-        verdicts = [r["verdict"] for r in chosen]
-        counts = ", ".join(f"{v} {verdicts.count(v)}" for v in (HELD, NOT_HELD, NOT_MEASURED) if verdicts.count(v))
-        notes.append(f"{label(a)} > {label(b)}: {counts} (of {len(chosen)} points)")
-        for r in chosen:
-            value = "-" if r["estimate"] is None else f"{r['estimate']:+.1f} {PM} {r['ci95']:.1f}"
-            out.append((f"{label(a)} > {label(b)}", point_label(r["parameter"], r["x"]), f"{r['verdict']} ({r['detail']})", value,
-                        ", ".join(str(n) for n in r["n"].values())))
-    return Table(("claim", "point", "verdict", "contrast (Mbit)", "seeds"), out, title=title,
-                 notes=tuple(notes), align="lllrl")
-
-
-def overall_verdict(rows: list[dict]) -> tuple[str, str]:
-    """A conclusion of the paper from its claims: ``"reproduced"`` when every one is held, ``"refuted"``
-    when one is reversed, ``"not yet measured"`` while one lacks data, else ``"not reproduced"``; and
-    the count of the claims' outcomes (chapter 10, "The paper's claims, tested")."""
-    if not rows:
-        raise ValueError("rows must hold at least one claim")
-    details = [r["detail"] if r["verdict"] == NOT_HELD else r["verdict"] for r in rows]
-    counts = ", ".join(f"{d} {details.count(d)}" for d in (HELD, "within noise", "reversed", NOT_MEASURED)
-                       if details.count(d))
-    if "reversed" in details:
-        verdict = REFUTED
-    elif NOT_MEASURED in details:
-        verdict = NOT_MEASURED
-    elif all(d == HELD for d in details):
-        verdict = REPRODUCED
-    else:
-        verdict = NOT_REPRODUCED
-    return verdict, f"{len(rows)} contrasts: {counts}"
-
-
-def conclusions_table(fig5_trends: list[dict], fig6_trends: list[dict], fig5_order: list[dict],
-                      fig6_order: list[dict], shared_x6) -> Table:
-    """The paper's three conclusions for its HAPPO variants, and CKAN-HAPPO against the baselines,
-    each judged by :func:`overall_verdict`; the point ``shared_x6`` of Fig. 6 is the default scenario,
-    already a point of Fig. 5, and is counted once (chapter 10, "The paper's claims, tested")."""
-    rows = []
-    for name, trends in (("1, more UAVs help (paper's Fig. 5)", fig5_trends),
-                         ("2, more UAV CPU helps (paper's Fig. 6)", fig6_trends)):
-        for kind, words in (("increase", "increase"), ("diminishing", "diminishing gain")):
-            chosen = [r for r in trends if r["kind"] == kind and r["method"] in LEARNED_METHODS]
-            rows.append((f"claim {name}, {words}", *overall_verdict(chosen)))
-    points = fig5_order + [r for r in fig6_order if r["x"] != shared_x6]
-    paper = [r for r in points if (r["a"], r["b"]) in (("ckan-happo", "cnn-happo"), ("cnn-happo", "mlp-happo"))]
-    rows.append(("claim 3, CKAN > CNN > MLP at every point of the paper's Fig. 5 and Fig. 6", *overall_verdict(paper)))
-    best = [r for r in points if r["b"] in ("heuristic", "sb3-ppo")]
-    rows.append(("(not the paper's) CKAN-HAPPO above the heuristic and SB3 PPO at every point", *overall_verdict(best)))
-    return Table(("conclusion (HAPPO variants)", "verdict", "contrasts"), rows, align="lll")
-
-
-# --------------------------------------------------------------------------- chapter 10: violations
-
-BREAKDOWN = ("user_energy", "data", "uav_energy", "area", "separation", "uav_idle_cpu")
-
-
-def violation_summary_table(records: list[dict]) -> Table:
-    """Processed data and violation rate per method at the default scenario, mean and 95% interval over
-    seeds (chapter 10, "Constraint violations"; ``mcs.plotting.violation_table``)."""
-    rows = [(r["method"], str(r["seeds"]), interval(r["processed_mbit"], r["processed_mbit_ci95"]),
-             interval(r["violation_rate"], r["violation_rate_ci95"], digits=3)) for r in violation_table(records)]
-    present = {r[0] for r in rows}
-    rows += [(label(m), "0", NOT_MEASURED, "") for m in METHODS if label(m) not in present]
-    return Table(("method", "seeds", "processed (Mbit)", "violation rate"), rows)
-
-
-def violation_breakdown_table(records: list[dict]) -> Table:
-    """The violation rate by constraint per method at the default scenario, mean over seeds; the idle
-    UAV CPU is listed apart, not counted in the violation rate (chapter 10, "Constraint violations")."""
-    rows = []
-    for method in METHODS:
-        runs = select_records(records, method)
-        if runs:
-            values = [np.mean([r["evaluation"][f"violation_rate_{b}"] for r in runs]) for b in BREAKDOWN]
-            rows.append((label(method), *(f"{v:.3f}" for v in values)))
-    return Table(("method", *(b.replace("_", " ").replace("uav", "UAV") for b in BREAKDOWN)), rows,
-                 title="by constraint (mean over seeds; UAV idle CPU is not counted in the violation rate)")
+    for method in methods:
+        runs = select_records(records, method, scenario)
+        if not runs:
+            rows.append((label(method), "0", NOT_MEASURED, "", ""))
+            continue
+        cells = [mean_interval([r["evaluation"][key] for r in runs], digits)
+                 for key, digits in (("processed_mbit_mean", 1), ("objective_mbit_mean", 1), ("violation_rate", 3))]
+        rows.append((label(method), str(len(runs)), *cells))
+    return Table(("method", "seeds", "processed (Mbit)", "objective (Mbit)", "violation rate"), rows,
+                 title=f"test episodes, mean {PM} 95% CI over seeds")

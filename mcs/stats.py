@@ -4,17 +4,19 @@ Every comparison of the book is over training seeds: a method trained with seed 
 test episodes that are the same for every method, so a value of method A and a value of method B
 with the same seed form a pair. This module holds
 
-- the interval of one mean over seeds (:func:`mean_ci95`) and the Welch interval of a linear
-  contrast of independent groups (:func:`contrast_ci95`), used by chapters 9 and 10;
+- the interval of one mean over seeds (:func:`mean_ci95`), and the Welch interval of a linear
+  contrast of independent groups (:func:`contrast_ci95`), the unpaired interval that the exercises of
+  chapters 9 to 11 set against the paired one;
 - the paired comparison of two methods over the same seeds (:func:`paired_contrast`, the paired
-  t-test) and the Holm-Bonferroni correction for a family of such tests (:func:`holm`);
+  t-test) and the Holm-Bonferroni correction for a family of such tests (:func:`holm`), with which
+  chapters 9, 10 and 11 compare methods;
 - aggregates over runs and scenario points in the style of Agarwal et al. (2021), "Deep
   reinforcement learning at the edge of the statistical precipice" (the ``rliable`` library): the
   interquartile mean (:func:`iqm`), the stratified bootstrap interval
   (:func:`stratified_bootstrap_ci`), the probability of improvement
-  (:func:`probability_of_improvement`, :func:`probability_of_improvement_ci`) and a normalisation
-  between a baseline and a bound (:func:`normalise`), used by chapter 11, "How far from optimal,
-  and what matters".
+  (:func:`probability_of_improvement`, :func:`probability_of_improvement_ci`), used by chapter 10
+  over the points of its sweeps, and a normalisation between a baseline and a bound
+  (:func:`normalise`).
 
 A score array of the aggregates has shape ``(runs, tasks)``: one row per run (training seed), one
 column per task (scenario point). Every function raises ``ValueError`` naming the argument and its
@@ -228,7 +230,7 @@ def iqm(scores) -> float:
 
     ``scipy.stats.trim_mean(x, 0.25)`` over the flattened scores: the lowest and the highest
     ``floor(N / 4)`` of the ``N`` values are cut, the rest averaged. Robust to an outlying run, yet
-    uses half the values (Agarwal et al. 2021). Chapter 11 aggregates methods with it.
+    uses half the values (Agarwal et al. 2021). Chapter 10 aggregates methods over its points with it.
     """
     values = _finite("scores", scores).ravel()
     if values.size < 1:
@@ -265,7 +267,7 @@ def stratified_bootstrap_ci(scores, statistic: Callable[[np.ndarray], float], re
     that task's column (stratified by task, as in Agarwal et al. 2021), and applies ``statistic`` to
     the resampled ``(runs, tasks)`` array; the interval is the ``(1 - level) / 2`` and
     ``(1 + level) / 2`` percentiles of ``reps`` replicates. The estimate is ``statistic(scores)``.
-    Needs at least 2 runs; deterministic given ``seed``. Chapter 11 puts intervals on the IQM
+    Needs at least 2 runs; deterministic given ``seed``. Chapter 10 puts intervals on the IQM
     (:func:`iqm`) of each method with it.
     """
     scores = _scores("scores", scores, min_runs=2)
@@ -301,7 +303,7 @@ def probability_of_improvement(x, y) -> float:
     [x_i > y_j] + 0.5 [x_i = y_j]``, the Mann-Whitney ``U`` statistic of X divided by ``n m``; the
     result is ``mean_t P_t`` (Agarwal et al. 2021). It is 0.5 when the two are exchangeable and 1
     when every run of X beats every run of Y. ``x`` and ``y`` have shapes ``(n, tasks)`` and
-    ``(m, tasks)``. Chapter 11 uses it.
+    ``(m, tasks)``. Chapter 10 uses it.
     """
     x, y = _pair_of_scores(x, y, min_runs=1)
     return _improvement(x, y)
@@ -315,7 +317,7 @@ def probability_of_improvement_ci(x, y, reps: int = 2000, level: float = 0.95,
     replacement and independently of each other, then computes the probability of improvement; the
     interval is the percentile interval of ``reps`` replicates, as in
     :func:`stratified_bootstrap_ci`. Needs at least 2 runs of each; deterministic given ``seed``.
-    Chapter 11 uses it.
+    Chapter 10 uses it.
     """
     x, y = _pair_of_scores(x, y, min_runs=2)
     level, reps = _check_level(level), _check_reps(reps)

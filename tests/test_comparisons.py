@@ -10,11 +10,17 @@ from mcs.comparisons import (
     Arm,
     aggregate_table,
     comparison_table,
+    complete_points,
+    conclusions_table,
+    contrast_claim,
     holm_verdicts,
     improvement_table,
     optimality_table,
+    ordering_claims,
+    overall_verdict,
     paired_claim,
     relative_scores,
+    trend_claims,
     violation_type_table,
 )
 
@@ -22,7 +28,7 @@ from mcs.comparisons import (
 def _record(method, seed, processed, objective=None, scenario=None, **violations):
     evaluation = {"processed_mbit_mean": processed,
                   "objective_mbit_mean": processed + 10.0 if objective is None else objective}
-    for name in ("user_energy", "data", "uav_energy", "area", "separation"):
+    for name in ("user_energy", "data", "uav_energy", "area", "separation", "uav_idle_cpu"):
         evaluation[f"violation_rate_{name}"] = violations.get(name, 0.0)
     return {"method": method, "seed": seed, "scenario": scenario or {}, "trainer": {}, "evaluation": evaluation}
 
@@ -41,6 +47,81 @@ def test_paired_claim_pairs_by_seed_and_ignores_unpaired_runs():
     assert objective["mean"] == pytest.approx(row["mean"])
     with pytest.raises(ValueError, match="metric must be one of"):
         paired_claim("x", Arm("a"), Arm("b"), records, metric="reward")
+
+
+def test_contrast_claim_weights_each_seed_and_reads_final_rewards():
+    records = [_record("a", s, 10.0 * s + s * s, scenario={"num_uavs": 1}) for s in range(5)]
+    records += [_record("a", s, 10.0 * s + 3.0, scenario={"num_uavs": 2}) for s in range(5)]
+    records += [_record("a", s, 10.0 * s + 4.0) for s in range(4)]  # seed 4 missing here
+    terms = [(1.0, Arm("a", scenario={"num_uavs": 2})), (-1.0, Arm("a", scenario={"num_uavs": 1})),
+             (-1.0, Arm("a")), (1.0, Arm("a", scenario={"num_uavs": 2}))]
+    row = contrast_claim("c", terms, records)
+    contrast = np.array([2 * 3.0 - s * s - 4.0 for s in range(4)])  # the seed effect 10 s cancels
+    assert row["n"] == 4 and row["wins"] == int(np.sum(contrast > 0))
+    assert row["mean"] == pytest.approx(contrast.mean())
+    assert row["p"] == pytest.approx(stats.ttest_1samp(contrast, 0.0).pvalue)
+    for r, s in zip(records[:5], range(5), strict=True):
+        r["curves"] = {"user_reward": np.arange(100.0) + s}
+    assert contrast_claim("r", [(1.0, Arm("a", scenario={"num_uavs": 1}))], records, "user_reward")["mean"] == \
+        pytest.approx(np.mean(np.arange(90.0, 100.0)) + 2.0)  # the mean of the last 10% of each curve
+    with pytest.raises(ValueError, match="split must be one of"):
+        contrast_claim("c", terms, records, split="test")
+    with pytest.raises(ValueError, match="terms must hold"):
+        contrast_claim("c", [], records)
+
+
+def _sweep_records(gain):
+    """Methods at U = 1..5 (U = 5 is the default point) whose processed data is ``gain(method, U)``
+    plus a seed effect shared by all and a small noise of each method and seed."""
+    records = []
+    for i, method in enumerate(("ckan-happo", "cnn-happo", "mlp-happo", "heuristic", "sb3-ppo", "random")):
+        for u in (1, 2, 3, 4, 5):
+            point = {} if u == 5 else {"num_uavs": u}
+            noise = [0.1 * (s % 2) * u * u + 0.2 * ((s + 1) * (i + 1) % 7) for s in range(5)]  # the same at each U
+            records += [_record(method, s, gain(method, u) + 50.0 * s + noise[s], scenario=point) for s in range(5)]
+    return records
+
+
+def test_trend_and_ordering_claims_pair_the_points_by_seed():
+    offset = {"ckan-happo": 100.0, "cnn-happo": 100.0, "mlp-happo": 100.0, "heuristic": 50.0, "sb3-ppo": 0.0,
+              "random": -50.0}
+    records = _sweep_records(lambda m, u: offset[m] + 100.0 * np.log(u))  # increasing and concave
+    trends = holm_verdicts(trend_claims(records, "num_uavs", (1, 2, 3, 4, 5)))
+    assert len(trends) == 6 * 2 * 2
+    assert all(r["verdict"] == "a > b" for r in trends)  # every method increases, with diminishing gains
+    increase = next(r for r in trends if r["method"] == "ckan-happo" and r["kind"] == "increase")
+    assert increase["claim"] == "CKAN-HAPPO: P(U=5) > P(U=1)"
+    assert increase["mean"] == pytest.approx(100.0 * np.log(5) + 0.1 * 24 * 2 / 5)
+    orderings = holm_verdicts(ordering_claims(records, "num_uavs", (1, 2, 3, 4, 5), skip=(3,)))
+    assert len(orderings) == 4 * 4 * 2 and all("U=3" not in r["claim"] for r in orderings)
+    by_pair = {(r["a"], r["b"]): r["verdict"] for r in orderings}
+    assert by_pair[("ckan-happo", "cnn-happo")] == "no difference shown"
+    assert by_pair[("ckan-happo", "heuristic")] == "a > b"
+    table = conclusions_table({"more UAVs": trends}, orderings)
+    cells = {row[0]: row[1:] for row in table.rows}
+    assert cells["more UAVs, increase"][0] == "reproduced" and cells["more UAVs, increase"][1] == "3: a > b 3"
+    assert cells["CKAN > CNN > MLP at every point"][0] == "not reproduced"
+    with pytest.raises(ValueError, match="at least 3 points"):
+        trend_claims(records, "num_uavs", (1, 2))
+
+
+def test_overall_verdict_rules():
+    def rows(*verdicts):
+        return [{"verdict": v} for v in verdicts]
+    assert overall_verdict(rows("a > b", "a > b")) == ("reproduced", "2: a > b 2")
+    assert overall_verdict(rows("a > b", "a < b", "not yet measured"))[0] == "refuted"
+    assert overall_verdict(rows("a > b", "not yet measured"))[0] == "not yet measured"
+    assert overall_verdict(rows("a > b", "no difference shown"))[0] == "not reproduced"
+    with pytest.raises(ValueError, match="at least one claim"):
+        overall_verdict([])
+
+
+def test_complete_points_needs_every_method_with_enough_seeds():
+    records = _sweep_records(lambda m, u: 100.0)
+    records = [r for r in records if not (r["method"] == "sb3-ppo" and r["scenario"] == {"num_uavs": 2} and r["seed"] == 4)]
+    points = [{"num_uavs": 1}, {"num_uavs": 2}, {}]
+    assert complete_points(records, ("ckan-happo", "sb3-ppo"), points) == [{"num_uavs": 1}, {}]
+    assert complete_points(records, ("ckan-happo", "sb3-ppo"), points, min_seeds=4) == points
 
 
 def test_holm_verdicts_adjust_over_the_family_and_keep_the_sign():
@@ -66,7 +147,7 @@ def test_comparison_table_prints_the_interval_and_the_wins():
     records = [_record("a", s, 10.0 + s + 0.1 * s * s) for s in range(5)] + [_record("b", s, 9.0 + s) for s in range(5)]
     rows = holm_verdicts([paired_claim("A vs B", Arm("a"), Arm("b"), records)])
     text = str(comparison_table(rows))
-    assert "A vs B" in text and "5/5" in text and "a > b" in text
+    assert "A vs B" in text and "5/5" in text and "a > b" in text and "seeds > 0" in text
     family = holm_verdicts([paired_claim("A vs B", Arm("a"), Arm("b"), records)] * 3)
     assert "over the 3 measured rows of the family" in comparison_table(family[:1]).notes[0]  # a slice keeps its family
     assert f"+{rows[0]['mean']:.1f}" in text

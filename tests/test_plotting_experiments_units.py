@@ -19,7 +19,7 @@ from mcs.experiments import (
     make_job,
     write_json_atomic,
 )
-from mcs.plotting import moving_average, point_stats, violation_table
+from mcs.plotting import moving_average, point_stats, record_bars
 from mcs.records import record_path
 from mcs.stats import mean_ci95
 
@@ -122,9 +122,6 @@ def test_point_stats_groups_by_parameter_and_default():
     np.testing.assert_array_equal(xs, [2.0, 5.0])
     np.testing.assert_allclose(mean, [510.0, 900.0])
     assert counts == [2, 1]
-    rows = violation_table(records + [_record("random", {}, 400.0, 0.5)])
-    assert [r["method"] for r in rows] == ["random", "heuristic"]
-    assert rows[0]["violation_rate"] == 0.5 and rows[1]["processed_mbit"] == 900.0
 
 
 def test_ablation_jobs_and_records_stay_out_of_the_figures():
@@ -144,7 +141,7 @@ def test_ablation_jobs_and_records_stay_out_of_the_figures():
     plain = _record("ckan-happo", {}, 900.0)
     xs, mean, _, _ = point_stats([ablated, plain], "num_uavs", 5)["ckan-happo"]
     assert list(mean) == [900.0]
-    assert [r["processed_mbit"] for r in violation_table([ablated, plain])] == [900.0]
+    assert [bar[1] for bar in record_bars([dict(ablated, seed=0), dict(plain, seed=0)])] == [900.0]
 
 
 def test_select_records_matches_overrides_exactly():
@@ -160,6 +157,8 @@ def test_select_records_matches_overrides_exactly():
     assert select_records(records, "ckan-happo", trainer={"critic": "shared"}) == [shared]
     assert select_records(records, "ckan-happo", scenario={"num_uavs": 2}) == [swept]
     assert select_records(records, "ckan-happo", scenario={"num_uavs": 3}) == []
+    separate = dict(_record("ckan-happo", {}, 800.0), trainer={"share_actor_types": []}, seed=0)  # as JSON stores ()
+    assert select_records([separate], "ckan-happo", trainer={"share_actor_types": ()}) == [separate]
 
 
 def test_evaluation_summary_mean_and_interval():
@@ -199,26 +198,6 @@ def test_contrast_ci95_welch_by_hand():
         contrast_ci95([[1.0, 2.0]], [1.0, -1.0])
 
 
-def test_claim_verdicts():
-    from mcs.plotting import HELD, NOT_HELD, NOT_MEASURED, claim, format_claims
-
-    w = {"a": 1.0, "b": -1.0}
-    held = claim("a > b", {"a": [10.0, 11.0, 12.0], "b": [1.0, 2.0, 3.0]}, w)
-    assert held["verdict"] == HELD and held["estimate"] == pytest.approx(9.0)
-    flipped = claim("a > b", {"a": [1.0, 2.0, 3.0], "b": [10.0, 11.0, 12.0]}, w)
-    assert flipped["verdict"] == NOT_HELD and flipped["detail"] == "reversed"
-    noise = claim("a > b", {"a": [1.0, 5.0, 3.0], "b": [2.0, 4.0, 3.5]}, w)
-    assert noise["verdict"] == NOT_HELD and noise["detail"] == "within noise"
-    missing = claim("a > b", {"a": [1.0, 2.0], "b": [3.0]}, w)
-    assert missing["verdict"] == NOT_MEASURED and "b" in missing["detail"] and missing["estimate"] is None
-    absent = claim("a > b", {"a": [1.0, 2.0]}, w)
-    assert absent["verdict"] == NOT_MEASURED and absent["n"] == {"a": 2, "b": 0}
-    text = format_claims([held, missing])
-    assert "held (interval above 0); contrast +9.0" in text and "not yet measured" in text
-    with pytest.raises(ValueError, match="min_seeds"):
-        claim("a > b", {"a": [1.0, 2.0], "b": [3.0, 4.0]}, w, min_seeds=1)
-
-
 def test_job_status_groups_done_and_missing(tmp_path):
     from mcs.experiments import load_results
     from mcs.plotting import job_status
@@ -234,14 +213,6 @@ def test_job_status_groups_done_and_missing(tmp_path):
     assert status[0]["done"] == [0] and status[0]["missing"] == [1]
     assert status[1]["done"] == [] and status[1]["missing"] == [0, 1]
     assert status[0]["scenario"] == {} and status[0]["trainer"] == {}
-
-
-def test_format_claims_digits():
-    from mcs.plotting import claim, format_claims
-
-    row = claim("a > b", {"a": [0.30, 0.32], "b": [0.10, 0.12]}, {"a": 1.0, "b": -1.0})
-    assert "contrast +0.200 +- " in format_claims([row], unit="", digits=3)
-    assert "contrast +0.2 +- " in format_claims([row])
 
 
 def test_reproduce_methods_filter_runs_only_those_jobs(tmp_path):

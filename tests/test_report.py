@@ -14,15 +14,13 @@ from scipy import stats  # noqa: E402
 
 from mcs import plotting, report  # noqa: E402
 from mcs.experiments import ABLATIONS, figure_jobs, load_report  # noqa: E402
-from mcs.plotting import claim  # noqa: E402
-from mcs.stats import mean_ci95  # noqa: E402
 
 PM = report.PM
 
 
 def _record(method, mbit, seed=0, scenario=None, trainer=None, viol=0.01, curve=None, job=None, wall_s=10.0):
-    evaluation = {"processed_mbit_mean": mbit, "processed_mbit_ci95": 2.0, "violation_rate": viol}
-    evaluation.update({f"violation_rate_{b}": viol / 2 for b in report.BREAKDOWN})
+    evaluation = {"processed_mbit_mean": mbit, "processed_mbit_ci95": 2.0, "objective_mbit_mean": 2 * mbit,
+                  "violation_rate": viol}
     curves = {} if curve is None else {"processed_mbit": list(curve), "user_reward": list(curve),
                                        "uav_reward": [2 * v for v in curve]}
     return {"method": method, "seed": seed, "scenario": scenario or {}, "trainer": trainer or {},
@@ -116,34 +114,13 @@ def test_live_run_summary():
         report.live_run_summary(curve, 7)
 
 
-def test_reward_table_and_claims_by_hand():
+def test_reward_table_by_hand():
     runs = {m: [_record(m, 1.0, seed=s, curve=np.full(1000, base + s)) for s in range(3)]
             for m, base in (("ckan-happo", 20.0), ("cnn-happo", 10.0), ("mlp-happo", 10.0))}
     table = report.reward_table(runs)
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)  # seeds base + 0, 1, 2: s = 1
     assert table.rows[0] == ("CKAN-HAPPO", "3", f"21.0 {PM} {half:.1f}", f"21.0 {PM} {half:.1f}",
                              f"42.0 {PM} {2 * half:.1f}", f"42.0 {PM} {2 * half:.1f}")
-    rows = report.reward_claims(runs)
-    assert [r["verdict"] for r in rows] == [report.HELD, report.HELD, report.NOT_HELD] * 2
-    welch = stats.t.ppf(0.975, 4) * np.sqrt(2 / 3)  # two groups of 3, variance 1: df 4
-    assert rows[0]["estimate"] == pytest.approx(10.0) and rows[0]["ci95"] == pytest.approx(welch)
-    table = report.claim_table(rows, unit="reward")
-    assert table.columns[2] == "contrast (reward)"
-    assert f"+10.0 {PM} {welch:.1f}" in table.text() and "within noise" in table.text()
-
-
-def test_claim_table_verdict_interval_and_method_column():
-    held = claim("a > b", {"a": [10.0, 11.0, 12.0], "b": [1.0, 2.0, 3.0]}, {"a": 1.0, "b": -1.0})
-    missing = claim("a > b", {"a": [1.0], "b": [3.0, 4.0]}, {"a": 1.0, "b": -1.0})
-    table = report.claim_table([held, missing], digits=2)
-    welch = stats.t.ppf(0.975, 4) * np.sqrt(2 / 3)
-    assert table.columns == ("claim", "verdict", "contrast (Mbit)", "seeds")
-    assert table.rows[0] == ("a > b", "held (interval above 0)", f"+9.00 {PM} {welch:.2f}", "a 3, b 3")
-    assert table.rows[1][1].startswith(report.NOT_MEASURED) and table.rows[1][2] == "-"
-    by_method = report.claim_table([{**held, "method": "heuristic"}])
-    assert by_method.columns[0] == "method" and by_method.rows[0][0] == "heuristic"
-    with pytest.raises(ValueError, match="digits"):
-        report.claim_table([held], digits=-1)
 
 
 def test_study_groups_samples_and_evaluation_table():
@@ -153,7 +130,6 @@ def test_study_groups_samples_and_evaluation_table():
                                            ("shared", "ckan-happo", ABLATIONS["shared-critic"]),
                                            ("control", "cnnmatched-happo", None)])
     assert [len(g) for g in groups.values()] == [3, 2, 0]
-    assert report.metric_samples(groups) == {"default": [10.0, 11.0, 12.0], "shared": [5.0, 5.0], "control": []}
     table = report.evaluation_table(groups, title="t")
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)
     assert table.rows[0] == ("default", "0, 1, 2", f"11.0 {PM} {half:.1f}", f"0.010 {PM} 0.000")
@@ -179,22 +155,6 @@ def test_job_status_and_cost_tables():
     assert cost.notes == (f"shared between 2 workers that are never idle: {len(done) * 18 / 3600:.2f} hours",)
 
 
-def test_benchmark_tables_on_the_committed_report():
-    bench = load_report("bench_train.json")
-    samples = report.benchmark_samples(bench)
-    table = report.benchmark_table(bench)
-    mean, half = mean_ci95(np.asarray(samples["ckan-happo"]))
-    assert ("CKAN-HAPPO", report.interval(float(mean), float(half)), "3") == table.rows[3][:3]
-    assert [r[0] for r in table.rows[:3]] == ["heuristic", "random", "SB3 PPO (centralised)"]
-    spread = report.benchmark_spread(bench)
-    assert "order of the means: cnn-happo > mlp-happo > ckan-happo > cnnmatched-happo" in " ".join(spread.split())
-    assert max(len(line) for line in spread.splitlines()) <= 88
-    rows = report.benchmark_claims(bench, (("ckan-happo", "cnn-happo"),))
-    assert rows[0]["verdict"] == report.NOT_HELD and rows[0]["n"] == {"ckan-happo": 3, "cnn-happo": 3}
-    with pytest.raises(ValueError, match="name"):
-        load_report("no_such_report.json")
-
-
 def test_sb3_tuning_table():
     tuning = {"episodes": 4, "seed": 0, "best": "b", "rows": [
         {"name": "a", "diverged": False, "processed_mbit": 1.25, "processed_mbit_ci95": 0.5, "violation_rate": 0.1},
@@ -204,10 +164,16 @@ def test_sb3_tuning_table():
     assert table.notes == ("best: b",)
 
 
+def test_load_report_reads_a_committed_report_and_refuses_other_names():
+    assert load_report("sb3_tuning.json")["best"]
+    with pytest.raises(ValueError, match="name"):
+        load_report("no_such_report.json")
+
+
 def test_budget_and_scenario_summaries():
-    assert report.budget_summary([{}] * 3, "smoke").startswith("3 result files of the 'smoke' budget")
+    assert report.budget_summary([{}] * 3, "smoke").startswith("3 result records of the 'smoke' budget")
     assert "U in (2, 5)" in report.scenario_summary([{}], "smoke")
-    assert report.scenario_summary([{}], "smoke").startswith("1 result files")
+    assert report.scenario_summary([{}], "smoke").startswith("1 result records")
     for bad in (report.budget_summary, report.scenario_summary):
         with pytest.raises(ValueError, match="budget"):
             bad([], "huge")
@@ -235,59 +201,9 @@ def test_sweep_points_and_labels():
         report.point_label("bandwidth_hz", 1)
     with pytest.raises(ValueError, match="parameter"):
         report.sweep_point("no_such_field", 1)
-    records = _sweep_records()
-    assert report.sweep_samples(records, "ckan-happo", "num_uavs", 5) == [259.0, 260.0, 261.0]
 
 
-def test_trend_claims_verdicts_and_interval():
-    rows = report.trend_claims(_sweep_records(), "num_uavs", (1, 2, 5, 6))
-    a_inc, a_dim, b_inc, b_dim = (r for r in rows if r["method"] in ("ckan-happo", "heuristic"))
-    assert a_inc["claim"] == "P(U=6) > P(U=1)" and a_inc["verdict"] == report.HELD
-    assert a_inc["estimate"] == pytest.approx(170.0)
-    assert a_inc["ci95"] == pytest.approx(stats.t.ppf(0.975, 4) * np.sqrt(2 / 3))
-    # (200 - 100) - (270 - 260) = 90 > 0: four groups of variance 1
-    assert a_dim["kind"] == "diminishing" and a_dim["estimate"] == pytest.approx(90.0)
-    assert a_dim["ci95"] == pytest.approx(stats.t.ppf(0.975, 8) * np.sqrt(4 / 3))
-    assert b_inc["verdict"] == report.NOT_HELD and b_inc["detail"] == "within noise"
-    assert [r["verdict"] for r in rows if r["method"] == "random"] == [report.NOT_MEASURED] * 2
-    with pytest.raises(ValueError, match="values"):
-        report.trend_claims([], "num_uavs", (1, 2))
-
-
-def test_ordering_claims_table_and_overall_verdicts():
-    records = _sweep_records()
-    rows = report.ordering_claims(records, "num_uavs", (1, 2), pairs=(("ckan-happo", "heuristic"),))
-    # at U = 1 CKAN-HAPPO is 50 below the heuristic, at U = 2 50 above it
-    assert [(r["x"], r["detail"]) for r in rows] == [(1, "reversed"), (2, "interval above 0")]
-    table = report.ordering_table(rows, title="t")
-    assert table.rows[1][:4] == ("CKAN-HAPPO > heuristic", "U=2", "held (interval above 0)",
-                                 f"+50.0 {PM} {stats.t.ppf(0.975, 4) * np.sqrt(2 / 3):.1f}")
-    assert table.notes == ("CKAN-HAPPO > heuristic: held 1, not held 1 (of 2 points)",)
-    assert report.overall_verdict(rows) == (report.REFUTED, "2 contrasts: held 1, reversed 1")
-    assert report.overall_verdict(rows[1:])[0] == report.REPRODUCED
-    noise = claim("x", {"a": [1.0, 3.0], "b": [2.0, 2.5]}, {"a": 1.0, "b": -1.0})
-    assert report.overall_verdict([rows[1], noise]) == (report.NOT_REPRODUCED, "2 contrasts: held 1, within noise 1")
-    short = claim("x", {"a": [1.0]}, {"a": 1.0})
-    assert report.overall_verdict([rows[1], short])[0] == report.NOT_MEASURED
-    with pytest.raises(ValueError, match="rows"):
-        report.overall_verdict([])
-
-
-def test_conclusions_table_counts_the_shared_point_once():
-    records = _sweep_records()
-    trends = report.trend_claims(records, "num_uavs", (1, 2, 5, 6))
-    order5 = report.ordering_claims(records, "num_uavs", (1, 2, 5, 6))
-    order6 = [dict(r, x=8e9 if r["x"] == 5 else r["x"] + 100) for r in order5]  # a stand-in for Fig. 6
-    table = report.conclusions_table(trends, trends, order5, order6, shared_x6=8e9)
-    assert len(table.rows) == 6
-    # only CKAN-HAPPO of the HAPPO variants has records: its two increase claims are held, the
-    # other variants' are not yet measured
-    assert table.rows[0][1] == report.NOT_MEASURED and table.rows[0][2].startswith("3 contrasts: held 1")
-    # claim 3: 2 pairs x (4 + 3) points, the shared point counted once
-    assert table.rows[4][2].startswith("14 contrasts")
-
-
-def test_coverage_sweep_and_violation_tables():
+def test_coverage_sweep_and_method_tables():
     jobs = figure_jobs("5", "smoke")  # U in (2, 5), one seed
     records = [_record(j.method, 100.0, scenario=dict(j.scenario), job=j.name) for j in jobs
                if j.method == "heuristic"]
@@ -302,12 +218,14 @@ def test_coverage_sweep_and_violation_tables():
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)
     assert sweep.columns == ("method", "U=1", "U=2", "U=5", "U=6")
     assert sweep.rows[0][1] == f"100 {PM} {half:.0f} (3)" and sweep.rows[1][1] == report.NOT_MEASURED
+    objective = report.sweep_table(plotting.point_stats(_sweep_records(), "num_uavs", 5, "objective_mbit_mean"),
+                                   "num_uavs", what="the paper's objective")
+    assert objective.title.startswith("the paper's objective") and objective.rows[0][1] == f"200 {PM} {2 * half:.0f} (3)"
     default = [r for r in _sweep_records() if not r["scenario"]]
-    summary = report.violation_summary_table(default)
-    assert summary.rows[0] == ("CKAN-HAPPO", "3", f"260.0 {PM} {half:.1f}", f"0.010 {PM} 0.000")
+    summary = report.method_table(default)
+    assert summary.rows[0] == ("CKAN-HAPPO", "3", f"260.0 {PM} {half:.1f}", f"520.0 {PM} {2 * half:.1f}",
+                               f"0.010 {PM} 0.000")
     assert summary.rows[-1][2] == report.NOT_MEASURED
-    breakdown = report.violation_breakdown_table(default)
-    assert breakdown.columns[-1] == "UAV idle cpu" and breakdown.rows[0][1:] == ("0.005",) * 6
 
 
 # --------------------------------------------------------------------------- the figure functions
@@ -346,18 +264,17 @@ def test_plot_reward_panel_and_processed_curves():
     np.testing.assert_allclose(ax.get_lines()[1].get_ydata(), 1.5)
 
 
-def test_bars_from_the_benchmark_and_from_records():
-    bench = {"learning": {"runs": [{"algo": "ckan-happo", "processed_mbit": v} for v in (1.0, 3.0)],
-                          "baselines": {"heuristic": {"processed_mbit": 5.0}}}}
-    bars = plotting.benchmark_bars(bench)
-    assert bars[0][:2] == ("ckan-happo", 2.0) and bars[0][2] == pytest.approx(stats.t.ppf(0.975, 1))
-    assert bars[1] == ("heuristic", 5.0, 0.0, 1)
+def test_bars_from_records():
     records = [_record("random", v, seed=s) for s, v in enumerate((4.0, 6.0))]
-    assert plotting.record_bars(records)[0][:2] == ("random", 5.0)
+    records += [_record("ckan-happo", v, seed=s) for s, v in enumerate((1.0, 3.0))]
+    bars = plotting.record_bars(records)
+    assert bars[0][:2] == ("ckan-happo", 2.0) and bars[0][2] == pytest.approx(stats.t.ppf(0.975, 1))
+    assert bars[1][:2] == ("random", 5.0)
+    assert plotting.record_bars(records, metric="objective_mbit_mean")[1][:2] == ("random", 10.0)
     fig, ax = plt.subplots()
-    plotting.plot_bars(ax, bars, "t")
-    assert [p.get_height() for p in ax.patches] == [2.0, 5.0]
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["CKAN-HAPPO", "heuristic"]
+    plotting.plot_bars(ax, bars, "t", ylabel="y")
+    assert [p.get_height() for p in ax.patches] == [2.0, 5.0] and ax.get_ylabel() == "y"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["CKAN-HAPPO", "random"]
     fig, ax = plt.subplots()
     plotting.plot_bars(ax, [], "empty")
     assert not ax.patches and "no committed run" in ax.texts[0].get_text()
@@ -375,6 +292,12 @@ def test_plot_sweep_draws_one_errorbar_per_method_at_every_planned_tick():
     np.testing.assert_allclose(ax.get_xticks(), [2.0, 4.0])
     with pytest.raises(ValueError, match="values"):
         plotting.plot_sweep(ax, [], "num_uavs", ())
+    fig, ax = plt.subplots()
+    data = plotting.plot_sweep(ax, _sweep_records(), "num_uavs", (1, 2, 5, 6), metric="objective_mbit_mean")
+    np.testing.assert_allclose(data["ckan-happo"][1], [200.0, 400.0, 520.0, 540.0])
+    assert ax.get_ylabel() == plotting.METRIC_AXES["objective_mbit_mean"]
+    with pytest.raises(ValueError, match="metric"):
+        plotting.plot_processed_vs(ax, _sweep_records(), "num_uavs", 5, metric="reward")
 
 
 def test_docstring_is_refilled_to_the_page_width():

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from mcs import plotting, report
+from mcs import comparisons, plotting, report
 from mcs.stats import (
     BootstrapInterval,
     PairedContrast,
@@ -30,8 +30,8 @@ from mcs.stats import (
 
 
 def test_plotting_and_report_use_the_functions_of_mcs_stats():
-    assert plotting.mean_ci95 is mean_ci95 and plotting.contrast_ci95 is contrast_ci95
-    assert report.mean_ci95 is mean_ci95
+    assert plotting.mean_ci95 is mean_ci95 and report.mean_ci95 is mean_ci95
+    assert comparisons.paired_contrast is paired_contrast and comparisons.holm is holm
 
 
 def test_mean_ci95_along_an_axis_and_on_bad_input():
