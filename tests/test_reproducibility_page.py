@@ -1,10 +1,11 @@
 """The numbers of ``book/reproducibility.md`` against the committed files they come from.
 
 The page is plain text, not executed, so this test recomputes what it states: the table of what the
-reproduction cost (``mcs.experiments.compute_time`` over every committed ``paper``-budget file), the
-rerun checks under ``book/results/checks/`` and the SB3 environment benchmark
-(``book/results/bench_sb3.json``), and requires the page to print exactly those numbers. A new or
-changed result file fails the test until the page is updated (:func:`cost_table` prints the table).
+committed records cost (``mcs.experiments.compute_time`` over every ``paper``-budget record under
+``book/results/runs/``) and how many of the planned jobs they are, the rerun check under
+``book/results/checks/`` and the SB3 environment benchmark (``book/results/bench_sb3.json``), and
+requires the page to print exactly those numbers. A new or changed record fails the test until the
+page is updated (:func:`expected_numbers` gives every number the page must print).
 """
 
 from __future__ import annotations
@@ -14,12 +15,16 @@ from pathlib import Path
 
 import pytest
 
-from mcs.experiments import DEFAULT_RESULTS_DIR, compute_time, load_results
+from mcs.experiments import DEFAULT_RESULTS_DIR, FIGURES, RUNS_DIR, all_jobs, compute_time, load_results
 from mcs.plotting import METHOD_LABELS
 
 PAGE = Path(__file__).resolve().parent.parent / "book" / "reproducibility.md"
 CHECKS = DEFAULT_RESULTS_DIR / "checks"
-LABELS = {**METHOD_LABELS, "cnnmatched-happo": "CNN + matched MLP head", "sb3-ppo": "SB3 PPO"}
+RERUN_JOB = "paper__mlp-happo__default__f9065f__seed0"
+LABELS = {**METHOD_LABELS, "cnnmatched-happo": "CNN + matched MLP head", "sb3-ppo": "SB3 PPO",
+          "ckan-users+heuristic-uavs": "CKAN users + heuristic UAVs",
+          "heuristic-users+ckan-uavs": "heuristic users + CKAN UAVs", "upper-bound": "upper bound",
+          "oracles": "oracles"}
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +40,7 @@ def flat(page) -> str:
 
 @pytest.fixture(scope="module")
 def records() -> list[dict]:
-    return load_results(budget="paper")
+    return load_results(RUNS_DIR, budget="paper")
 
 
 def cost_table(records: list[dict]) -> str:
@@ -48,33 +53,38 @@ def cost_table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def rerun_reports() -> list[dict]:
-    return [json.loads(path.read_text()) for path in sorted(CHECKS.glob("rerun_*.json"))]
-
-
-def test_cost_table_is_the_committed_files(page, flat, records):
-    assert cost_table(records) in page, "book/reproducibility.md: update the cost table:\n" + cost_table(records)
+def expected_numbers(records: list[dict]) -> dict[str, str]:
+    """Every number the page prints about the records, as it must print it."""
     cost = compute_time(records, workers=2)
-    assert f"The job list is {cost['seconds'] / 3600:.2f} CPU-hours" in flat
-    assert f"**{cost['hours_on_workers']:.2f} hours** on the 2-core machine ({cost['hours_on_workers']:.3f} h)" in flat
     happo = sum(row["seconds"] for m, row in cost["per_method"].items() if m.endswith("-happo"))
-    assert f"({happo / 3600:.2f} CPU-hours of the {cost['seconds'] / 3600:.2f})" in flat
+    rerun = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
+    return {"COST_TABLE": cost_table(records), "COMMITTED_JOBS": str(len(records)),
+            "PLANNED_JOBS": str(len(all_jobs(FIGURES, "paper"))), "COMMITTED_HOURS": f"{cost['seconds'] / 3600:.2f}",
+            "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
+            "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
+            "RERUN_S": f"{rerun['rerun']['wall_s']:,.0f}", "ORIGINAL_S": f"{rerun['original']['wall_s']:,.0f}"}
 
 
-def test_rerun_checks_are_bitwise_and_on_the_page(flat, records):
-    reports = rerun_reports()
-    names = {r["job"] for r in records}
-    assert reports and all(r["job"] in names for r in reports)
-    assert all(r["identical_evaluation"] and r["identical_curves"] and r["within_noise"] for r in reports)
-    original = sum(r["original"]["wall_s"] for r in reports)
-    rerun = sum(r["rerun"]["wall_s"] for r in reports)
-    total = compute_time(records)["seconds"] - original + rerun
-    assert f"The {len(reports)} runs of the default scenario" in flat
-    assert f"in {rerun:,.0f} s against the files' {original:,.0f} s" in flat
-    assert f"the job list is {total / 3600:.2f} CPU-hours, **{total / 2 / 3600:.2f} hours** on 2 cores" in flat
-    example = next(r for r in reports if r["job"] == "paper__mlp-happo__default__f9065f__seed0")
-    assert example["rerun"]["processed_mbit_mean"] == example["original"]["processed_mbit_mean"]
-    assert flat.count(f"{example['original']['processed_mbit_mean']:.2f} Mbit") == 2
+def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records):
+    numbers = expected_numbers(records)
+    assert numbers["COST_TABLE"] in page, "book/reproducibility.md: update the cost table:\n" + numbers["COST_TABLE"]
+    n = numbers
+    assert f"{n['COMMITTED_JOBS']} of the {n['PLANNED_JOBS']} planned jobs are committed so far" in flat
+    assert (f"The committed jobs are {n['COMMITTED_HOURS']} CPU-hours of wall time, **{n['WORKER_HOURS']} hours** "
+            "when two workers") in flat
+    assert f"({n['HAPPO_HOURS']} CPU-hours of the {n['COMMITTED_HOURS']} so far)" in flat
+
+
+def test_rerun_check_is_bitwise_and_on_the_page(flat, records):
+    report = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
+    assert report["job"] in {r["job"] for r in records}
+    assert report["identical_evaluation"] and report["identical_curves"] and report["within_noise"]
+    assert report["rerun"]["processed_mbit_mean"] == report["original"]["processed_mbit_mean"]
+    n = expected_numbers(records)
+    assert (f"evaluated it at {n['RERUN_MBIT']} Mbit per episode on the test episodes, against {n['RERUN_MBIT']} "
+            f"Mbit in the record: the evaluation and the curves were bitwise identical, in {n['RERUN_S']} s of "
+            f"wall time against the record's {n['ORIGINAL_S']} s") in flat
+    assert sorted(path.name for path in CHECKS.iterdir()) == [f"rerun_{RERUN_JOB}.json"]
 
 
 def test_sb3_benchmark_ratios_are_the_committed_report(flat):
@@ -82,3 +92,9 @@ def test_sb3_benchmark_ratios_are_the_committed_report(flat):
     for key, words in (("step_env_steps_per_s", "faster stepping"), ("train_env_steps_per_s", "faster PPO training")):
         ratio = rows["CentralizedVecEnv"][key] / rows["DummyVecEnv"][key]
         assert f"{ratio:.2f}x {words}" in flat
+
+
+def test_only_the_records_of_the_reproduction_are_committed():
+    """The first reproduction's flat files are gone: every result record lies under runs/."""
+    stray = sorted(p.name for p in DEFAULT_RESULTS_DIR.glob("*__seed*.json"))
+    assert not stray, f"result records outside {RUNS_DIR}: {stray[:3]}"
