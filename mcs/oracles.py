@@ -99,7 +99,7 @@ def slot_values(cfg: ScenarioConfig, state: SlotState, xi1, xi2) -> np.ndarray:
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(xi1, xi2, cfg)
     f_local = optimal_local_cpu(d_sensed, d_sent, e_sense, e_tx, xi1, per_user(state.user_cycles_per_bit),
-                                per_user(state.user_energy_budget_j), cfg.user_cpu_hz, cfg.kappa, cfg.slot_s)
+                                per_user(state.user_energy_budget_j), cfg.user_cpu_hz, cfg)
     d_local = local_bits(f_local, xi1, per_user(state.user_cycles_per_bit), cfg)
     energy = e_sense + e_tx + local_cpu_energy(f_local, xi1, cfg)
     d_computed = uav_computed_bits(per_user(state.uav_cpu_hz), xi1, xi2, per_user(state.uav_cycles_per_bit), cfg)

@@ -16,7 +16,8 @@ interval [0, min(f_k^max, f^1, f^2)] and its right end is optimal:
     f_k* = max(0, min(f_k^max, f^1, f^2)).
 
 When f^1 < 0 or f^2 < 0 even f = 0 breaks a constraint (the other decisions already over-spend);
-the theorem then returns 0, the least harmful frequency. All arguments broadcast, float64.
+the theorem then returns 0, the least harmful frequency. The per-user arguments broadcast (float64);
+kappa and delta come from the scenario, ``cfg``, last, as in every physics function of the package.
 """
 
 from __future__ import annotations
@@ -24,30 +25,27 @@ from __future__ import annotations
 import numpy as np
 
 from mcs.computing import check_time_fraction
+from mcs.config import ScenarioConfig
 
 BOUND_NAMES = ("f_max", "f_data", "f_energy")
 
 
 def _data_and_energy_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1,
-                            cycles_per_bit, energy_budget_j, kappa, slot_s):
+                            cycles_per_bit, energy_budget_j, cfg: ScenarioConfig):
     """f^1 and f^2 of Theorem 1, in Hz."""
+    if not isinstance(cfg, ScenarioConfig):
+        raise ValueError(f"cfg must be a ScenarioConfig (it holds kappa and slot_s), got {cfg!r}")
     xi1 = check_time_fraction("xi1", xi1)
-    kappa = np.asarray(kappa, dtype=np.float64)
-    slot_s = np.asarray(slot_s, dtype=np.float64)
-    if not (kappa > 0.0).all():
-        raise ValueError(f"kappa must be positive, got {kappa!r}")
-    if not (slot_s > 0.0).all():
-        raise ValueError(f"slot_s must be positive, got {slot_s!r}")
-    active_time = (1.0 - xi1) * slot_s  # (1 - xi1) delta, s
+    active_time = (1.0 - xi1) * cfg.slot_s  # (1 - xi1) delta, s
     f_data = (np.asarray(sensed_bits, dtype=np.float64) - offloaded_bits) \
         * np.asarray(cycles_per_bit, dtype=np.float64) / active_time
     spare_energy = np.asarray(energy_budget_j, dtype=np.float64) - sensing_energy_j - tx_energy_j
-    f_energy = np.cbrt(spare_energy / (kappa * active_time))
+    f_energy = np.cbrt(spare_energy / (cfg.kappa * active_time))
     return f_data, f_energy
 
 
 def optimal_local_cpu(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit,
-                      energy_budget_j, f_max_hz, kappa, slot_s):
+                      energy_budget_j, f_max_hz, cfg: ScenarioConfig):
     """f_k* = max(0, min(f_k^max, f^1, f^2)) in Hz (Theorem 1; see the module docstring).
 
     Args:
@@ -58,24 +56,24 @@ def optimal_local_cpu(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j
         xi1: sensing share of the slot, in (0, 1).
         cycles_per_bit: C_k in cycles/bit.
         energy_budget_j: E_k^max in J.
-        f_max_hz: f_k^max in Hz.
-        kappa: effective switched capacitance (J s^2).
-        slot_s: delta in s.
+        f_max_hz: f_k^max in Hz (``cfg.user_cpu_hz`` in the environment).
+        cfg: the scenario; its ``kappa`` (effective switched capacitance, J s^2) and ``slot_s``
+            (delta, s) enter the bounds.
 
     Returns:
         float64 array of the broadcast shape, f_k* in Hz.
 
     Raises:
-        ValueError: xi1 outside (0, 1), kappa or slot_s not positive.
+        ValueError: xi1 outside (0, 1), or cfg not a ScenarioConfig.
     """
     f_data, f_energy = _data_and_energy_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j,
-                                               xi1, cycles_per_bit, energy_budget_j, kappa, slot_s)
+                                               xi1, cycles_per_bit, energy_budget_j, cfg)
     best = np.minimum(np.minimum(np.asarray(f_max_hz, dtype=np.float64), f_data), f_energy)
     return np.maximum(best, 0.0)
 
 
 def local_cpu_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit,
-                     energy_budget_j, f_max_hz, kappa, slot_s):
+                     energy_budget_j, f_max_hz, cfg: ScenarioConfig):
     """The three upper bounds of Theorem 1 and which one binds (same arguments as optimal_local_cpu).
 
     Returns:
@@ -85,7 +83,7 @@ def local_cpu_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j,
         where f_k* = 0 (a constraint infeasible even at f = 0, or a zero bound).
     """
     f_data, f_energy = _data_and_energy_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j,
-                                               xi1, cycles_per_bit, energy_budget_j, kappa, slot_s)
+                                               xi1, cycles_per_bit, energy_budget_j, cfg)
     bounds = np.stack(np.broadcast_arrays(np.asarray(f_max_hz, dtype=np.float64), f_data, f_energy))
     active = np.argmin(bounds, axis=0)
     smallest = np.take_along_axis(bounds, active[None], axis=0)[0]

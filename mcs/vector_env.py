@@ -388,8 +388,7 @@ class VectorUAVMCS:
             cycles_per_bit=user_cycles,
             energy_budget_j=self.user_energy_budget_j,
             f_max_hz=cfg.user_cpu_hz,
-            kappa=cfg.kappa,
-            slot_s=cfg.slot_s,
+            cfg=cfg,
         )
         d_local = local_bits(f_local, xi1, user_cycles, cfg)
         e_local = local_cpu_energy(f_local, xi1, cfg)

@@ -104,7 +104,7 @@ def reference_user(cfg: ScenarioConfig, bandwidth_hz: float, scheduled: bool = T
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(REF_XI1, REF_XI2, cfg) * float(scheduled)
     bounds = local_cpu_bounds(d_sensed, d_sent, e_sense, e_tx, REF_XI1, REF_CYCLES, budget_j,
-                              cfg.user_cpu_hz, cfg.kappa, cfg.slot_s)
+                              cfg.user_cpu_hz, cfg)
     f_opt = float(bounds["f_opt"])
     return {
         "rate_bps": float(rate), "sensed": float(d_sensed), "sent": float(d_sent), "e_sense": float(e_sense),
@@ -177,7 +177,7 @@ def theorem1_active_bounds() -> dict:
         f_opt = optimal_local_cpu(**kwargs)
         bounds = local_cpu_bounds(kwargs["sensed_bits"], kwargs["offloaded_bits"], kwargs["sensing_energy_j"],
                                   kwargs["tx_energy_j"], kwargs["xi1"], kwargs["cycles_per_bit"],
-                                  kwargs["energy_budget_j"], kwargs["f_max_hz"], kwargs["kappa"], kwargs["slot_s"])
+                                  kwargs["energy_budget_j"], kwargs["f_max_hz"], kwargs["cfg"])
         np.testing.assert_array_equal(bounds["f_opt"], f_opt)
         calls.append((bounds["active"].ravel(), (bounds["f_energy"] < 0).ravel(),
                       (np.asarray(kwargs["tx_energy_j"]) > 0).ravel()))
@@ -456,7 +456,7 @@ def test_theorem1_shares_setting_as_the_page_says():
     assert shares["scheduled"] == 1.0, "the page says every user-slot of the heuristic is scheduled"
     assert math.isclose(sum(shares["share"].values()), 1.0)
     assert shares["over_budget"] == shares["violation_rate_user_energy"]  # over budget even at f = 0
-    assert "its 64 held-out evaluation" in decisions_text() and "`mcs.evaluate.EVAL_SEED`" in decisions_text()
+    assert "on 64 validation episodes from `mcs.evaluate.EVAL_SEED`" in " ".join(decisions_text().split())
 
 
 def test_reference_user_bounds_bind_as_the_page_says():
@@ -490,7 +490,7 @@ def test_theorem1_matches_a_grid_search_on_random_instances():
     d_sent = offloaded_bits(xi1, xi2, rate, cfg)
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(xi1, xi2, cfg) * scheduled
-    args = (d_sensed, d_sent, e_sense, e_tx, xi1, cycles, budget, cfg.user_cpu_hz, cfg.kappa, cfg.slot_s)
+    args = (d_sensed, d_sent, e_sense, e_tx, xi1, cycles, budget, cfg.user_cpu_hz, cfg)
     f_star = optimal_local_cpu(*args)
     active = local_cpu_bounds(*args)["active"]
     assert set(np.unique(active)) == {-1, 0, 1, 2}, "the instances should exercise every case"

@@ -94,8 +94,7 @@ def theorem1_line(values: dict[str, float]) -> str:
     bounds = local_cpu_bounds(
         sensed_bits=d_s, offloaded_bits=offloaded_bits(xi1, xi2, rate_mbps * 1e6, CFG),
         sensing_energy_j=sensing_energy(d_s, CFG), tx_energy_j=transmit_energy(xi1, xi2, CFG) * (rate_mbps > 0),
-        xi1=xi1, cycles_per_bit=300.0, energy_budget_j=budget_j, f_max_hz=CFG.user_cpu_hz, kappa=CFG.kappa,
-        slot_s=CFG.slot_s,
+        xi1=xi1, cycles_per_bit=300.0, energy_budget_j=budget_j, f_max_hz=CFG.user_cpu_hz, cfg=CFG,
     )
     ghz = {k: float(v) / 1e9 for k, v in bounds.items() if k != "active"}
     return (f"f_max = {ghz['f_max']:.3f} GHz, f1 = {ghz['f_data']:.3f} GHz, "

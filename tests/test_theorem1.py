@@ -26,8 +26,30 @@ from mcs.config import ScenarioConfig
 from mcs.energy import local_cpu_energy, sensing_energy, transmit_energy
 from mcs.theorem1 import BOUND_NAMES, local_cpu_bounds, optimal_local_cpu
 
+# the arguments of Theorem 1 in order; an instance of the brute force carries kappa and slot_s itself,
+# the theorem reads them from its scenario
 FIELDS = ("sensed_bits", "offloaded_bits", "sensing_energy_j", "tx_energy_j", "xi1", "cycles_per_bit",
-          "energy_budget_j", "f_max_hz", "kappa", "slot_s")
+          "energy_budget_j", "f_max_hz", "cfg")
+INSTANCE_FIELDS = FIELDS[:-1] + ("kappa", "slot_s")
+SLOTS = (0.5, 1.0, 1.5, 2.0)  # delta of the random instances, s
+KAPPAS = (0.5e-28, 1e-28, 2e-28)  # kappa of the random instances, J s^2
+
+
+def on_instances(function, inst):
+    """``function`` (``optimal_local_cpu`` or ``local_cpu_bounds``) on every instance of ``inst``, one
+    call per scenario (kappa, slot_s) among them, reassembled in the instances' order."""
+    flat = {k: v[:, 0] for k, v in inst.items()}
+    out = None
+    for kappa, slot in sorted(set(zip(flat["kappa"].tolist(), flat["slot_s"].tolist(), strict=True))):
+        rows = (flat["kappa"] == kappa) & (flat["slot_s"] == slot)
+        args = {k: v[rows] for k, v in flat.items() if k not in ("kappa", "slot_s")}
+        result = function(**args, cfg=ScenarioConfig(kappa=kappa, slot_s=slot))
+        parts = result if isinstance(result, dict) else {"value": result}
+        if out is None:
+            out = {k: np.zeros(rows.size, dtype=v.dtype) for k, v in parts.items()}
+        for k, v in parts.items():
+            out[k][rows] = v
+    return out if isinstance(result, dict) else out["value"]
 
 
 # ---------------------------------------------------------------- brute force
@@ -79,14 +101,14 @@ def brute_force_local_cpu(inst, points=257, bisection_steps=60):
 
 
 def random_instances(rng, n):
-    """Instances in and around the paper's scenario (delta in [0.5, 2] s, kappa within a factor 2 of
-    1e-28, f_max in [0.2, 2] GHz). Of 20 000: ~10 500 feasible (f_max-, data- and energy-bound in
+    """Instances in and around the paper's scenario (delta in :data:`SLOTS`, kappa in :data:`KAPPAS`,
+    within a factor 2 of 1e-28, f_max in [0.2, 2] GHz). Of 20 000: ~10 500 feasible (f_max-, data- and energy-bound in
     roughly 2 : 1 : 1) and ~9 500 infeasible, by the data constraint (R large), the energy
     constraint (E^max small against the uplink energy) or both."""
     cfg = ScenarioConfig(slot_s=1.0)
     xi1 = rng.uniform(0.01, 0.99, n)
     xi2 = rng.uniform(0.01, 0.99, n)
-    slot = rng.uniform(0.5, 2.0, n)
+    slot = rng.choice(SLOTS, n)
     sensing_rate = rng.uniform(5e6, 10e6, n)
     rate = rng.uniform(0.0, 20e6, n) * (rng.uniform(size=n) < 0.8)  # 20 % unscheduled users: D^t = 0
     d_s = sensed_bits(xi1, sensing_rate, cfg) * slot
@@ -100,7 +122,7 @@ def random_instances(rng, n):
         "cycles_per_bit": rng.uniform(100.0, 500.0, n),
         "energy_budget_j": rng.uniform(0.0, 0.3, n),
         "f_max_hz": rng.uniform(0.2e9, 2e9, n),
-        "kappa": 1e-28 * rng.uniform(0.5, 2.0, n),
+        "kappa": rng.choice(KAPPAS, n),
         "slot_s": slot,
     }
     return {k: v[:, None] for k, v in inst.items()}
@@ -121,11 +143,11 @@ def boundary_instances():
         {"energy_budget_j": 0.09375 - 2.0**-20},  # energy infeasible by ~1 uJ
     ]
     rows = [{**base, **case} for case in cases]
-    return {k: np.array([row[k] for row in rows], dtype=np.float64)[:, None] for k in FIELDS}
+    return {k: np.array([row[k] for row in rows], dtype=np.float64)[:, None] for k in INSTANCE_FIELDS}
 
 
 def _theorem(inst):
-    return optimal_local_cpu(**{k: v[:, 0] for k, v in inst.items()})
+    return on_instances(optimal_local_cpu, inst)
 
 
 # ---------------------------------------------------------------- agreement on random instances
@@ -136,7 +158,7 @@ def test_theorem_agrees_with_brute_force_on_20000_random_instances():
     f_star = _theorem(inst)
     f_brute, f_coarse, feasible = brute_force_local_cpu(inst)
     f_max = inst["f_max_hz"][:, 0]
-    bounds = local_cpu_bounds(**{k: v[:, 0] for k, v in inst.items()})
+    bounds = on_instances(local_cpu_bounds, inst)
 
     # the instance mix covers every regime
     infeasible_data = inst["offloaded_bits"][:, 0] > inst["sensed_bits"][:, 0]
@@ -193,7 +215,7 @@ def test_theorem_on_boundary_instances():
     assert 5e3 < f_brute[1] <= energy_resolution_hz
     np.testing.assert_allclose(f_brute, f_star, atol=energy_resolution_hz)
     np.testing.assert_allclose(np.delete(f_brute, 1), np.delete(f_star, 1), atol=1e-10 * 1e9)
-    bounds = local_cpu_bounds(**{k: v[:, 0] for k, v in inst.items()})
+    bounds = on_instances(local_cpu_bounds, inst)
     np.testing.assert_array_equal(bounds["active"], [-1, -1, -1, 0, -1, -1])  # f^max wins the tie (index 0)
     assert bounds["f_data"][3] == bounds["f_max"][3] == 1e9
 
@@ -202,7 +224,7 @@ def test_theorem_on_boundary_instances():
 
 
 BASE = {"sensed_bits": 4e6, "offloaded_bits": 1e6, "sensing_energy_j": 0.04, "tx_energy_j": 0.05, "xi1": 0.5,
-        "cycles_per_bit": 200.0, "energy_budget_j": 0.25, "f_max_hz": 1e9, "kappa": 1e-28, "slot_s": 1.0}
+        "cycles_per_bit": 200.0, "energy_budget_j": 0.25, "f_max_hz": 1e9, "cfg": ScenarioConfig()}
 
 
 @pytest.mark.parametrize(
@@ -260,7 +282,7 @@ def test_positional_keyword_and_broadcasting():
 @pytest.mark.parametrize(
     "changes, field",
     [({"xi1": 1.0}, "xi1"), ({"xi1": 0.0}, "xi1"), ({"xi1": np.array([0.5, np.nan])}, "xi1"),
-     ({"kappa": 0.0}, "kappa"), ({"slot_s": -1.0}, "slot_s")],
+     ({"cfg": 1e-28}, "cfg"), ({"cfg": None}, "cfg")],
 )
 def test_bad_arguments_raise(changes, field):
     with pytest.raises(ValueError, match=field):
@@ -287,7 +309,7 @@ def test_optimal_and_feasible_property(xi1, xi2, rate, budget, cycles, sensing_r
             "sensing_energy_j": sensing_energy(d_s, cfg), "tx_energy_j": transmit_energy(xi1, xi2, cfg),
             "xi1": xi1, "cycles_per_bit": cycles, "energy_budget_j": budget, "f_max_hz": f_max,
             "kappa": cfg.kappa, "slot_s": cfg.slot_s}
-    f_star = float(optimal_local_cpu(**inst))
+    f_star = float(optimal_local_cpu(**{k: inst[k] for k in FIELDS[:-1]}, cfg=cfg))
     assert 0.0 <= f_star <= f_max
     column = {k: np.float64(v) for k, v in inst.items()}
     feasible_at_zero = bool(_feasible(column, 0.0))
@@ -320,8 +342,7 @@ def test_physics_chain_spends_at_most_the_budget():
     e_s, e_t = sensing_energy(d_s, cfg), transmit_energy(xi1, xi2, cfg)
     budget = rng.uniform(0.05, 0.25, shape)
     cycles = rng.uniform(100, 500, shape)
-    f_star = optimal_local_cpu(d_s, d_t, e_s, e_t, xi1, cycles, budget, cfg.user_cpu_hz, cfg.kappa,
-                               cfg.slot_s)
+    f_star = optimal_local_cpu(d_s, d_t, e_s, e_t, xi1, cycles, budget, cfg.user_cpu_hz, cfg)
     total = e_s + e_t + local_cpu_energy(f_star, xi1, cfg)
     can_meet = e_s + e_t <= budget
     assert np.all(total[can_meet] <= budget[can_meet] + cfg.energy_tolerance_j)

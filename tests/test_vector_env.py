@@ -158,7 +158,7 @@ def test_local_cpu_is_theorem1_of_the_other_decisions():
     expected = optimal_local_cpu(
         sensed_bits=sensed, offloaded_bits=sent, sensing_energy_j=cfg.sensing_energy_j_per_bit * sensed,
         tx_energy_j=tx_energy, xi1=xi1, cycles_per_bit=env.user_cycles_per_bit,
-        energy_budget_j=env.user_energy_budget_j, f_max_hz=cfg.user_cpu_hz, kappa=cfg.kappa, slot_s=cfg.slot_s,
+        energy_budget_j=env.user_energy_budget_j, f_max_hz=cfg.user_cpu_hz, cfg=cfg,
     )
     np.testing.assert_array_equal(info["local_cpu_hz"], expected)
     np.testing.assert_allclose(info["local_mbit"] * 1e6, local_bits(expected, xi1, env.user_cycles_per_bit, cfg))
