@@ -510,6 +510,27 @@ def compute_time(records: list[dict], workers: int = 2) -> dict:
             "hours_on_workers": total / workers / 3600}
 
 
+PARTS = {"3": "Fig. 3 and Fig. 4 (the curve runs)", "ablations": "the studies of chapters 9 and 11",
+         "5": "Fig. 5 (the number of UAVs)", "6": "Fig. 6 (the UAV CPU frequency)",
+         "optimality": "the bounds and the oracles"}  # the parts of the job list, in FIGURES order
+
+
+def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
+    """What each part of the job list (:data:`PARTS`) has cost so far, from the records' ``wall_s``:
+    per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and their
+    ``seconds``. A job that several parts need (the default scenario is a point of Fig. 5 and of
+    Fig. 6) counts in the first part that needs it, so the parts add up to the whole job list."""
+    wall = {r["job"]: float(r["wall_s"]) for r in records}
+    claimed: set[str] = set()
+    parts = {}
+    for figure in PARTS:
+        jobs = [job for job in figure_jobs(figure, budget) if job.name not in claimed]
+        claimed |= {job.name for job in jobs}
+        parts[figure] = {"planned": len(jobs), "done": sum(job.name in wall for job in jobs),
+                         "seconds": sum(wall.get(job.name, 0.0) for job in jobs)}
+    return parts
+
+
 def job_from_record(record: dict) -> Job:
     """The job a result record was made by (its method, overrides, seed and budget)."""
     missing = [key for key in ("job", "method", "seed", "budget", "scenario", "trainer") if key not in record]

@@ -243,6 +243,19 @@ def test_compute_time_sums_wall_seconds_per_method():
         compute_time(records, workers=0)
 
 
+def test_cost_by_part_counts_a_shared_job_in_its_first_part():
+    from mcs.experiments import FIGURES, PARTS, cost_by_part
+
+    default = make_job("ckan-happo", 0, "smoke")  # a curve run, and a point of Fig. 5 and Fig. 6
+    swept = make_job("heuristic", 0, "smoke", num_uavs=2)
+    records = [{"job": default.name, "wall_s": 30.0}, {"job": swept.name, "wall_s": 2.0}]
+    parts = cost_by_part(records, "smoke")
+    assert list(parts) == list(PARTS)
+    assert parts["3"]["done"] == 1 and parts["3"]["seconds"] == 30.0
+    assert parts["5"]["done"] == 1 and parts["5"]["seconds"] == 2.0 and parts["6"]["done"] == 0
+    assert sum(part["planned"] for part in parts.values()) == len(all_jobs(FIGURES, "smoke"))
+
+
 def test_a_job_that_reads_other_jobs_waits_for_them(tmp_path, capsys):
     from mcs.experiments import reproduce, sources
 

@@ -15,7 +15,16 @@ from pathlib import Path
 
 import pytest
 
-from mcs.experiments import DEFAULT_RESULTS_DIR, FIGURES, RUNS_DIR, all_jobs, compute_time, load_results
+from mcs.experiments import (
+    DEFAULT_RESULTS_DIR,
+    FIGURES,
+    PARTS,
+    RUNS_DIR,
+    all_jobs,
+    compute_time,
+    cost_by_part,
+    load_results,
+)
 from mcs.plotting import METHOD_LABELS
 
 PAGE = Path(__file__).resolve().parent.parent / "book" / "reproducibility.md"
@@ -53,12 +62,21 @@ def cost_table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def part_table(records: list[dict]) -> str:
+    """The markdown table of the parts of the job list that the page must contain."""
+    lines = ["| part | jobs planned | jobs committed | CPU-hours so far | hours on 2 cores |", "|---|---|---|---|---|"]
+    for figure, part in cost_by_part(records).items():
+        lines.append(f"| {PARTS[figure]} | {part['planned']} | {part['done']} | {part['seconds'] / 3600:.2f} | "
+                     f"{part['seconds'] / 2 / 3600:.2f} |")
+    return "\n".join(lines)
+
+
 def expected_numbers(records: list[dict]) -> dict[str, str]:
     """Every number the page prints about the records, as it must print it."""
     cost = compute_time(records, workers=2)
     happo = sum(row["seconds"] for m, row in cost["per_method"].items() if m.endswith("-happo"))
     rerun = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
-    return {"COST_TABLE": cost_table(records), "COMMITTED_JOBS": str(len(records)),
+    return {"COST_TABLE": cost_table(records), "PART_TABLE": part_table(records), "COMMITTED_JOBS": str(len(records)),
             "PLANNED_JOBS": str(len(all_jobs(FIGURES, "paper"))), "COMMITTED_HOURS": f"{cost['seconds'] / 3600:.2f}",
             "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
             "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
@@ -68,6 +86,7 @@ def expected_numbers(records: list[dict]) -> dict[str, str]:
 def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records):
     numbers = expected_numbers(records)
     assert numbers["COST_TABLE"] in page, "book/reproducibility.md: update the cost table:\n" + numbers["COST_TABLE"]
+    assert numbers["PART_TABLE"] in page, "book/reproducibility.md: update the table of parts:\n" + numbers["PART_TABLE"]
     n = numbers
     assert f"{n['COMMITTED_JOBS']} of the {n['PLANNED_JOBS']} planned jobs are committed so far" in flat
     assert (f"The committed jobs are {n['COMMITTED_HOURS']} CPU-hours of wall time, **{n['WORKER_HOURS']} hours** "
