@@ -171,7 +171,9 @@ class HeuristicPolicy:
         return f"HeuristicPolicy(xi=({self.xi[0]:.3f}, {self.xi[1]:.3f}))"
 
     def reset(self, num_envs: int | None = None) -> None:
-        """Forget the velocity memory (call before the first slot of an episode)."""
+        """Forget the velocity memory (call before the first slot of an episode). ``num_envs`` is the
+        policy protocol's argument (mcs.evaluate); the memory takes its size from the first slot's
+        observations, so it is not needed here."""
         self._memory = None
         self.velocity_estimate = None
 

@@ -38,9 +38,9 @@ from mcs.config import check_known_fields
 from mcs.kan import KAN_BASIS_MODES, KANLayer, bspline_basis, bspline_basis_closed_form
 
 __all__ = [
-    "ACTOR_KINDS", "ActorConfig", "Actor", "BatchedActors", "CNNTrunk", "Critic", "KANHead", "KANLayer", "MLP",
+    "ACTOR_KINDS", "ActorConfig", "Actor", "BatchedActors", "CNNTrunk", "KANHead", "KANLayer", "MLP",
     "bspline_basis", "bspline_basis_closed_form", "count_parameters", "kan_head_num_parameters",
-    "kan_matched_hidden", "make_actor", "make_critic",
+    "kan_matched_hidden", "make_actor",
 ]
 
 ACTOR_KINDS = ("mlp", "cnn", "ckan", "cnn-kanmatched")
@@ -356,34 +356,6 @@ def make_actor(kind: str, obs_dim: int, act_dim: int, config: ActorConfig | None
         hidden = kan_matched_hidden(features, act_dim, target)
         head = MLP(features, (hidden,), act_dim, config.activation, output_gain=gain)
     return Actor(kind, obs_dim, act_dim, trunk, head, config)
-
-
-class Critic(nn.Module):
-    """MLP value function on the global state; ``num_outputs`` values per state (one per agent
-    for per-agent critics sharing a body). Output (B,) when num_outputs == 1, else (B, num_outputs)."""
-
-    def __init__(self, state_dim: int, hidden: tuple[int, ...] = (128, 128), activation: str = "relu",
-                 num_outputs: int = 1):
-        super().__init__()
-        _check_positive_int("critic state_dim", state_dim)
-        _check_positive_int("critic num_outputs", num_outputs)
-        self.state_dim = state_dim
-        self.num_outputs = num_outputs
-        self.body = MLP(state_dim, tuple(hidden), num_outputs, activation, output_gain=1.0)
-
-    def forward(self, state: torch.Tensor) -> torch.Tensor:
-        _check_last_dim("critic", "state", state, self.state_dim)
-        values = self.body(state)
-        return values.squeeze(-1) if self.num_outputs == 1 else values
-
-    def num_parameters(self) -> int:
-        return count_parameters(self)
-
-
-def make_critic(state_dim: int, hidden: tuple[int, ...] = (128, 128), activation: str = "relu",
-                num_outputs: int = 1) -> Critic:
-    """MLP critic V(s): state_dim -> hidden... -> num_outputs."""
-    return Critic(state_dim, hidden, activation, num_outputs)
 
 
 class BatchedActors:

@@ -15,8 +15,7 @@ with the same seed form a pair. This module holds
   interquartile mean (:func:`iqm`), the stratified bootstrap interval
   (:func:`stratified_bootstrap_ci`), the probability of improvement
   (:func:`probability_of_improvement`, :func:`probability_of_improvement_ci`), used by chapter 10
-  over the points of its sweeps, and a normalisation between a baseline and a bound
-  (:func:`normalise`).
+  over the points of its sweeps.
 
 A score array of the aggregates has shape ``(runs, tasks)``: one row per run (training seed), one
 column per task (scenario point). Every function raises ``ValueError`` naming the argument and its
@@ -205,24 +204,6 @@ def holm(p_values, alpha: float = 0.05) -> HolmResult:
 
 
 # --------------------------------------------------------------------------- aggregates over runs and tasks
-
-
-def normalise(scores, low, high) -> np.ndarray:
-    """``(scores - low) / (high - low)``: 0 at ``low`` (e.g. a baseline), 1 at ``high`` (e.g. a bound).
-
-    ``low`` and ``high`` are numbers or one value per task (the last axis of ``scores``); ``high`` may
-    lie below ``low`` (a metric to minimise), but never equal it. Normalised scores of different
-    scenario points can be aggregated together (chapter 11).
-    """
-    scores = _finite("scores", scores)
-    low, high = _finite("low", low), _finite("high", high)
-    if np.any(high == low):
-        raise ValueError(f"high must differ from low everywhere, got low {low.tolist()} and high {high.tolist()}")
-    try:
-        return (scores - low) / (high - low)
-    except ValueError as error:
-        raise ValueError(f"low and high must broadcast against scores of shape {scores.shape}, "
-                         f"got shapes {low.shape} and {high.shape}") from error
 
 
 def iqm(scores) -> float:

@@ -226,3 +226,86 @@ def test_config_validation_and_presets():
     assert HAPPOConfig.paper().critic == "per_agent"
     assert HAPPOConfig.from_dict(HAPPOConfig().to_dict()) == HAPPOConfig()
     assert make_config("cnnmatched-happo").actor_kind == "cnn-kanmatched"
+
+
+# --------------------------------------------------------------------------- the parts the trainer relies on
+
+
+def test_running_mean_std_update_equals_the_statistics_of_all_rows():
+    from mcs.policy import RunningMeanStd
+
+    rng = np.random.default_rng(3)
+    rows = rng.normal(2.0, 3.0, (3, 50, 4))
+    stats = RunningMeanStd(4)
+    for batch in rows:
+        stats.update(batch)
+    every = rows.reshape(-1, 4)
+    # the pseudo-count 1e-4 of the initial (0, 1) moves the result by about 1e-4 / 150 relative
+    np.testing.assert_allclose(stats.mean, every.mean(axis=0), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(stats.var, every.var(axis=0), rtol=1e-5)
+    assert stats.count == pytest.approx(150 + 1e-4)
+    normalized = stats.normalize(every)
+    assert normalized.dtype == np.float32
+    np.testing.assert_allclose(normalized.mean(axis=0), 0.0, atol=1e-4)
+    np.testing.assert_allclose(normalized.std(axis=0), 1.0, rtol=1e-4)
+    again = RunningMeanStd(4)
+    again.load_state_dict(stats.state_dict())
+    np.testing.assert_array_equal(again.normalize(every), normalized)
+
+
+def test_value_norm_round_trip_and_debiased_statistics():
+    from mcs.happo import ValueNorm
+
+    norm = ValueNorm(2, beta=0.9)
+    batch = torch.tensor([[1.0, 10.0], [3.0, 30.0]])
+    norm.update(batch)
+    mean, var = norm.mean_var()
+    # one update, debiased: exactly the batch's mean and (population) variance
+    np.testing.assert_allclose(mean.numpy(), [2.0, 20.0], rtol=1e-6)
+    np.testing.assert_allclose(var.numpy(), [1.0, 100.0], rtol=1e-5)
+    x = torch.tensor([[0.5, -7.0], [4.0, 55.0]])
+    np.testing.assert_allclose(norm.denormalize(norm.normalize(x)).numpy(), x.numpy(), rtol=1e-6)
+    copy_ = ValueNorm(2, beta=0.9)
+    copy_.load_state_dict(norm.state_dict())
+    np.testing.assert_array_equal(copy_.normalize(x).numpy(), norm.normalize(x).numpy())
+
+
+def test_the_shared_critic_gives_every_agent_the_same_advantage():
+    trainer = tiny_trainer(critic="shared")
+    trainer.train_iteration()  # fills the buffer with one rollout
+    advantages, returns = trainer.advantages()
+    assert advantages.shape[-1] == 1  # one value head for all agents
+    assert all(torch.equal(block.heads, torch.zeros_like(block.heads)) for block in trainer.blocks)
+    per_agent = tiny_trainer(critic="per_agent")
+    per_agent.train_iteration()
+    assert per_agent.advantages()[0].shape[-1] == TINY.num_users + TINY.num_uavs
+
+
+def test_pettingzoo_vec_env_state_round_trip_continues_identically():
+    env = PettingZooVecEnv(lambda: UAVMCSEnv(TINY), num_envs=2, seed=0)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = [{g.name: rng.uniform(-1, 1, (2, g.size, g.act_dim)).astype(np.float32) for g in env.groups}
+               for _ in range(3)]
+    env.step(actions[0])
+    blob = env.get_state()
+    first = [env.step(a) for a in actions[1:]]
+    env.set_state(blob)
+    second = [env.step(a) for a in actions[1:]]
+    for one, two in zip(first, second, strict=True):
+        for group in one.obs:
+            np.testing.assert_array_equal(one.obs[group], two.obs[group])
+            np.testing.assert_array_equal(one.rewards[group], two.rewards[group])
+        np.testing.assert_array_equal(one.state, two.state)
+        np.testing.assert_array_equal(one.truncated, two.truncated)
+
+
+@pytest.mark.parametrize("config", [HAPPOConfig.harl(num_envs=4), HAPPOConfig(normalize_obs=False, num_envs=4)],
+                         ids=["harl-preset", "no-observation-normalisation"])
+def test_training_with_other_presets_runs_and_learns_finite_curves(config):
+    trainer = HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=4, seed=0), config, seed=0)
+    for _ in range(2):
+        trainer.train_iteration()
+    assert len(trainer.curves["user_reward"]) == 8
+    assert all(np.all(np.isfinite(values)) for values in trainer.curves.values())
+    assert (trainer.policy.obs_norm == {}) == (trainer.state_norm is None) == (not config.normalize_obs)

@@ -15,7 +15,6 @@ from mcs.networks import (
     kan_head_num_parameters,
     kan_matched_hidden,
     make_actor,
-    make_critic,
 )
 
 USER = (20, 7)  # paper scenario: user obs 5 + 3U, action 2 + U (U = 5)
@@ -132,8 +131,6 @@ def test_wrong_sizes_raise():
         ActorConfig(cnn_kernel_size=4)
     with pytest.raises(ValueError, match="ActorConfig.std_scale"):
         ActorConfig(std_scale=0.0)
-    with pytest.raises(ValueError, match="critic: state last dimension expected 50"):
-        make_critic(50)(torch.zeros(3, 49))
 
 
 def test_leading_dims_and_tanh_mean():
@@ -193,15 +190,6 @@ def test_trunk_and_mlp_shapes():
     mlp = MLP(10, (32, 16), 3, activation="tanh")
     assert mlp(torch.zeros(2, 10)).shape == (2, 3)
     assert mlp.num_parameters() == mlp_count([10, 32, 16, 3])
-
-
-def test_critic():
-    critic = make_critic(176, hidden=(128, 128))
-    assert critic.num_parameters() == mlp_count([176, 128, 128, 1])
-    assert critic(torch.zeros(5, 176)).shape == (5,)
-    multi = make_critic(176, hidden=(64,), num_outputs=25)
-    assert multi(torch.zeros(5, 176)).shape == (5, 25)
-    assert multi.num_parameters() == mlp_count([176, 64, 25])
 
 
 def test_config_round_trip():

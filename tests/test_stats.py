@@ -19,7 +19,6 @@ from mcs.stats import (
     holm,
     iqm,
     mean_ci95,
-    normalise,
     paired_contrast,
     probability_of_improvement,
     probability_of_improvement_ci,
@@ -157,20 +156,6 @@ def test_iqm_of_known_arrays():
     assert iqm(x) == pytest.approx(float(stats.trim_mean(x.ravel(), 0.25)))
     with pytest.raises(ValueError, match="scores must hold at least one value"):
         iqm([])
-
-
-def test_normalise():
-    assert normalise([1.0, 2.0, 3.0], 1.0, 3.0).tolist() == pytest.approx([0.0, 0.5, 1.0])
-    scores = np.array([[10.0, 0.0], [20.0, 5.0]])
-    np.testing.assert_allclose(normalise(scores, [10.0, 0.0], [30.0, 10.0]), [[0.0, 0.0], [0.5, 0.5]])
-    assert normalise([4.0], 8.0, 0.0).tolist() == pytest.approx([0.5])  # a metric to minimise
-    with pytest.raises(ValueError, match=r"high must differ from low everywhere, got low \[1.0, 2.0\]"):
-        normalise(scores, [1.0, 2.0], [3.0, 2.0])
-    with pytest.raises(ValueError, match="low and high must broadcast against scores of shape"):
-        normalise(scores, [0.0, 0.0, 0.0], 1.0)
-
-
-# --------------------------------------------------------------------------- stratified bootstrap
 
 
 def test_stratified_bootstrap_interval():

@@ -487,11 +487,19 @@ def test_nan_in_a_batch_names_agent_and_environment():
 
 
 def test_huge_finite_actions_are_clipped_not_rejected():
-    env = VectorUAVMCS(SMALL, num_envs=1, seed=0)
-    env.reset()
-    user, uav = random_actions(env, np.random.default_rng(0))
-    user[0, 0, :] = 1e308  # the sum overflows to inf, but every entry is finite
-    env.step(user, uav)
+    user, uav = random_actions(VectorUAVMCS(SMALL, num_envs=1, seed=0), np.random.default_rng(0))
+    steps = []
+    for value in (1e308, 1.0):  # a sum of the huge entries overflows to inf, but every entry is finite
+        env = VectorUAVMCS(SMALL, num_envs=1, seed=0)
+        env.reset()
+        actions = user.copy()
+        actions[0, 0, :] = value
+        steps.append(env.step(actions, uav))
+    huge, clipped = steps  # the huge action acts exactly as the largest one, 1
+    for key in ("xi", "association", "processed_mbit", "local_cpu_hz"):
+        np.testing.assert_array_equal(huge.info[key], clipped.info[key])
+    np.testing.assert_array_equal(huge.user_rewards, clipped.user_rewards)
+    assert np.all(np.isfinite(huge.user_rewards)) and huge.info["xi"][0, 0].max() < 1.0
 
 
 def test_wrong_shapes_name_the_array_and_expected_shape():
