@@ -426,20 +426,26 @@ def _run_and_write(args: tuple[Job, str, str]) -> str:
 
 def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
               jobs: int = 1, out_dir: Path | str = RUNS_DIR, progress: bool = True,
-              methods: tuple[str, ...] | None = None, base: dict | None = None) -> list[str]:
+              methods: tuple[str, ...] | None = None, base: dict | None = None,
+              scheduler: str | None = None) -> list[str]:
     """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
     between machines or to rerun one method after a change to it; ``base`` (ScenarioConfig fields) runs the
-    whole pipeline on another scenario (``--set`` on the command line). The jobs that read other jobs'
-    stored policies (:data:`DEPENDENT_METHODS`) run last, in this process, each once all its sources
-    (:func:`sources`) have records; the others wait for a later call. Returns the names of the jobs
-    run now.
+    whole pipeline on another scenario (``--set`` on the command line); ``scheduler`` (``"local:N"`` or a
+    ``tcp://`` address) runs the jobs on a Dask cluster instead of ``jobs`` local processes
+    (:mod:`mcs.cluster`). The jobs that read other jobs' stored policies (:data:`DEPENDENT_METHODS`)
+    run last, in this process, each once all its sources (:func:`sources`) have records; the others
+    wait for a later call. Returns the names of the jobs run now.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    from mcs import cluster
+
+    if scheduler is not None:
+        cluster.parse_scheduler(scheduler)  # a bad address fails before any work
     out_dir = Path(out_dir)
     todo = [job for job in all_jobs(tuple(figures), budget, seeds, methods, base) if not is_done(out_dir, job)]
     from tqdm.auto import tqdm
@@ -448,7 +454,9 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     done: list[str] = []
     commit = git_commit()  # the code the workers import now
     work = [(job, str(out_dir), commit) for job in todo if job.method not in DEPENDENT_METHODS]
-    if jobs == 1:
+    if scheduler is not None:
+        done += cluster.run_jobs([job for job, _, _ in work], out_dir, commit, scheduler, lambda name: bar.update())
+    elif jobs == 1:
         for item in work:
             done.append(_run_and_write(item))
             bar.update()
@@ -597,6 +605,9 @@ def add_reproduce_arguments(parser) -> None:
     parser.add_argument("--method", action="append", choices=ALL_METHODS, dest="methods",
                         help="run only this method's jobs (repeatable; default: every method)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    parser.add_argument("--scheduler", default=None, metavar="local:N|tcp://HOST:PORT",
+                        help="run the jobs on a Dask cluster: a LocalCluster of N workers, or a running "
+                             "dask scheduler (default: --jobs local processes)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="scenario",
                         help="start every job from this ScenarioConfig change (repeatable; use your own --out)")
 
@@ -609,7 +620,7 @@ def cmd_reproduce(args) -> int:
     base = parse_scenario(args.scenario or [])
     total = len(all_jobs(figures, args.budget, args.seeds, methods, base))
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
-                    progress=not args.no_progress, methods=methods, base=base)
+                    progress=not args.no_progress, methods=methods, base=base, scheduler=args.scheduler)
     done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
     print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
     return 0

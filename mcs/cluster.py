@@ -1,0 +1,92 @@
+"""The reproduction's jobs on a Dask cluster (book: Reproducing the book, 'On a cluster').
+
+``python -m mcs reproduce --scheduler local:N`` starts a ``dask.distributed.LocalCluster`` of ``N``
+single-threaded worker processes on this machine; ``--scheduler tcp://host:8786`` sends the jobs to a
+running scheduler (one started with ``dask scheduler``, or by ``dask-jobqueue`` on a SLURM cluster).
+Without the option the embedded process pool of :func:`mcs.experiments.reproduce` runs them.
+
+A worker runs one job (:func:`mcs.experiments.run_job`), writes its record, policy and curves into a
+temporary folder of its own and sends the files back as bytes (:func:`job_files`); the client writes
+them into the result folder atomically, the JSON record last, exactly as the local pool does, so the
+folder needs no file system shared with the workers and a reproduction stays resumable. A worker lost in
+the middle of a job costs only that job: the scheduler runs it again on another worker, and the client
+writes the files of each job once, when its result arrives.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from mcs.atomic import write_atomic
+from mcs.records import write_record
+
+
+def job_files(job, commit: str) -> dict[str, bytes]:
+    """Run ``job`` and return its files, name -> content, in the order to write them (the record last)."""
+    from mcs.experiments import run_job
+
+    record, curves, policy = run_job(job, commit)
+    with tempfile.TemporaryDirectory() as folder:
+        json_name = write_record(folder, record, curves, policy).name
+        names = sorted(path.name for path in Path(folder).iterdir() if path.name != json_name)
+        return {name: (Path(folder) / name).read_bytes() for name in names + [json_name]}
+
+
+def write_files(out_dir: Path | str, files: dict[str, bytes]) -> None:
+    """Write the files of :func:`job_files` into ``out_dir``, each atomically, in their order."""
+    out_dir = Path(out_dir)
+    for name, content in files.items():
+        write_atomic(out_dir / name, lambda handle, data=content: handle.write(data), binary=True)
+
+
+def parse_scheduler(scheduler: str) -> tuple[str, int | str]:
+    """``("local", N)`` for ``"local:N"``, ``("address", ADDRESS)`` for ``"tcp://..."``; ValueError else."""
+    if not isinstance(scheduler, str):
+        raise ValueError(f"scheduler must be 'local:N' or a tcp:// address, got {scheduler!r}")
+    if scheduler.startswith("local:"):
+        count = scheduler.removeprefix("local:")
+        if not count.isdigit() or int(count) < 1:
+            raise ValueError(f"scheduler 'local:N' needs a positive number of workers N, got {scheduler!r}")
+        return "local", int(count)
+    if scheduler.startswith("tcp://") and len(scheduler) > len("tcp://"):
+        return "address", scheduler
+    raise ValueError(f"scheduler must be 'local:N' or a tcp:// address, got {scheduler!r}")
+
+
+@contextmanager
+def dask_client(scheduler: str) -> Iterator:
+    """A ``distributed.Client`` for ``scheduler`` (:func:`parse_scheduler`), closed afterwards; a local
+    cluster is started for it and shut down with it."""
+    kind, where = parse_scheduler(scheduler)
+    from distributed import Client, LocalCluster
+
+    if kind == "local":
+        with LocalCluster(n_workers=where, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            with Client(cluster) as client:
+                yield client
+    else:
+        with Client(where) as client:
+            yield client
+
+
+def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
+             done: Callable[[str], None] = lambda name: None) -> list[str]:
+    """Run ``jobs`` on the cluster of ``scheduler`` and write each job's files into ``out_dir`` as its
+    result arrives; ``done(name)`` is called after each. Returns the names of the jobs, in the order
+    they finished. A job whose record appears meanwhile (another process) is written over with the
+    same content, never duplicated."""
+    from distributed import as_completed
+
+    names = []
+    with dask_client(scheduler) as client:
+        futures = {client.submit(job_files, job, commit, key=f"mcs-job-{job.name}", pure=False): job
+                   for job in jobs}
+        for future in as_completed(futures):
+            job = futures[future]
+            write_files(out_dir, future.result())
+            names.append(job.name)
+            done(job.name)
+    return names
