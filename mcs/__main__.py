@@ -17,7 +17,9 @@ At the end ``train`` prints the trained policy's evaluation beside the heuristic
 (``--no-summary`` skips it).
 
 Run again with the same ``DIR`` and it resumes from ``checkpoint.pt`` (a larger ``--episodes`` trains
-on); the result equals that of an uninterrupted run. ``--set key=value`` overrides a
+on); the result equals that of an uninterrupted run. A checkpoint that cannot be read or belongs to
+another run is refused with the file, the reason and the way on; ``--restart`` starts over and keeps
+the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
 :class:`~mcs.happo.HAPPOConfig` or :class:`~mcs.config.ScenarioConfig` field (value parsed as JSON,
 else taken as a string; ``happo.`` / ``scenario.`` prefixes disambiguate).
 """
@@ -27,6 +29,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -77,6 +80,41 @@ def save_checkpoint(path: Path, run) -> None:
     save_torch_atomic(path, run.state_dict())
 
 
+RUN_FILES = ("checkpoint.pt", "config.json", "curves.json", "policy.pt")  # what a training folder holds
+
+
+def load_checkpoint(path: Path, run) -> None:
+    """Resume ``run`` from the checkpoint ``path``; a file that cannot be read, or that belongs to
+    another run or format, raises ValueError naming the file, the reason and how to go on."""
+    way_on = "rerun with --restart to start over (the old files are kept aside), or train into another folder"
+    try:
+        state = torch.load(path, weights_only=True)
+    except Exception as exc:  # truncated or foreign: torch raises RuntimeError, EOFError, UnpicklingError, ...
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path} cannot be read as a checkpoint, it is damaged or not one ({reason}); "
+                         f"{way_on}") from exc
+    try:
+        run.load_state_dict(state)
+    except (ValueError, KeyError, TypeError, RuntimeError, AttributeError) as exc:
+        raise ValueError(f"{path}: {exc}; {way_on}") from exc
+
+
+def set_aside(out: Path) -> Path | None:
+    """Move the files of an earlier run in ``out`` into a new subfolder ``set-aside-N``; returns it (None
+    when there was nothing to move)."""
+    present = [out / name for name in RUN_FILES if (out / name).exists()]
+    if not present:
+        return None
+    n = 1
+    while (out / f"set-aside-{n}").exists():
+        n += 1
+    folder = out / f"set-aside-{n}"
+    folder.mkdir()
+    for path in present:
+        os.replace(path, folder / path.name)
+    return folder
+
+
 def write_outputs(out: Path, run) -> None:
     curves = {name: values.tolist() for name, values in run.curves().items()}
     write_json_atomic(out / "curves.json", {"iteration": run.iteration, "episodes": len(curves["user_reward"]),
@@ -96,8 +134,10 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / "checkpoint.pt"
+    if args.restart and (kept := set_aside(out)) is not None:
+        print(f"starting {out} over; the earlier run's files are in {kept}", file=sys.stderr)
     if checkpoint.exists():
-        run.load_state_dict(torch.load(checkpoint, weights_only=True))
+        load_checkpoint(checkpoint, run)
         print(f"resuming {out} from iteration {run.iteration}", file=sys.stderr)
     write_json_atomic(out / "config.json", {**run.describe(), "episodes": args.episodes, "preset": args.preset})
     bar = tqdm(total=run.total_iterations, initial=run.iteration, desc=args.algo, unit="it",
@@ -182,6 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--eval-episodes", type=int, default=32,
                        help="episodes of the closing comparison with the heuristic and random")
     train.add_argument("--no-summary", action="store_true", help="skip the closing comparison")
+    train.add_argument("--restart", action="store_true",
+                       help="start over: move the folder's earlier run (checkpoint, curves, policy) into set-aside-N")
     train.set_defaults(func=cmd_train)
     for name, helptext in (("evaluate", "evaluate one trained run (or policy.pt) on held-out episodes"),
                            ("compare", "compare trained runs with each other and the baselines on the same episodes")):
@@ -243,6 +285,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a read-only or full folder (mcs.atomic names it)
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

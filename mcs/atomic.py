@@ -26,8 +26,11 @@ def _new_file_mode() -> int:
 def write_atomic(path: Path | str, write: Callable[[object], None], binary: bool = False) -> None:
     """Create ``path`` by calling ``write(handle)`` on a temporary file, then renaming it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _unwritable(path, exc) from exc
     try:
         with os.fdopen(fd, "wb" if binary else "w") as handle:
             write(handle)
@@ -35,9 +38,19 @@ def write_atomic(path: Path | str, write: Callable[[object], None], binary: bool
             os.fsync(handle.fileno())
         os.chmod(tmp, _new_file_mode())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise _unwritable(path, exc) from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _unwritable(path: Path, exc: OSError) -> OSError:
+    """The error of a write that failed: the folder, why (read-only, full, ...), and that nothing changed."""
+    reason = exc.strerror or str(exc)
+    return type(exc)(exc.errno, f"cannot write {path.name} into the folder {path.parent} ({reason}); "
+                                f"nothing was written there and every file already in it is unchanged")
 
 
 def write_json_atomic(path: Path | str, data) -> None:

@@ -73,20 +73,27 @@ def dask_client(scheduler: str) -> Iterator:
 
 
 def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
-             done: Callable[[str], None] = lambda name: None) -> list[str]:
+             done: Callable[[str], None] = lambda name: None) -> list[str | None]:
     """Run ``jobs`` on the cluster of ``scheduler`` and write each job's files into ``out_dir`` as its
-    result arrives; ``done(name)`` is called after each. Returns the names of the jobs, in the order
-    they finished. A job whose record appears meanwhile (another process) is written over with the
-    same content, never duplicated."""
+    result arrives; ``done(name)`` is called after each. The jobs are claimed first (:mod:`mcs.claims`):
+    those another runner holds are skipped. Returns the names of the jobs run, in the order they
+    finished, and None for each job skipped."""
     from distributed import as_completed
 
-    names = []
-    with dask_client(scheduler) as client:
-        futures = {client.submit(job_files, job, commit, key=f"mcs-job-{job.name}", pure=False): job
-                   for job in jobs}
-        for future in as_completed(futures):
-            job = futures[future]
-            write_files(out_dir, future.result())
-            names.append(job.name)
-            done(job.name)
-    return names
+    from mcs import claims
+
+    names, mine = [], [job for job in jobs if claims.claim(out_dir, job.name)]  # the others: another runner's
+    try:
+        with dask_client(scheduler) as client:
+            futures = {client.submit(job_files, job, commit, key=f"mcs-job-{job.name}", pure=False): job
+                       for job in mine}
+            for future in as_completed(futures):
+                job = futures[future]
+                write_files(out_dir, future.result())
+                claims.release(out_dir, job.name)
+                names.append(job.name)
+                done(job.name)
+    finally:
+        for job in mine:
+            claims.release(out_dir, job.name)
+    return names + [None] * (len(jobs) - len(mine))

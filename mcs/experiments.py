@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcs import records
+from mcs import claims, records
 from mcs.atomic import write_json_atomic, write_text_atomic
 from mcs.config import ScenarioConfig
 from mcs.machine import cpu_model
@@ -409,18 +409,47 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
 
 
 def is_done(out_dir: Path, job: Job) -> bool:
-    """A job is done when its record exists, parses and names the job."""
+    """A job is done when its record exists and is complete (:func:`mcs.records.read_record`)."""
     path = record_path(out_dir, job.name)
+    if not path.is_file():
+        return False
     try:
-        return json.loads(path.read_text()).get("job") == job.name
+        read_record(path)
     except (OSError, ValueError):
         return False
+    return True
 
 
-def _run_and_write(args: tuple[Job, str, str]) -> str:
+def set_aside_incomplete(out_dir: Path, jobs: list[Job]) -> list[str]:
+    """Move every incomplete record of ``jobs`` in ``out_dir`` aside, to ``NAME.json.invalid``, so that
+    its job runs again; returns (and prints) one line per file, naming it and its first problem."""
+    lines = []
+    for job in jobs:
+        path = record_path(out_dir, job.name)
+        if not path.is_file():
+            continue
+        try:
+            read_record(path)
+        except (OSError, ValueError) as exc:
+            target = path.with_name(path.name + ".invalid")
+            os.replace(path, target)
+            lines.append(f"{exc}; moved aside to {target.name}, and its job runs again")
+            print(lines[-1])
+    return lines
+
+
+def _run_and_write(args: tuple[Job, str, str]) -> str | None:
+    """Claim the job, run it and write its record; None when another runner holds or finished it."""
     job, out_dir, commit = args
-    record, curves, policy = run_job(job, commit, out_dir)
-    write_record(out_dir, record, curves, policy)
+    if not claims.claim(out_dir, job.name):
+        return None
+    try:
+        if is_done(Path(out_dir), job):  # finished by another runner since the list was made
+            return None
+        record, curves, policy = run_job(job, commit, out_dir)
+        write_record(out_dir, record, curves, policy)
+    finally:
+        claims.release(out_dir, job.name)
     return job.name
 
 
@@ -447,7 +476,12 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     if scheduler is not None:
         cluster.parse_scheduler(scheduler)  # a bad address fails before any work
     out_dir = Path(out_dir)
-    todo = [job for job in all_jobs(tuple(figures), budget, seeds, methods, base) if not is_done(out_dir, job)]
+    planned = all_jobs(tuple(figures), budget, seeds, methods, base)
+    probe = out_dir / ".mcs-write-probe"
+    write_text_atomic(probe, "a result folder must be writable\n")  # a read-only or full folder fails here, at once
+    probe.unlink()
+    set_aside_incomplete(out_dir, planned)
+    todo = [job for job in planned if not is_done(out_dir, job)]
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
@@ -479,10 +513,13 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     if waiting:
         print(f"{len(waiting)} job(s) wait for the results they read (run the command again once those "
               f"exist): {', '.join(waiting)}")
-    return done
+    left = done.count(None)
+    if left:
+        print(f"{left} job(s) left to another runner that holds their claim (see the .claim files in {out_dir})")
+    return [name for name in done if name is not None]
 
 
-def load_results(out_dir: Path | str = DEFAULT_RESULTS_DIR, budget: str | None = None) -> list[dict]:
+def load_results(out_dir: Path | str = RUNS_DIR, budget: str | None = None) -> list[dict]:
     """Every result record under ``out_dir`` (optionally of one budget), sorted by job name, with
     its curves (:func:`mcs.records.load_results`)."""
     return records.load_results(out_dir, budget)

@@ -14,7 +14,9 @@ The files of job ``<name>`` in a results folder:
 
 Every file is written atomically, so a run killed at any point leaves complete files only, and
 :func:`load_record_policy` rebuilds the exact policy of any record, so an evaluation can be redone
-without training again.
+without training again. A record is read only when it is complete (:func:`record_problem`: the keys
+and their types, the per-episode arrays' lengths, the files it names); :func:`load_results` refuses a
+folder with an incomplete one, naming the file and its first problem.
 """
 
 from __future__ import annotations
@@ -91,26 +93,87 @@ def write_record(out_dir: Path | str, record: dict, curves: dict | None = None, 
     return path
 
 
+# --------------------------------------------------------------------------- what a complete record holds
+NUMBER = (int, float)
+REQUIRED = {"job": str, "commit": str, "config": dict, "scenario": dict, "trainer": dict, "seed": int,
+            "seeds": dict, "budget": str, "budget_spec": dict, "method": str, "wall_s": NUMBER, "machine": dict}
+EVALUATION = {"processed_mbit_mean": NUMBER, "objective_mbit_mean": NUMBER, "violation_rate": NUMBER,
+              "processed_mbit_episodes": list, "objective_mbit_episodes": list}
+ANALYSIS_KEYS = {"upper-bound": "bound", "oracles": "oracles"}  # what an analysis job holds instead
+
+
+def _kind_problem(owner: str, data: dict, kinds: dict) -> str | None:
+    for key, kind in kinds.items():
+        if key not in data:
+            return f"{owner}has no {key!r}"
+        value = data[key]
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind in (int, NUMBER)):
+            return f"{owner}{key!r} is {type(value).__name__} {value!r:.40}"
+    return None
+
+
+def record_problem(record, path: Path | str) -> str | None:
+    """The first reason why ``record`` (as read from ``path``) is not a complete result record, or None."""
+    path = Path(path)
+    if not isinstance(record, dict):
+        return f"it holds a {type(record).__name__}, not a record"
+    problem = _kind_problem("it ", record, REQUIRED)
+    if problem:
+        return problem
+    if record["job"] != path.stem:
+        return f"its job {record['job']!r} is not its file name"
+    episodes = record["budget_spec"].get("eval_episodes")
+    if record["method"] in ANALYSIS_KEYS:
+        key = ANALYSIS_KEYS[record["method"]]
+        return None if isinstance(record.get(key), dict) else f"it has no {key!r}"
+    for split in ("evaluation", "validation"):
+        if not isinstance(record.get(split), dict):
+            return f"it has no {split!r}"
+        problem = _kind_problem(f"its {split} ", record[split], EVALUATION)
+        if problem:
+            return problem
+        if len(record[split]["processed_mbit_episodes"]) != episodes:
+            return f"its {split} holds {len(record[split]['processed_mbit_episodes'])} episodes, not {episodes}"
+    entry = record.get("policy")
+    if not isinstance(entry, dict) or "kind" not in entry:
+        return "it names no stored policy"
+    named = [entry["file"]] if entry["kind"] in POLICY_SUFFIXES else []
+    named += [record["curves_file"]] if "curves_file" in record else []
+    missing = [name for name in named if not (path.parent / str(name)).is_file()]
+    return f"the file {missing[0]} it names is missing" if missing else None
+
+
 def read_record(path: Path | str) -> dict:
-    """One record with its curves as arrays (``{}`` for a method that does not train)."""
+    """One complete record with its curves as arrays (``{}`` for a method that does not train);
+    ValueError naming the file and its first problem otherwise (:func:`record_problem`)."""
     path = Path(path)
     try:
         record = json.loads(path.read_text())
     except ValueError as exc:
-        raise ValueError(f"result file {path} is not valid JSON: {exc}") from exc
-    if "curves_file" in record:
-        record["curves"] = read_curves(path.parent / record["curves_file"])
+        raise ValueError(f"result record {path} is not valid JSON: {exc}") from exc
+    problem = record_problem(record, path)
+    if problem is None and "curves_file" in record:
+        try:
+            record["curves"] = read_curves(path.parent / record["curves_file"])
+        except (OSError, ValueError, KeyError) as exc:
+            problem = f"its curves file {record['curves_file']} cannot be read ({exc})"
+        else:
+            lengths = {len(curve) for curve in record["curves"].values()}
+            if lengths != {record["budget_spec"]["episodes"]}:
+                problem = f"its curves hold {sorted(lengths)} episodes, not {record['budget_spec']['episodes']}"
+    if problem:
+        raise ValueError(f"result record {path} is incomplete: {problem}")
     record.setdefault("curves", {})
     return record
 
 
 def load_results(out_dir: Path | str, budget: str | None = None) -> list[dict]:
-    """Every result record under ``out_dir`` (optionally of one budget), sorted by job name."""
+    """Every result record under ``out_dir`` (optionally of one budget), sorted by job name. A file that
+    is not a complete record raises ValueError naming it (``python -m mcs reproduce`` moves such a file
+    aside and runs its job again); none is skipped without a word."""
     records = []
     for path in sorted(Path(out_dir).glob("*.json")):
         record = read_record(path)
-        if "job" not in record:
-            continue  # other reports (benchmarks) live beside the results
         if budget is None or record["budget"] == budget:
             records.append(record)
     return records

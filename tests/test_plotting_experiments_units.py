@@ -62,6 +62,15 @@ def test_job_names_are_unique_and_stable():
     assert a.name != make_job("heuristic", 1, "smoke", uav_cpu_hz=4e9).name
 
 
+def _complete_record(job) -> dict:
+    """A complete record for ``job``: the smoke random policy's, renamed (no training needed)."""
+    from mcs.experiments import run_job
+
+    record, _, policy = run_job(make_job("random", 0, "smoke"))
+    return {**record, "job": job.name, "method": job.method, "seed": job.seed,
+            "policy": {"kind": "random", "seed": policy.seed}}
+
+
 def test_atomic_write_and_is_done(tmp_path):
     job = make_job("random", 0, "smoke")
     path = record_path(tmp_path, job.name)
@@ -69,6 +78,8 @@ def test_atomic_write_and_is_done(tmp_path):
     path.write_text('{"job": "' + job.name + '", "trunc')  # a torn file is not a result
     assert not is_done(tmp_path, job)
     write_json_atomic(path, {"job": job.name, "x": np.arange(3)})
+    assert not is_done(tmp_path, job)  # parses, but is not a complete record
+    write_json_atomic(path, {**_complete_record(job), "x": np.arange(3)})
     assert is_done(tmp_path, job)
     assert json.loads(path.read_text())["x"] == [0, 1, 2]
     assert [p for p in os.listdir(tmp_path) if p.endswith(".tmp")] == []
@@ -205,7 +216,7 @@ def test_job_status_groups_done_and_missing(tmp_path):
     jobs = figure_jobs("3", "smoke")
     done = [j for j in jobs if j.method == "ckan-happo" and j.seed == 0]
     for job in done:
-        write_json_atomic(record_path(tmp_path, job.name), {"job": job.name, "budget": "smoke"})
+        write_json_atomic(record_path(tmp_path, job.name), _complete_record(job))
     status = job_status(jobs, load_results(tmp_path))
     # the same verdict as is_done on the folder
     assert [j.seed for j in jobs if j.method == "ckan-happo" and is_done(tmp_path, j)] == status[0]["done"]

@@ -10,18 +10,20 @@ from pathlib import Path
 
 import pytest
 
+from mcs.comparisons import violation_type_table
 from mcs.config import ScenarioConfig
 from mcs.evaluate import evaluate
 from mcs.experiments import (
     ANALYSIS_METHODS,
     BUDGETS,
     FIGURES,
+    METHODS,
     MIXED_METHODS,
     ORACLE_SOURCES,
     all_jobs,
     load_results,
 )
-from mcs.plotting import plot_processed_vs, plot_reward_curves, violation_table
+from mcs.plotting import plot_processed_vs, plot_reward_curves
 from mcs.records import load_record_policy, record_path
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 
@@ -161,7 +163,7 @@ def test_figures_draw_from_the_smoke_results(smoke_results):
     fig6 = plot_processed_vs(axes[3], records, "uav_cpu_hz", 8e9, xscale=1e-9)
     assert all(list(v[0]) == [4e9, 8e9] for v in fig6.values())
     plt.close(fig)
-    assert len(violation_table(records)) == 6
+    assert len(violation_type_table(records, METHODS).rows) == 6  # every method at the default scenario
 
 
 def test_a_job_rerun_from_its_record_reproduces_its_evaluation(smoke_results):

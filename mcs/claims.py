@@ -1,0 +1,100 @@
+"""One runner per job: a claim file beside the result record (book: Reproducing the book, 'When
+something goes wrong').
+
+Before a runner of ``python -m mcs reproduce`` trains a job it creates ``NAME.claim`` in the result
+folder with ``O_CREAT | O_EXCL`` (atomic on a local file system and on NFS from version 3 on, so also in
+a cluster's home directory), holding its host, process id and start time. Another runner that finds the
+claim skips the job, unless the claim is stale: its process is gone (on the same host) or it is older
+than :data:`CLAIM_TIMEOUT_S` (any host); a stale claim is taken over. The claim is removed when the
+job's record is written, or when its run fails. Two runners that take over the same stale claim at the
+same instant could both run that job; nothing is corrupted then (records are written atomically), the
+work is only done twice.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+CLAIM_SUFFIX = ".claim"
+CLAIM_TIMEOUT_S = 12 * 3600  # far longer than any job of the paper budget (minutes)
+WRITING_GRACE_S = 60.0  # a claim that cannot be read yet is being written, unless it is older than this
+
+
+def claim_path(out_dir: Path | str, name: str) -> Path:
+    return Path(out_dir) / f"{name}{CLAIM_SUFFIX}"
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host runs (a zombie, killed but not yet reaped, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: it exists
+        pass
+    try:  # Linux: the state field of /proc/PID/stat, after the parenthesised command name
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
+
+
+def holder(path: Path) -> dict | None:
+    """The claim's ``{"host", "pid", "since"}``, or None when it cannot be read."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and {"host", "pid", "since"} <= set(data) else None
+
+
+def is_stale(path: Path, now: float | None = None) -> bool:
+    """Whether the claim at ``path`` may be taken over (see the module docstring)."""
+    now = time.time() if now is None else now
+    data = holder(path)
+    if data is None:
+        try:
+            return now - path.stat().st_mtime > WRITING_GRACE_S
+        except FileNotFoundError:
+            return True
+    if now - float(data["since"]) > CLAIM_TIMEOUT_S:
+        return True
+    return data["host"] == socket.gethostname() and not _alive(int(data["pid"]))
+
+
+def claim(out_dir: Path | str, name: str) -> bool:
+    """Claim the job ``name`` in ``out_dir`` for this process; False when a live runner holds it."""
+    path = claim_path(out_dir, name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(2):  # a stale claim is removed once, then claimed like a free one
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            if not is_stale(path):
+                return False
+            path.unlink(missing_ok=True)
+            continue
+        except OSError as exc:  # a read-only folder
+            raise OSError(exc.errno, f"cannot claim the job {name} in the folder {path.parent} "
+                                     f"({exc.strerror}); nothing was written there") from exc
+        try:
+            with os.fdopen(fd, "w") as handle:
+                json.dump({"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}, handle)
+        except OSError as exc:  # a full folder: leave no half-written claim behind
+            path.unlink(missing_ok=True)
+            raise OSError(exc.errno, f"cannot claim the job {name} in the folder {path.parent} "
+                                     f"({exc.strerror}); nothing was written there") from exc
+        return True
+    return False
+
+
+def release(out_dir: Path | str, name: str) -> None:
+    """Remove this process's claim of ``name`` (a claim taken over by another runner stays)."""
+    path = claim_path(out_dir, name)
+    data = holder(path)
+    if data is not None and data["host"] == socket.gethostname() and int(data["pid"]) == os.getpid():
+        path.unlink(missing_ok=True)

@@ -1,0 +1,242 @@
+"""Faults injected for real: damaged checkpoints and records, two runners on one folder, a writer killed
+at random moments, a read-only and a full folder. Each gives a message that names the file or folder
+and the reason, and nothing finished is lost or corrupted."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from mcs import claims
+from mcs.__main__ import main
+from mcs.atomic import write_json_atomic
+from mcs.experiments import all_jobs, is_done, load_results, reproduce
+from mcs.records import REQUIRED
+
+REPO = Path(__file__).resolve().parent.parent
+TINY = ["--set", "scenario.num_users=3", "--set", "scenario.num_uavs=2", "--set", "scenario.num_slots=5"]
+SMOKE = {"figures": ("5",), "budget": "smoke", "methods": ("heuristic", "random", "mlp-happo"), "progress": False}
+
+
+def _train(out: Path, *extra: str) -> int:
+    return main(["train", "--algo", "mlp-happo", "--num-envs", "4", "--out", str(out), "--no-progress",
+                 "--no-summary", *TINY, *extra])
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+def test_a_damaged_checkpoint_names_the_file_and_restart_keeps_it_aside(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert _train(run, "--episodes", "8") == 0
+    good = (run / "checkpoint.pt").read_bytes()
+    rng = np.random.default_rng(0)
+    for cut in [0, 1, *rng.integers(2, len(good) - 1, 4).tolist()]:  # truncated at random offsets
+        (run / "checkpoint.pt").write_bytes(good[:cut])
+        capsys.readouterr()
+        assert _train(run, "--episodes", "16") == 2
+        message = capsys.readouterr().err
+        assert str(run / "checkpoint.pt") in message and "cannot be read as a checkpoint" in message, message
+        assert "--restart" in message
+        assert (run / "checkpoint.pt").read_bytes() == good[:cut]  # the damaged file is left as it was
+    assert _train(run, "--episodes", "16", "--restart") == 0
+    assert "earlier run's files are in" in capsys.readouterr().err
+    kept = run / "set-aside-1"
+    assert (kept / "checkpoint.pt").read_bytes() == good[:cut] and (kept / "curves.json").is_file()
+    assert json.loads((run / "curves.json").read_text())["episodes"] == 16  # the new run, from scratch
+
+
+def test_a_checkpoint_of_another_format_or_run_is_refused_with_the_reason(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert _train(run, "--episodes", "8") == 0
+    good = (run / "checkpoint.pt").read_bytes()
+    assert _train(run, "--episodes", "16", "--set", "happo.actor_lr_users=0.01") == 2
+    message = capsys.readouterr().err
+    assert str(run / "checkpoint.pt") in message and "config.actor_lr_users" in message, message
+    torch.save({"format": "mcs-happo-checkpoint-v0"}, run / "checkpoint.pt")
+    assert _train(run, "--episodes", "16") == 2
+    message = capsys.readouterr().err
+    assert "not a training checkpoint" in message and str(run / "checkpoint.pt") in message
+    (run / "checkpoint.pt").write_bytes(good)
+    assert _train(run, "--episodes", "16") == 0  # the good checkpoint resumes
+
+
+# --------------------------------------------------------------------------- result records
+
+
+@pytest.fixture(scope="module")
+def smoke_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    reproduce(out_dir=out, **SMOKE)
+    return out
+
+
+def _copy(folder: Path, tmp_path: Path) -> Path:
+    target = tmp_path / "copy"
+    shutil.copytree(folder, target)
+    return target
+
+
+def _trained_record(folder: Path) -> Path:
+    return next(p for p in sorted(folder.glob("*.json")) if "mlp-happo" in p.name)
+
+
+@pytest.mark.parametrize("key", [*REQUIRED, "evaluation", "validation", "policy"])
+def test_a_record_without_a_required_key_is_named_not_skipped(smoke_folder, tmp_path, key):
+    folder = _copy(smoke_folder, tmp_path)
+    path = _trained_record(folder)
+    record = json.loads(path.read_text())
+    del record[key]
+    path.write_text(json.dumps(record))
+    with pytest.raises(ValueError, match=rf"{path.name} is incomplete: .*{key}"):
+        load_results(folder)
+
+
+def test_a_record_naming_a_missing_file_or_cut_short_is_refused(smoke_folder, tmp_path):
+    folder = _copy(smoke_folder, tmp_path)
+    path = _trained_record(folder)
+    record = json.loads(path.read_text())
+    (folder / record["policy"]["file"]).unlink()
+    with pytest.raises(ValueError, match=rf"{path.name} is incomplete: the file .*policy.pt it names is missing"):
+        load_results(folder)
+    shutil.copy(smoke_folder / record["policy"]["file"], folder / record["policy"]["file"])
+    short = {**record, "evaluation": {**record["evaluation"], "processed_mbit_episodes": [1.0]}}
+    path.write_text(json.dumps(short))
+    with pytest.raises(ValueError, match="its evaluation holds 1 episodes, not 4"):
+        load_results(folder)
+    text = json.dumps(record)
+    for cut in np.random.default_rng(1).integers(1, len(text) - 1, 5):  # truncated at random offsets
+        path.write_text(text[:cut])
+        with pytest.raises(ValueError, match=rf"result record .*{path.name} is (not valid JSON|incomplete)"):
+            load_results(folder)
+
+
+def test_reproduce_sets_an_incomplete_record_aside_and_runs_its_job_again(smoke_folder, tmp_path, capsys):
+    folder = _copy(smoke_folder, tmp_path)
+    path = _trained_record(folder)
+    original = json.loads(path.read_text())
+    path.write_text(json.dumps({k: v for k, v in original.items() if k != "evaluation"}))
+    heuristic = next(p for p in sorted(folder.glob("*.json")) if "heuristic" in p.name)
+    heuristic.write_text(heuristic.read_text()[:100])  # cut short: not JSON any more
+    ran = reproduce(out_dir=folder, **SMOKE)
+    assert sorted(ran) == sorted([path.stem, heuristic.stem])
+    said = capsys.readouterr().out
+    assert f"{path.name} is incomplete: it has no 'evaluation'; moved aside to {path.name}.invalid" in said
+    assert f"{heuristic.name} is not valid JSON" in said
+    assert (folder / f"{path.name}.invalid").is_file() and (folder / f"{heuristic.name}.invalid").is_file()
+    again = json.loads(path.read_text())
+    assert again["evaluation"] == original["evaluation"]  # the same job, run again, the same numbers
+    assert len(load_results(folder)) == len(all_jobs(("5",), "smoke", methods=SMOKE["methods"]))
+
+
+# --------------------------------------------------------------------------- one runner per job
+
+
+def test_a_claim_is_exclusive_until_its_process_is_gone_or_it_is_too_old(tmp_path):
+    assert claims.claim(tmp_path, "job") and not claims.claim(tmp_path, "job")  # held by a live process
+    path = claims.claim_path(tmp_path, "job")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    path.write_text(json.dumps({"host": os.uname().nodename, "pid": dead.pid, "since": time.time()}))
+    assert claims.claim(tmp_path, "job")  # its process is gone: taken over
+    path.write_text(json.dumps({"host": "elsewhere", "pid": 1, "since": time.time() - claims.CLAIM_TIMEOUT_S - 1}))
+    assert claims.claim(tmp_path, "job")  # too old: taken over
+    path.write_text(json.dumps({"host": "elsewhere", "pid": 1, "since": time.time()}))
+    assert not claims.claim(tmp_path, "job")  # another host's fresh claim is respected
+    claims.release(tmp_path, "job")
+    assert path.is_file()  # a claim that is not this process's stays
+    path.unlink()
+    assert claims.claim(tmp_path, "job")
+    claims.release(tmp_path, "job")
+    assert not path.exists()
+
+
+def test_two_runners_on_one_folder_run_every_job_once(tmp_path):
+    command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
+               "--out", str(tmp_path)] + [arg for m in SMOKE["methods"] for arg in ("--method", m)]
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    runners = [subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True) for _ in range(2)]
+    outputs = [runner.communicate(timeout=600)[0] for runner in runners]
+    assert all(runner.returncode == 0 for runner in runners), outputs
+    ran = [int(output.split(" job(s) run")[0].split()[-1]) for output in outputs]
+    jobs = all_jobs(("5",), "smoke", methods=SMOKE["methods"])
+    assert sum(ran) == len(jobs), outputs  # between them every job ran, and none twice
+    assert all(is_done(tmp_path, job) for job in jobs)
+    assert not list(tmp_path.glob("*.claim"))
+
+
+# --------------------------------------------------------------------------- writers killed, full and read-only folders
+
+WRITER = """
+import sys
+from mcs.atomic import write_json_atomic
+path, n = sys.argv[1], 0
+while True:
+    write_json_atomic(path, {"version": n % 2, "payload": [n % 2] * 200_000})
+    n += 1
+"""
+
+
+def test_a_writer_killed_at_random_moments_leaves_the_old_file_or_the_new_one(tmp_path):
+    target = tmp_path / "record.json"
+    write_json_atomic(target, {"version": 0, "payload": [0] * 200_000})
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        writer = subprocess.Popen([sys.executable, "-c", WRITER, str(target)], cwd=REPO)
+        time.sleep(1.0 + float(rng.uniform(0.0, 1.5)))  # the writer starts, then writes over and over
+        writer.send_signal(signal.SIGKILL)
+        writer.wait()
+        data = json.loads(target.read_text())  # always a whole file
+        assert data["version"] in (0, 1) and data["payload"] == [data["version"]] * 200_000
+    assert all(p.name.startswith(".record.json.") and p.suffix == ".tmp" for p in tmp_path.iterdir() if p != target)
+
+
+@pytest.fixture
+def small_filesystem(tmp_path):
+    """A tmpfs of 64 KiB mounted at a folder of tmp_path (skipped where mounting is not allowed)."""
+    mount = tmp_path / "small"
+    mount.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("this machine does not allow mounting a small tmpfs")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", str(mount)], check=False)
+
+
+def test_a_full_folder_fails_with_its_name_and_keeps_what_it_holds(small_filesystem):
+    keep = small_filesystem / "finished.json"
+    write_json_atomic(keep, {"finished": True})
+    with pytest.raises(OSError, match=rf"cannot write big.json into the folder {small_filesystem} "
+                                      r"\(No space left on device\); nothing was written"):
+        write_json_atomic(small_filesystem / "big.json", {"payload": list(range(100_000))})
+    assert json.loads(keep.read_text()) == {"finished": True}
+    assert sorted(p.name for p in small_filesystem.iterdir()) == ["finished.json"]  # no temporary file
+
+
+def test_a_read_only_folder_fails_at_once_with_its_name(small_filesystem, capsys):
+    keep = small_filesystem / "finished.json"
+    write_json_atomic(keep, {"finished": True})
+    subprocess.run(["mount", "-o", "remount,ro", str(small_filesystem)], check=True)
+    start = time.monotonic()
+    with pytest.raises(OSError, match=rf"into the folder {small_filesystem} \(Read-only file system\)"):
+        reproduce(out_dir=small_filesystem, **SMOKE)
+    assert time.monotonic() - start < 10  # before any job trains
+    capsys.readouterr()
+    assert _train(small_filesystem / "run", "--episodes", "8") == 1  # the command line: a message, no traceback
+    said = capsys.readouterr().err
+    assert said.startswith("error: ") and "Read-only file system" in said and str(small_filesystem) in said
+    assert sorted(p.name for p in small_filesystem.iterdir()) == ["finished.json"]
+    assert json.loads(keep.read_text()) == {"finished": True}
