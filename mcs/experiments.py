@@ -97,7 +97,7 @@ class Budget:
 
 BUDGETS = {
     # The budget the figures use: long enough for the processed-Mbit curve to flatten (see
-    # `python -m mcs.bench train --report`).
+    # `python -m benchmarks.bench train --report`).
     "paper": Budget("paper", episodes=PAPER_EPISODES, num_envs=32, eval_episodes=64, curve_seeds=5, point_seeds=5,
                     heuristic_episodes=64),
     # Everything shrunk so the whole pipeline runs in a test.

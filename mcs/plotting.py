@@ -12,8 +12,8 @@ import json
 
 import numpy as np
 
-from mcs.bench_train import CONVERGENCE_TAIL
 from mcs.config import ScenarioConfig
+from mcs.convergence import CONVERGENCE_TAIL
 from mcs.experiments import LEARNED_METHODS, METHODS
 from mcs.stats import mean_ci95
 

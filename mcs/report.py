@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcs.bench_train import CONVERGENCE_TAIL, CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, convergence_change
 from mcs.config import ScenarioConfig
+from mcs.convergence import CONVERGENCE_TAIL, CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, convergence_change
 from mcs.experiments import ABLATIONS, BUDGETS, LEARNED_METHODS, METHODS, compute_time, figure_jobs
 from mcs.plotting import (
     METHOD_LABELS,

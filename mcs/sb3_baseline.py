@@ -10,7 +10,7 @@ The parallel copies are one :class:`CentralizedVecEnv`: an SB3 ``VecEnv`` over a
 ``VectorUAVMCS(num_envs=E)``, so one numpy call steps all E copies. Each copy is the same MDP as a
 ``CentralizedEnv`` (a test checks equality step by step); SB3's usual ``DummyVecEnv`` of E
 ``CentralizedEnv`` objects steps them one by one in Python and is several times slower
-(``python -m mcs.bench sb3`` measures both side by side). ``VecNormalize`` scales the reward only,
+(``python -m benchmarks.bench sb3`` measures both side by side). ``VecNormalize`` scales the reward only,
 by default.
 
 ``SB3Policy.act`` rebuilds the joint observation from the grouped observations exactly as
@@ -227,7 +227,7 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
             ``policy_kwargs = {"log_std_init": log(0.37)}`` (the HAPPO actors' starting std), ``device="cpu"``.
 
     Torch runs on one thread (``torch.set_num_threads(1)``), as every trainer of the project. These
-    defaults were compared with ten one-change variants at HAPPO's tuning budget (:mod:`mcs.sb3_tuning`,
+    defaults were compared with ten one-change variants at HAPPO's tuning budget (``benchmarks/sb3_tuning.py``,
     ``book/results/sb3_tuning.txt``); none was better by more than the evaluation's noise.
     """
     cfg = resolve_cfg(cfg)
@@ -250,7 +250,7 @@ def build_ppo(env: VecEnv, cfg: ScenarioConfig, seed: int, normalize_reward: boo
 
     ``env`` is wrapped in ``VecNormalize(norm_obs=False, norm_reward=True)`` when
     ``normalize_reward``; ``ppo_kwargs`` override the defaults listed in :func:`train_sb3_ppo`.
-    ``mcs.bench sb3`` builds the same model on a ``DummyVecEnv`` to time both environments.
+    ``benchmarks.bench sb3`` builds the same model on a ``DummyVecEnv`` to time both environments.
     """
     if normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=ppo_kwargs.get("gamma", 0.99))

@@ -259,7 +259,7 @@ def test_batched_actors_bad_input():
 
 
 def test_bench_networks_runs():
-    from mcs.networks_bench import bench_networks
+    from benchmarks.networks_bench import bench_networks
 
     torch.set_num_threads(2)
     result = bench_networks(batch=16, steps=1, rounds=1, rollout_agents=2, rollout_batch=4, verbose=False)

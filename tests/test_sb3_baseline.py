@@ -164,7 +164,7 @@ def test_bad_arguments():
 def test_bench_sb3_times_both_environments(capsys, tmp_path):
     import json
 
-    from mcs.bench import bench_sb3
+    from benchmarks.bench import bench_sb3
 
     rows = bench_sb3(num_envs=2, step_episodes=1, train_steps=320, cfg=ScenarioConfig(num_users=4, num_uavs=2),
                      out=tmp_path / "bench_sb3.json")
@@ -195,8 +195,8 @@ def test_training_is_reproducible_from_the_seed():
 def test_sb3_tuning_candidates_and_report(tmp_path):
     import json
 
+    from benchmarks.sb3_tuning import SB3_CANDIDATES, _candidate_kwargs, tune_sb3
     from mcs.sb3_baseline import DEFAULT_LOG_STD_INIT
-    from mcs.sb3_tuning import SB3_CANDIDATES, _candidate_kwargs, tune_sb3
 
     assert len(SB3_CANDIDATES) == 11 and SB3_CANDIDATES["default"] == {}
     assert _candidate_kwargs("hidden layers 256 x 256")["policy_kwargs"] == {

@@ -1,4 +1,4 @@
-"""``python -m mcs.bench train``: speed and learning of the HAPPO trainer at the paper scenario.
+"""``python -m benchmarks.bench train``: speed and learning of the HAPPO trainer at the paper scenario.
 
 Modes: ``--quick`` runs sections 1-3 with short runs in section 3 (about a minute); without flags
 section 3 trains for the whole budget (a few minutes, SB3 PPO evaluated too); ``--report`` adds the
@@ -11,7 +11,7 @@ Timing:
 2. the actors' training step (forward + backward + Adam) at the batch sizes the update uses
    (the shared user network sees ``T * E * K`` samples per epoch, each UAV network ``T * E``),
    CKAN against CNN and against the parameter-matched MLP head (``cnn-kanmatched``); then the
-   networks' own benchmark (:func:`mcs.networks_bench.bench_networks`, batch 320);
+   networks' own benchmark (:func:`benchmarks.networks_bench.bench_networks`, batch 320);
 3. environment steps per second of a whole CKAN-HAPPO training run and of SB3 ``PPO`` on
    :class:`mcs.centralized_env.CentralizedEnv` for the same number of environment steps, with
    the ratio (and SB3's mean-action evaluation).
@@ -35,31 +35,13 @@ import torch
 
 from mcs.atomic import write_json_atomic, write_text_atomic
 from mcs.config import ScenarioConfig
+from mcs.convergence import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, convergence_change
 from mcs.experiments import machine_info
 
 VARIANTS = ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo")
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_train.json"
 TIME_LIMIT_S = 180.0  # a CKAN-HAPPO run of the figures' budget in at most 3 minutes on one core
-CONVERGENCE_WINDOW = 200  # episodes per averaging window
-CONVERGENCE_TAIL = 0.2  # the last 20% of training
-CONVERGENCE_TOLERANCE = 0.02  # relative change allowed over the tail
 EVAL_EPISODES = 64
-
-
-def convergence_change(curve, window: int = CONVERGENCE_WINDOW, tail: float = CONVERGENCE_TAIL) -> float:
-    """Relative change of the windowed mean over the last ``tail`` of training.
-
-    ``(mean(curve[n - w:]) - mean(curve[m - w:m])) / mean(curve[m - w:m])`` with ``m = (1 - tail) n``
-    and ``w = window``: the average of the last ``w`` episodes against the average of the ``w``
-    episodes before the tail began.
-    """
-    curve = np.asarray(curve, dtype=np.float64)
-    n = curve.size
-    start = int(round((1.0 - tail) * n))
-    if start < window:
-        raise ValueError(f"a curve of {n} episodes is too short for windows of {window} before its last {tail:.0%}")
-    before = curve[start - window : start].mean()
-    return float((curve[n - window :].mean() - before) / abs(before))
 
 
 def say(lines: list[str], text: str = "") -> None:
@@ -233,11 +215,11 @@ def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds:
             say(lines, f"    ckan / cnn {row['ckan_over_cnn']:.2f}x, ckan / parameter-matched MLP head "
                         f"{row['ckan_over_matched']:.2f}x")
         try:
-            from mcs.networks_bench import bench_networks
+            from benchmarks.networks_bench import bench_networks
         except ImportError:
             bench_networks = None
         if bench_networks is not None:
-            say(lines, "  networks benchmark (mcs.networks_bench, default ActorConfig, batch 320):")
+            say(lines, "  networks benchmark (benchmarks.networks_bench, default ActorConfig, batch 320):")
             nets = bench_networks(verbose=False)
             results["networks_bench"] = {"ratios": nets["ratios"], "heads": nets["heads"], "pass": nets["pass"]}
             for key, ratio in nets["ratios"].items():
@@ -329,7 +311,7 @@ def _learning_report(lines, results, variants, seeds, episodes, jobs, sb3) -> No
 
 
 def add_train_parser(subparsers) -> None:
-    """Register ``train`` in the ``python -m mcs.bench`` parser."""
+    """Register ``train`` in the ``python -m benchmarks.bench`` parser."""
     parser = subparsers.add_parser("train", help="HAPPO training speed (and, with --report, learning)")
     parser.add_argument("--quick", action="store_true",
                         help="timing only, with short runs in section 3 (default: whole-budget runs)")

@@ -7,8 +7,8 @@ the parameter-matched MLP head, the KAN layer's three basis implementations, and
 forward of many actors with :class:`~mcs.networks.BatchedActors` against a Python loop.
 
 Timing: every candidate of a table runs in interleaved rounds and the fastest round counts (the
-machine is shared; the minimum is the least disturbed estimate). ``python -m mcs.networks_bench``
-runs it; ``python -m mcs.bench train`` calls it too.
+machine is shared; the minimum is the least disturbed estimate, :func:`mcs.timing.time_interleaved`).
+``python -m benchmarks.networks_bench`` runs it; ``python -m benchmarks.bench train`` calls it too.
 """
 
 from __future__ import annotations
@@ -29,30 +29,11 @@ from mcs.networks import (
     kan_matched_hidden,
     make_actor,
 )
+from mcs.timing import time_interleaved
 
 USER_SHAPE = (20, 7)  # paper scenario, K = 20, U = 5: user obs 5 + 3U, action 2 + U
 UAV_SHAPE = (76, 43)  # UAV obs 3U + 1 + 3K, action 3 + 2K
 CKAN_CNN_TIME_BOUND = 1.5  # the CKAN actor's training step may cost at most 1.5x the CNN actor's
-
-
-def time_interleaved(candidates: dict[str, Callable[[], object]], steps: int, rounds: int,
-                     warmup: int = 5, clock: Callable[[], float] = time.perf_counter) -> dict[str, float]:
-    """Microseconds per call of each candidate: fastest of ``rounds`` interleaved rounds of ``steps``.
-
-    ``clock`` is wall time by default; ``time.process_time`` (CPU time of this process) is steadier
-    on a loaded machine.
-    """
-    for fn in candidates.values():
-        for _ in range(warmup):
-            fn()
-    best = {name: float("inf") for name in candidates}
-    for _ in range(rounds):
-        for name, fn in candidates.items():
-            start = clock()
-            for _ in range(steps):
-                fn()
-            best[name] = min(best[name], (clock() - start) / steps * 1e6)
-    return best
 
 
 def _train_step(module: torch.nn.Module, loss_fn: Callable[[], torch.Tensor]) -> Callable[[], None]:

@@ -1,11 +1,11 @@
-"""Benchmarks, run as scripts: ``python -m mcs.bench env`` (and further subcommands).
+"""Benchmarks, run as scripts: ``python -m benchmarks.bench env`` (and further subcommands).
 
 ``env``: environment-steps per second (num_envs x slots stepped / wall time) of
 :class:`~mcs.vector_env.VectorUAVMCS` for ``num_envs`` in {1, 16, 64, 256} at the paper scenario,
 and the same for the PettingZoo view (:class:`~mcs.pettingzoo_env.UAVMCSEnv`; one instance per
 environment, stepped one after another, since a PettingZoo env holds one network). Actions are
 drawn uniformly in [-1, 1] before the clock starts, so the table measures the environment only.
-Measure on one core: ``OMP_NUM_THREADS=1 python -m mcs.bench env``.
+Measure on one core: ``OMP_NUM_THREADS=1 python -m benchmarks.bench env``.
 
 ``sb3``: the two ways to give SB3 PPO its 8 parallel copies of :class:`~mcs.centralized_env.CentralizedEnv`,
 side by side in one run: SB3's ``DummyVecEnv`` of 8 ``CentralizedEnv`` objects (stepped one by one
@@ -135,7 +135,7 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
     """
     import torch
 
-    from mcs.bench_train import say
+    from benchmarks.bench_train import say
     from mcs.sb3_baseline import build_ppo
 
     torch.set_num_threads(1)
@@ -184,9 +184,9 @@ def _add_sb3_parser(subparsers) -> None:
 
 
 def _add_sb3_tune_parser(subparsers) -> None:
-    from mcs.sb3_tuning import SB3_CANDIDATES, TUNING_EPISODES, tune_sb3
+    from benchmarks.sb3_tuning import SB3_CANDIDATES, TUNING_EPISODES, tune_sb3
 
-    parser = subparsers.add_parser("sb3-tune", help="the SB3 PPO baseline's tuning runs (mcs.sb3_tuning)")
+    parser = subparsers.add_parser("sb3-tune", help="the SB3 PPO baseline's tuning runs (benchmarks.sb3_tuning)")
     parser.add_argument("--episodes", type=int, default=TUNING_EPISODES)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2, help="processes")
@@ -210,13 +210,13 @@ def _add_env_parser(subparsers) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``python -m mcs.bench`` parser: one subcommand per benchmark."""
-    parser = argparse.ArgumentParser(prog="python -m mcs.bench", description=__doc__.splitlines()[0])
+    """The ``python -m benchmarks.bench`` parser: one subcommand per benchmark."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_env_parser(subparsers)
     _add_sb3_parser(subparsers)
     _add_sb3_tune_parser(subparsers)
-    from mcs.bench_train import add_train_parser
+    from benchmarks.bench_train import add_train_parser
 
     add_train_parser(subparsers)
     return parser

@@ -1,4 +1,4 @@
-"""The tuning record of the SB3 PPO baseline: ``python -m mcs.bench sb3-tune``.
+"""The tuning record of the SB3 PPO baseline: ``python -m benchmarks.bench sb3-tune``.
 
 HAPPO's configuration was chosen from about ten training runs of MLP-HAPPO (seed 0, 4000 episodes,
 the list in the :class:`mcs.happo.HAPPOConfig` docstring). The SB3 baseline gets the same budget:
