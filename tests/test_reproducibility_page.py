@@ -71,8 +71,19 @@ def part_table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def scale_numbers() -> dict[str, str]:
+    """The numbers of the page's paragraph on the cost's growth, from ``bench_scale.json``."""
+    rows = json.loads((DEFAULT_RESULTS_DIR / "bench_scale.json").read_text())["rows"]
+    base = next(r for r in rows if (r["users"], r["uavs"]) == (20, 5))
+    top = next(r for r in rows if (r["users"], r["uavs"]) == (200, 20))
+    return {"SCALE_BASE_S": f"{base['iteration_s']:.2f}", "SCALE_AGENTS": f"{top['agents'] / base['agents']:.1f}",
+            "SCALE_TOP_RATIO": f"{top['iteration_s'] / base['iteration_s']:.0f}",
+            "SCALE_TOP_UPDATE_SHARE": f"{100 * top['update_s'] / top['iteration_s']:.0f}",
+            "SCALE_ENV_RATIO": f"{base['env_steps_per_s'] / top['env_steps_per_s']:.1f}"}
+
+
 def expected_numbers(records: list[dict]) -> dict[str, str]:
-    """Every number the page prints about the records, as it must print it."""
+    """Every number the page prints about the records and the benchmarks, as it must print it."""
     cost = compute_time(records, workers=2)
     happo = sum(row["seconds"] for m, row in cost["per_method"].items() if m.endswith("-happo"))
     rerun = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
@@ -80,7 +91,8 @@ def expected_numbers(records: list[dict]) -> dict[str, str]:
             "PLANNED_JOBS": str(len(all_jobs(FIGURES, "paper"))), "COMMITTED_HOURS": f"{cost['seconds'] / 3600:.2f}",
             "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
             "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
-            "RERUN_S": f"{rerun['rerun']['wall_s']:,.0f}", "ORIGINAL_S": f"{rerun['original']['wall_s']:,.0f}"}
+            "RERUN_S": f"{rerun['rerun']['wall_s']:,.0f}", "ORIGINAL_S": f"{rerun['original']['wall_s']:,.0f}",
+            **scale_numbers()}
 
 
 def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records):
@@ -104,6 +116,17 @@ def test_rerun_check_is_bitwise_and_on_the_page(flat, records):
             f"Mbit in the record: the evaluation and the curves were bitwise identical, in {n['RERUN_S']} s of "
             f"wall time against the record's {n['ORIGINAL_S']} s") in flat
     assert sorted(path.name for path in CHECKS.iterdir()) == [f"rerun_{RERUN_JOB}.json"]
+
+
+def test_the_cost_growth_paragraph_is_the_committed_benchmark(flat):
+    n = scale_numbers()
+    assert f"At the paper's scale an iteration takes {n['SCALE_BASE_S']} s" in flat
+    assert (f"with K = 200 and U = 20, {n['SCALE_AGENTS']} times the agents, it takes {n['SCALE_TOP_RATIO']} "
+            f"times as long, {n['SCALE_TOP_UPDATE_SHARE']}% of it in the update") in flat
+    assert f"takes {n['SCALE_ENV_RATIO']} times as long as at the paper's scale" in flat
+    assert (DEFAULT_RESULTS_DIR / "bench_scale.png").is_file()
+    rows = json.loads((DEFAULT_RESULTS_DIR / "bench_scale.json").read_text())["rows"]
+    assert {(r["users"], r["uavs"]) for r in rows} == {(k, u) for k in (20, 50, 100, 200) for u in (5, 10, 20)}
 
 
 def test_sb3_benchmark_ratios_are_the_committed_report(flat):

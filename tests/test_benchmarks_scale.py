@@ -1,0 +1,26 @@
+"""benchmarks/scale.py on a tiny grid: the scaled scenarios, the report, the figure."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from benchmarks.scale import bench_scale, scaled_scenario
+
+
+def test_scaled_scenarios_keep_the_users_density():
+    paper, large = scaled_scenario(20, 5), scaled_scenario(200, 20)
+    assert paper.area_x_m == paper.area_y_m == 1000.0 and (paper.num_users, paper.num_uavs) == (20, 5)
+    density = [cfg.num_users / (cfg.area_x_m * cfg.area_y_m) for cfg in (paper, large)]
+    assert math.isclose(density[0], density[1]) and large.num_uavs == 20
+
+
+def test_the_benchmark_writes_its_report_and_figure(tmp_path):
+    out = tmp_path / "bench_scale.json"
+    rows = bench_scale(users=(4, 8), uavs=(2,), iterations=1, env_episodes=1, out=out)
+    assert [(r["users"], r["uavs"], r["agents"]) for r in rows] == [(4, 2, 6), (8, 2, 10)]
+    assert all(r["iteration_s"] == r["rollout_s"] + r["update_s"] > 0 and r["env_steps_per_s"] > 0 for r in rows)
+    report = json.loads(out.read_text())
+    assert report["rows"] == rows and report["settings"]["num_envs"] == 32
+    assert out.with_suffix(".txt").read_text().count("K=") == 2
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
