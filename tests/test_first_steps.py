@@ -44,7 +44,7 @@ def test_the_readme_first_steps_script_runs_and_its_numbers_are_the_apis(tmp_pat
     assert len(tables) == 2 and "K=20, U=5" in tables[0] and "K=20, U=3" in tables[1]
     for folder, table in (("ckan", tables[0]), ("ckan-u3", tables[1])):
         policy = mcs.load_policy(out / folder / "policy.pt")
-        score = mcs.evaluate(policy, episodes=16)  # the policy's own scenario
+        score = mcs.evaluate_policy(policy, episodes=16)  # the policy's own scenario
         row = next(line for line in table.splitlines() if line.startswith(folder + " "))
         assert f"{score['processed_mbit_mean']:.1f} ±" in row, (row, score["processed_mbit_mean"])
         assert "heuristic" in table and "random" in table
