@@ -95,16 +95,16 @@ def slot_values(cfg: ScenarioConfig, state: SlotState, xi1, xi2) -> np.ndarray:
 
     rate = uplink_rate(per_user(state.bandwidth_hz), per_user(state.channel_gain), cfg)
     d_sensed = sensed_bits(xi1, per_user(state.sensing_rate_bps), cfg)
-    d_sent = offloaded_bits(xi1, xi2, rate, cfg)
+    d_offloaded = offloaded_bits(xi1, xi2, rate, cfg)
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(xi1, xi2, cfg)
-    f_local = optimal_local_cpu(d_sensed, d_sent, e_sense, e_tx, xi1, per_user(state.user_cycles_per_bit),
+    f_local = optimal_local_cpu(d_sensed, d_offloaded, e_sense, e_tx, xi1, per_user(state.user_cycles_per_bit),
                                 per_user(state.user_energy_budget_j), cfg.user_cpu_hz, cfg)
     d_local = local_bits(f_local, xi1, per_user(state.user_cycles_per_bit), cfg)
     energy = e_sense + e_tx + local_cpu_energy(f_local, xi1, cfg)
     d_computed = uav_computed_bits(per_user(state.uav_cpu_hz), xi1, xi2, per_user(state.uav_cycles_per_bit), cfg)
     over = energy > per_user(state.user_energy_budget_j) + cfg.energy_tolerance_j
-    return np.where(over, 0.0, processed_bits(d_local, d_sent, d_sensed, d_computed)) / BITS_PER_MBIT
+    return np.where(over, 0.0, processed_bits(d_local, d_offloaded, d_sensed, d_computed)) / BITS_PER_MBIT
 
 
 def balance_xi2(cfg: ScenarioConfig, state: SlotState) -> np.ndarray:

@@ -56,7 +56,7 @@ Info (per step, arrays over environments)
     fed), ``violating_agents (E,)`` (agents breaking a hard constraint: all but ``uav_idle_cpu``),
     ``scheduled``, ``association`` (-1 = not scheduled), ``xi (E, K, 2)``, ``local_cpu_hz``, and for
     analysis ``bandwidth_hz``, ``uav_cpu_hz`` (per user), ``user_energy_j``, ``uav_energy_j``,
-    ``sensed_mbit``, ``transmitted_mbit``, ``local_mbit``, ``computed_mbit`` (per user),
+    ``sensed_mbit``, ``offloaded_mbit``, ``local_mbit``, ``computed_mbit`` (per user),
     ``uav_acceleration (E, U, 3)`` and ``out_of_area_m (E, U)``.
 
 Slot order (book: Modelling decisions, 'One slot, in order'): observe; actions -> decisions; channels
@@ -376,12 +376,12 @@ class VectorUAVMCS:
         sensing_rate = self.sensing_rate_bps
         user_cycles = self.user_cycles_per_bit
         d_sensed = sensed_bits(xi1, sensing_rate, cfg)
-        d_sent = offloaded_bits(xi1, xi2, rate, cfg)  # sum_u beta D^t
+        d_offloaded = offloaded_bits(xi1, xi2, rate, cfg)  # sum_u beta D^t
         e_sense = sensing_energy(d_sensed, cfg)
         e_tx = transmit_energy(xi1, xi2, cfg) * sched  # sum_u beta E^t
         f_local = optimal_local_cpu(
             sensed_bits=d_sensed,
-            offloaded_bits=d_sent,
+            offloaded_bits=d_offloaded,
             sensing_energy_j=e_sense,
             tx_energy_j=e_tx,
             xi1=xi1,
@@ -418,11 +418,11 @@ class VectorUAVMCS:
         tolerance = cfg.energy_tolerance_j
         user_over = user_energy > self.user_energy_budget_j + tolerance
         uav_over = uav_energy > self.uav_energy_budget_j + tolerance
-        data_violation = d_local + d_sent > d_sensed + DATA_TOLERANCE_BITS
-        idle_cpu = scheduled & (d_computed > d_sent)
+        data_violation = d_local + d_offloaded > d_sensed + DATA_TOLERANCE_BITS
+        idle_cpu = scheduled & (d_computed > d_offloaded)
         # a UAV over its budget computes nothing
         d_computed_ok = np.where(uav_over.reshape(n_slots)[user_uav].reshape(E, K), 0.0, d_computed)
-        d_processed = processed_bits(d_local, d_sent, d_sensed, d_computed_ok)
+        d_processed = processed_bits(d_local, d_offloaded, d_sensed, d_computed_ok)
         user_processed = np.where(scheduled & ~user_over, d_processed, 0.0) / BITS_PER_MBIT
         area_violation = out_of_area > 0.0
         separation_violation = shortfall_sum > 0.0
@@ -441,17 +441,17 @@ class VectorUAVMCS:
         # --- rewards, Mbit; F(x, 0, b) = -max(x - b, 0) for x >= 0
         local_mbit = d_local / BITS_PER_MBIT
         computed_mbit = d_computed / BITS_PER_MBIT
-        sent_mbit = d_sent / BITS_PER_MBIT
+        offloaded_mbit = d_offloaded / BITS_PER_MBIT
         sensed_mbit = d_sensed / BITS_PER_MBIT
         data_mbit = local_mbit + computed_mbit
         served_mbit = data_mbit * sched  # sum_u beta (D_loc + D^comp), the paper-literal objective
-        over_compute_mbit = np.maximum(computed_mbit - sent_mbit, 0.0)  # D^comp beyond D^t
+        over_compute_mbit = np.maximum(computed_mbit - offloaded_mbit, 0.0)  # D^comp beyond D^t
         # objective-aligned: D_loc only when scheduled; the paper's printed reward counts it always
         user_gain = served_mbit if cfg.user_reward == "objective" else data_mbit
         user_rewards = (
             user_gain
             - cfg.penalty_user_energy * np.maximum(user_energy - self.user_energy_budget_j, 0.0)  # P^e_k
-            - cfg.penalty_user_data * np.maximum(local_mbit + sent_mbit - sensed_mbit, 0.0)  # P^c_k
+            - cfg.penalty_user_data * np.maximum(local_mbit + offloaded_mbit - sensed_mbit, 0.0)  # P^c_k
             - cfg.penalty_user_compute * over_compute_mbit  # P^t_k
         )
         uav_served = np.bincount(user_uav, weights=served_mbit.ravel(), minlength=n_slots).reshape(E, U)
@@ -480,7 +480,7 @@ class VectorUAVMCS:
             "user_energy_j": user_energy,
             "uav_energy_j": uav_energy,
             "sensed_mbit": sensed_mbit,
-            "transmitted_mbit": sent_mbit,
+            "offloaded_mbit": offloaded_mbit,
             "local_mbit": local_mbit,
             "computed_mbit": computed_mbit,
             "uav_acceleration": uav_accel,

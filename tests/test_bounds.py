@@ -33,7 +33,7 @@ def _run(policy, cfg, num_envs, seed):
         step = env.step(user_actions, uav_actions)
         info = step.info
         processed[:, n] = info["processed_mbit"]
-        sent = info["transmitted_mbit"] * BITS_PER_MBIT
+        sent = info["offloaded_mbit"] * BITS_PER_MBIT
         xi = info["xi"]
         band = info["bandwidth_hz"]
         ok = info["scheduled"] & (band > 0) & (sent > 0)

@@ -100,14 +100,14 @@ def reference_user(cfg: ScenarioConfig, bandwidth_hz: float, scheduled: bool = T
     """One slot of the reference user: data, energies and Theorem 1's bounds."""
     rate = uplink_rate(bandwidth_hz, large_scale_gain(REF_DISTANCE_M, cfg), cfg) if scheduled else 0.0
     d_sensed = sensed_bits(REF_XI1, REF_SENSING_BPS, cfg)
-    d_sent = offloaded_bits(REF_XI1, REF_XI2, rate, cfg)
+    d_offloaded = offloaded_bits(REF_XI1, REF_XI2, rate, cfg)
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(REF_XI1, REF_XI2, cfg) * float(scheduled)
-    bounds = local_cpu_bounds(d_sensed, d_sent, e_sense, e_tx, REF_XI1, REF_CYCLES, budget_j,
+    bounds = local_cpu_bounds(d_sensed, d_offloaded, e_sense, e_tx, REF_XI1, REF_CYCLES, budget_j,
                               cfg.user_cpu_hz, cfg)
     f_opt = float(bounds["f_opt"])
     return {
-        "rate_bps": float(rate), "sensed": float(d_sensed), "sent": float(d_sent), "e_sense": float(e_sense),
+        "rate_bps": float(rate), "sensed": float(d_sensed), "sent": float(d_offloaded), "e_sense": float(e_sense),
         "e_tx": float(e_tx), "f_data": float(bounds["f_data"]), "f_energy": float(bounds["f_energy"]),
         "f_opt": f_opt, "active": int(bounds["active"]),
         "local": float(local_bits(f_opt, REF_XI1, REF_CYCLES, cfg)),
@@ -487,10 +487,10 @@ def test_theorem1_matches_a_grid_search_on_random_instances():
     scheduled = rng.random(n) < 0.7
     rate = rng.uniform(0.0, 40e6, n) * scheduled
     d_sensed = sensed_bits(xi1, sensing, cfg)
-    d_sent = offloaded_bits(xi1, xi2, rate, cfg)
+    d_offloaded = offloaded_bits(xi1, xi2, rate, cfg)
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(xi1, xi2, cfg) * scheduled
-    args = (d_sensed, d_sent, e_sense, e_tx, xi1, cycles, budget, cfg.user_cpu_hz, cfg)
+    args = (d_sensed, d_offloaded, e_sense, e_tx, xi1, cycles, budget, cfg.user_cpu_hz, cfg)
     f_star = optimal_local_cpu(*args)
     active = local_cpu_bounds(*args)["active"]
     assert set(np.unique(active)) == {-1, 0, 1, 2}, "the instances should exercise every case"
@@ -499,7 +499,7 @@ def test_theorem1_matches_a_grid_search_on_random_instances():
     step = grid[1] - grid[0]
     for chunk in np.array_split(np.arange(n), 10):
         c = chunk[:, None]
-        data_ok = local_bits(grid, xi1[c], cycles[c], cfg) + d_sent[c] <= d_sensed[c] * (1 + 1e-12)
+        data_ok = local_bits(grid, xi1[c], cycles[c], cfg) + d_offloaded[c] <= d_sensed[c] * (1 + 1e-12)
         energy_ok = e_sense[c] + e_tx[c] + local_cpu_energy(grid, xi1[c], cfg) <= budget[c] * (1 + 1e-12)
         feasible = data_ok & energy_ok
         any_feasible = feasible.any(axis=1)

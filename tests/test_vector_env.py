@@ -111,7 +111,7 @@ def test_action_mapping_by_hand():
     np.testing.assert_allclose(info["bandwidth_hz"][0], [B, 0.0, 2 * B / 3, B / 3], rtol=1e-14)
     np.testing.assert_allclose(info["uav_cpu_hz"][0], [F_UAV, 0.0, F_UAV / 2, F_UAV / 2], rtol=1e-14)
     # the unscheduled user sends nothing and gets no UAV computing
-    assert info["transmitted_mbit"][0, 1] == 0.0 and info["computed_mbit"][0, 1] == 0.0
+    assert info["offloaded_mbit"][0, 1] == 0.0 and info["computed_mbit"][0, 1] == 0.0
 
 
 def test_zero_weight_among_positive_weights_gets_nothing():
@@ -153,7 +153,7 @@ def test_local_cpu_is_theorem1_of_the_other_decisions():
     xi1 = info["xi"][..., 0]
     sched = info["scheduled"]
     sensed = info["sensed_mbit"] * 1e6
-    sent = info["transmitted_mbit"] * 1e6
+    sent = info["offloaded_mbit"] * 1e6
     tx_energy = np.where(sched, cfg.tx_power_w * (1 - xi1) * info["xi"][..., 1] * cfg.slot_s, 0.0)
     expected = optimal_local_cpu(
         sensed_bits=sensed, offloaded_bits=sent, sensing_energy_j=cfg.sensing_energy_j_per_bit * sensed,
@@ -177,7 +177,7 @@ def test_uplink_uses_the_associated_uav_at_the_start_of_the_slot():
     info = env.step(user, uav).info
     distance = link_distance(np.array([[500.0, 500.0]]), np.array([[500.0, 500.0, 100.0]]))
     rate = uplink_rate(cfg.bandwidth_hz, large_scale_gain(distance, cfg), cfg)[0, 0]
-    np.testing.assert_allclose(info["transmitted_mbit"][0, 0] * 1e6, 0.5 * 0.5 * rate * cfg.slot_s, rtol=1e-2)
+    np.testing.assert_allclose(info["offloaded_mbit"][0, 0] * 1e6, 0.5 * 0.5 * rate * cfg.slot_s, rtol=1e-2)
 
 
 # ---------------------------------------------------------------- constraints by construction (hypothesis)
@@ -222,7 +222,7 @@ def test_constraints_hold_for_random_actions(user, uav, seed):
         # computed <= transmitted <= sensed, nothing from outside the schedule
         processed = info["user_processed_mbit"]
         slack = 1e-9
-        local, sent, computed = info["local_mbit"], info["transmitted_mbit"], info["computed_mbit"]
+        local, sent, computed = info["local_mbit"], info["offloaded_mbit"], info["computed_mbit"]
         assert (processed <= info["sensed_mbit"] + slack).all()
         assert (processed <= local + np.minimum(computed, sent) + slack).all()
         assert (processed[~sched] == 0).all()
@@ -268,7 +268,7 @@ def test_data_violation_is_counted_and_capped():
     park_uavs(env, [[500.0, 500.0, 100.0]])
     user = np.array([[[-1.0, 1.0, 1.0]]])  # xi = (0.01, 0.99): 0.05-0.1 Mbit sensed, ~30 Mbit sent
     info = env.step(user, np.ones((1, 1, 5))).info
-    assert info["transmitted_mbit"][0, 0] > 10 * info["sensed_mbit"][0, 0]
+    assert info["offloaded_mbit"][0, 0] > 10 * info["sensed_mbit"][0, 0]
     assert info["violations"]["data"][0] == 1 and info["local_cpu_hz"][0, 0] == 0.0
     over_budget = info["user_energy_j"][0, 0] > env.user_energy_budget_j[0, 0] + cfg.energy_tolerance_j
     expected = 0.0 if over_budget else min(info["computed_mbit"][0, 0], info["sensed_mbit"][0, 0])
@@ -298,7 +298,7 @@ def test_rewards_follow_spec_section_5():
         result = env.step(*random_actions(env, rng))
         info = result.info
         sched = info["scheduled"]
-        local, sent, computed, sensed = (info[k] for k in ("local_mbit", "transmitted_mbit", "computed_mbit",
+        local, sent, computed, sensed = (info[k] for k in ("local_mbit", "offloaded_mbit", "computed_mbit",
                                                            "sensed_mbit"))
         served = np.where(sched, local + computed, 0.0)
         user = (served - cfg.penalty_user_energy * np.maximum(info["user_energy_j"] - env.user_energy_budget_j, 0)
