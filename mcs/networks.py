@@ -48,6 +48,11 @@ ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
 INIT_GAINS = {"relu": math.sqrt(2.0), "tanh": 5.0 / 3.0, "silu": 1.0}
 
 
+def _is_int(value) -> bool:
+    """An int and not a bool (``True`` is an int in Python, never a size)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 @dataclass(frozen=True)
 class ActorConfig:
     """Sizes and initialisation of the actors. Every field is validated."""
@@ -72,18 +77,18 @@ class ActorConfig:
             if isinstance(value, list):
                 object.__setattr__(self, name, tuple(value))
                 value = tuple(value)
-            if not isinstance(value, tuple) or not all(isinstance(v, int) and v >= 1 for v in value):
+            if not isinstance(value, tuple) or not all(_is_int(v) and v >= 1 for v in value):
                 raise ValueError(f"ActorConfig.{name} must be a tuple of positive ints, got {value!r}")
         if not self.cnn_channels:
             raise ValueError("ActorConfig.cnn_channels must have at least one layer, got ()")
         k = self.cnn_kernel_size
-        if not isinstance(k, int) or k < 1 or k % 2 == 0:
+        if not _is_int(k) or k < 1 or k % 2 == 0:
             raise ValueError(f"ActorConfig.cnn_kernel_size must be a positive odd int, got {k!r}")
         for name in ("kan_bottleneck", "kan_grid_size"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
+            if not _is_int(value) or value < 1:
                 raise ValueError(f"ActorConfig.{name} must be a positive int, got {value!r}")
-        if not isinstance(self.kan_spline_order, int) or self.kan_spline_order < 0:
+        if not _is_int(self.kan_spline_order) or self.kan_spline_order < 0:
             raise ValueError(
                 f"ActorConfig.kan_spline_order must be a non-negative int, got {self.kan_spline_order!r}"
             )

@@ -131,6 +131,10 @@ def test_wrong_sizes_raise():
         ActorConfig(cnn_kernel_size=4)
     with pytest.raises(ValueError, match="ActorConfig.std_scale"):
         ActorConfig(std_scale=0.0)
+    for field, value in (("kan_bottleneck", True), ("cnn_channels", (True,)), ("mlp_hidden", (64, True)),
+                         ("cnn_kernel_size", True), ("kan_spline_order", False)):
+        with pytest.raises(ValueError, match=f"ActorConfig.{field}"):
+            ActorConfig(**{field: value})  # a bool is never a size
 
 
 def test_leading_dims_and_tanh_mean():
