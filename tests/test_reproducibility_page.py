@@ -82,6 +82,15 @@ def scale_numbers() -> dict[str, str]:
             "SCALE_ENV_RATIO": f"{base['env_steps_per_s'] / top['env_steps_per_s']:.1f}"}
 
 
+def runner_numbers() -> dict[str, str]:
+    """The two-runners benchmark of the faults table, from ``bench_runners.json`` (the first alone run)."""
+    rows = json.loads((DEFAULT_RESULTS_DIR / "bench_runners.json").read_text())["rows"]
+    one, two = rows[0], rows[1]
+    assert one["runners"] == 1 and two["runners"] == 2 and sum(two["jobs_run"]) == sum(one["jobs_run"])
+    return {"RUNNERS_JOBS": str(sum(one["jobs_run"])), "RUNNERS_ONE": f"{one['wall_s']:.1f}",
+            "RUNNERS_TWO": f"{two['wall_s']:.1f}"}
+
+
 def expected_numbers(records: list[dict]) -> dict[str, str]:
     """Every number the page prints about the records and the benchmarks, as it must print it."""
     cost = compute_time(records, workers=2)
@@ -92,7 +101,7 @@ def expected_numbers(records: list[dict]) -> dict[str, str]:
             "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
             "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
             "RERUN_S": f"{rerun['rerun']['wall_s']:,.0f}", "ORIGINAL_S": f"{rerun['original']['wall_s']:,.0f}",
-            **scale_numbers()}
+            **scale_numbers(), **runner_numbers()}
 
 
 def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records):
@@ -127,6 +136,12 @@ def test_the_cost_growth_paragraph_is_the_committed_benchmark(flat):
     assert (DEFAULT_RESULTS_DIR / "bench_scale.png").is_file()
     rows = json.loads((DEFAULT_RESULTS_DIR / "bench_scale.json").read_text())["rows"]
     assert {(r["users"], r["uavs"]) for r in rows} == {(k, u) for k in (20, 50, 100, 200) for u in (5, 10, 20)}
+
+
+def test_the_two_runners_benchmark_is_on_the_page(flat):
+    n = runner_numbers()
+    assert (f"a smoke sweep of {n['RUNNERS_JOBS']} jobs, {n['RUNNERS_ONE']} s alone, {n['RUNNERS_TWO']} s for two "
+            "together") in flat
 
 
 def test_sb3_benchmark_ratios_are_the_committed_report(flat):
