@@ -79,17 +79,20 @@ def claim(out_dir: Path | str, name: str) -> bool:
             path.unlink(missing_ok=True)
             continue
         except OSError as exc:  # a read-only folder
-            raise OSError(exc.errno, f"cannot claim the job {name} in the folder {path.parent} "
-                                     f"({exc.strerror}); nothing was written there") from exc
+            raise _cannot_claim(name, path, exc) from exc
         try:
             with os.fdopen(fd, "w") as handle:
                 json.dump({"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}, handle)
         except OSError as exc:  # a full folder: leave no half-written claim behind
             path.unlink(missing_ok=True)
-            raise OSError(exc.errno, f"cannot claim the job {name} in the folder {path.parent} "
-                                     f"({exc.strerror}); nothing was written there") from exc
+            raise _cannot_claim(name, path, exc) from exc
         return True
     return False
+
+
+def _cannot_claim(name: str, path: Path, exc: OSError) -> OSError:
+    return OSError(exc.errno, f"cannot claim the job {name} in the folder {path.parent} ({exc.strerror}); "
+                              "nothing was written there")
 
 
 def release(out_dir: Path | str, name: str) -> None:

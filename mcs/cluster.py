@@ -90,10 +90,9 @@ def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
             for future in as_completed(futures):
                 job = futures[future]
                 write_files(out_dir, future.result())
-                claims.release(out_dir, job.name)
                 names.append(job.name)
                 done(job.name)
-    finally:
+    finally:  # every claim, written or not
         for job in mine:
             claims.release(out_dir, job.name)
     return names + [None] * (len(jobs) - len(mine))

@@ -420,22 +420,23 @@ def is_done(out_dir: Path, job: Job) -> bool:
     return True
 
 
-def set_aside_incomplete(out_dir: Path, jobs: list[Job]) -> list[str]:
-    """Move every incomplete record of ``jobs`` in ``out_dir`` aside, to ``NAME.json.invalid``, so that
-    its job runs again; returns (and prints) one line per file, naming it and its first problem."""
-    lines = []
+def jobs_to_run(out_dir: Path, jobs: list[Job]) -> list[Job]:
+    """The jobs of ``jobs`` without a complete record in ``out_dir``, each record read once. An
+    incomplete record is moved aside, to ``NAME.json.invalid``, with a printed line that names it and
+    its first problem, and its job is among those returned."""
+    todo = []
     for job in jobs:
         path = record_path(out_dir, job.name)
-        if not path.is_file():
-            continue
-        try:
-            read_record(path)
-        except (OSError, ValueError) as exc:
-            target = path.with_name(path.name + ".invalid")
-            os.replace(path, target)
-            lines.append(f"{exc}; moved aside to {target.name}, and its job runs again")
-            print(lines[-1])
-    return lines
+        if path.is_file():
+            try:
+                read_record(path)
+                continue
+            except (OSError, ValueError) as exc:
+                target = path.with_name(path.name + ".invalid")
+                os.replace(path, target)
+                print(f"{exc}; moved aside to {target.name}, and its job runs again")
+        todo.append(job)
+    return todo
 
 
 def _run_and_write(args: tuple[Job, str, str]) -> str | None:
@@ -480,8 +481,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     probe = out_dir / ".mcs-write-probe"
     write_text_atomic(probe, "a result folder must be writable\n")  # a read-only or full folder fails here, at once
     probe.unlink()
-    set_aside_incomplete(out_dir, planned)
-    todo = [job for job in planned if not is_done(out_dir, job)]
+    todo = jobs_to_run(out_dir, planned)
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")

@@ -273,7 +273,7 @@ def record_bars(records: list[dict], order: tuple[str, ...] = BAR_ORDER,
 def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "",
               ylabel: str = METRIC_AXES["processed_mbit_mean"]) -> None:
     """Chapter 10, "The default scenario": one bar per method with its 95% interval, the mean and the
-    number of seeds above it (``bars`` from :func:`benchmark_bars` or :func:`record_bars`)."""
+    number of seeds above it (``bars`` from :func:`record_bars`)."""
     if not bars:
         draw_not_measured(ax, "no committed run\nat the default scenario yet")
         ax.set_title(title, fontsize=10)
