@@ -6,9 +6,10 @@ folder with ``O_CREAT | O_EXCL`` (atomic on a local file system and on NFS from 
 a cluster's home directory), holding its host, process id and start time. Another runner that finds the
 claim skips the job, unless the claim is stale: its process is gone (on the same host) or it is older
 than :data:`CLAIM_TIMEOUT_S` (any host); a stale claim is taken over. The claim is removed when the
-job's record is written, or when its run fails. Two runners that take over the same stale claim at the
-same instant could both run that job; nothing is corrupted then (records are written atomically), the
-work is only done twice.
+job's record is written, or when its run fails. A stale claim is taken over by renaming it aside
+(atomic, so of several runners that find it stale at the same instant exactly one succeeds) and then
+claiming the job like a free one; a runner that finds it has renamed a fresh claim instead (created in
+the instant between) puts it back.
 """
 
 from __future__ import annotations
@@ -74,9 +75,8 @@ def claim(out_dir: Path | str, name: str) -> bool:
         try:
             fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
-            if not is_stale(path):
+            if not _take_over(path):
                 return False
-            path.unlink(missing_ok=True)
             continue
         except OSError as exc:  # a read-only folder
             raise _cannot_claim(name, path, exc) from exc
@@ -88,6 +88,26 @@ def claim(out_dir: Path | str, name: str) -> bool:
             raise _cannot_claim(name, path, exc) from exc
         return True
     return False
+
+
+def _take_over(path: Path) -> bool:
+    """Remove the claim at ``path`` if it is stale and no other runner removed it first."""
+    if not is_stale(path):
+        return False
+    aside = path.with_name(f"{path.name}.{socket.gethostname()}.{os.getpid()}.{time.monotonic_ns()}")
+    try:
+        os.rename(path, aside)  # atomic: of several runners taking over, one renames the stale claim
+    except FileNotFoundError:
+        return False  # another runner took it over first
+    if not is_stale(aside):  # a fresh claim made in the instant since is_stale(path): give it back
+        try:
+            os.link(aside, path)
+        except FileExistsError:
+            pass  # yet another claim is there now; its holder and the fresh claim's may both run the job
+        aside.unlink(missing_ok=True)
+        return False
+    aside.unlink(missing_ok=True)
+    return True
 
 
 def _cannot_claim(name: str, path: Path, exc: OSError) -> OSError:

@@ -95,3 +95,22 @@ def test_a_worker_killed_mid_sweep_costs_only_its_job(tmp_path):
     assert len([n for n in names if n.endswith(".json")]) == len(jobs)
     assert not [n for n in names if n.startswith(".")], names  # no temporary file of a lost write
     assert f"{len(jobs)} job(s) run, 0 already done, 0 still to run" in output
+
+
+def test_a_cluster_run_and_a_local_run_on_one_folder_run_every_job_once(tmp_path):
+    """Two terminals: one sends the sweep to a Dask cluster, the other runs it in the local pool. The
+    claims (mcs.claims) keep them apart: between them every job ran, and none twice."""
+    methods = ("heuristic", "random", "mlp-happo")
+    command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
+               "--out", str(tmp_path)] + [arg for m in methods for arg in ("--method", m)]
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    runners = [subprocess.Popen(command + extra, cwd=Path(__file__).resolve().parent.parent, env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+               for extra in (["--scheduler", "local:1"], [])]
+    outputs = [runner.communicate(timeout=600)[0] for runner in runners]
+    assert all(runner.returncode == 0 for runner in runners), outputs
+    ran = [int(output.split(" job(s) run")[0].split()[-1]) for output in outputs]
+    jobs = all_jobs(("5",), "smoke", methods=methods)
+    assert sum(ran) == len(jobs), outputs
+    assert all(is_done(tmp_path, job) for job in jobs)
+    assert not list(tmp_path.glob("*.claim"))

@@ -161,6 +161,61 @@ def test_a_claim_is_exclusive_until_its_process_is_gone_or_it_is_too_old(tmp_pat
     assert not path.exists()
 
 
+RACER = """
+import json, sys, time
+from mcs import claims
+folder, start, rounds, gap = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+won = []
+for r in range(rounds):
+    time.sleep(max(0.0, start + r * gap - time.time()))
+    won.append(claims.claim(folder, f"job{r}"))
+print(json.dumps(won))
+"""
+
+
+def test_runners_racing_for_a_stale_claim_take_it_over_once(tmp_path):
+    """Six processes find the same stale claim at (nearly) the same instant, round after round: in each
+    round exactly one of them takes the job over."""
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    rounds, gap = 40, 0.05
+    for r in range(rounds):
+        claims.claim_path(tmp_path, f"job{r}").write_text(
+            json.dumps({"host": os.uname().nodename, "pid": dead.pid, "since": time.time()}))
+    start = time.time() + 3.0  # every racer has imported mcs.claims by then
+    racers = [subprocess.Popen([sys.executable, "-c", RACER, str(tmp_path), str(start), str(rounds), str(gap)],
+                               cwd=REPO, stdout=subprocess.PIPE, text=True) for _ in range(6)]
+    won = np.array([json.loads(racer.communicate(timeout=120)[0]) for racer in racers])
+    assert won.sum(axis=0).tolist() == [1] * rounds
+    assert sorted(path.name for path in tmp_path.iterdir()) == sorted(f"job{r}.claim" for r in range(rounds))
+
+
+def test_a_fresh_claim_made_while_another_runner_takes_over_is_kept(tmp_path, monkeypatch):
+    """The interleaving that a race produces, made certain: runner B finds a stale claim; before B acts,
+    runner A takes it over and writes its own. B must not remove A's fresh claim, and must not run."""
+    path, live = claims.claim_path(tmp_path, "job"), subprocess.Popen([sys.executable, "-c", "input()"],
+                                                                       stdin=subprocess.PIPE)
+    path.write_text(json.dumps({"host": "elsewhere", "pid": 1, "since": time.time() - claims.CLAIM_TIMEOUT_S - 1}))
+    fresh = json.dumps({"host": os.uname().nodename, "pid": live.pid, "since": time.time()})
+    real_is_stale, calls = claims.is_stale, []
+
+    def a_takes_over_first(claim_file, now=None):
+        judged = real_is_stale(claim_file, now)
+        if not calls:  # B has judged the old claim stale; now A replaces it with its own
+            path.unlink()
+            path.write_text(fresh)
+        calls.append(judged)
+        return judged
+
+    monkeypatch.setattr(claims, "is_stale", a_takes_over_first)
+    try:
+        assert not claims.claim(tmp_path, "job")  # B runs nothing
+        assert path.read_text() == fresh  # and A's claim is in place
+        assert [p.name for p in tmp_path.iterdir()] == ["job.claim"]  # nothing left aside
+    finally:
+        live.communicate("")
+
+
 def test_two_runners_on_one_folder_run_every_job_once(tmp_path):
     command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
                "--out", str(tmp_path)] + [arg for m in SMOKE["methods"] for arg in ("--method", m)]
