@@ -1,0 +1,94 @@
+"""Seed batching on a CPU core: ``python -m benchmarks.seed_batching [--out FILE.json]``.
+
+Training S runs of one method in one process pays off only if one network call for all S copies (the
+copies' parameters stacked, ``torch.func.vmap`` over ``functional_call``, as ``mcs.networks.BatchedActors``
+does for the rollouts) is much cheaper than S calls. This benchmark measures exactly that, side by side
+in one run on one torch thread: for each actor kind of the figures, at the rollout's and at the update's
+batch sizes of the default scenario, one forward-and-backward pass of the actors' log-probability for
+S = 5 copies, as a loop over the copies and as one vmapped call, and how far the vmapped gradients are
+from the loop's (batched kernels change the round-off).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from pathlib import Path
+
+import torch
+from torch.func import functional_call, grad, stack_module_state, vmap
+
+from mcs.networks import make_actor
+from mcs.timing import time_interleaved
+
+COPIES = 5
+# (agent type, observation size, action size, rollout batch, update batch) of the default scenario:
+# 20 users and 5 UAVs, 32 environments, 20 slots (see the training benchmark's report).
+SHAPES = (("user", 35, 7, 20 * 32, 20 * 32 * 20), ("uav", 76, 43, 5 * 32, 32 * 20))
+KINDS = ("ckan", "cnn", "mlp")
+DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_seed_batching.json"
+
+
+def _mean_log_prob(actor, params, buffers, obs, actions):
+    mean = functional_call(actor, (params, buffers), (obs,))
+    std = actor.config.std_scale * torch.sigmoid(params["std_logit"])
+    return torch.distributions.Normal(mean, std.expand_as(mean)).log_prob(actions).sum(-1).mean()
+
+
+def measure(kind: str, obs_dim: int, act_dim: int, batch: int, rounds: int = 3) -> dict:
+    """Loop and vmap times (ms) of one forward-and-backward pass over COPIES actors, and their gap."""
+    torch.manual_seed(0)
+    actors = [make_actor(kind, obs_dim, act_dim) for _ in range(COPIES)]
+    obs, actions = torch.randn(COPIES, batch, obs_dim), torch.randn(COPIES, batch, act_dim)
+
+    def loop():
+        for actor, o, a in zip(actors, obs, actions, strict=True):
+            actor.zero_grad()
+            actor.log_prob(o, a).mean().backward()
+
+    params, buffers = stack_module_state(actors)
+    template = copy.deepcopy(actors[0]).to("meta")
+    batched_grad = vmap(grad(lambda p, b, o, a: _mean_log_prob(template, p, b, o, a)))
+    times = time_interleaved({"loop": loop, "vmap": lambda: batched_grad(params, buffers, obs, actions)},
+                             steps=1, rounds=rounds, warmup=1, clock=time.process_time)
+    loop()
+    stacked = batched_grad(params, buffers, obs, actions)
+    gap = max((stacked[name][i] - p.grad).abs().max().item()
+              for i, actor in enumerate(actors) for name, p in actor.named_parameters())
+    return {"kind": kind, "obs_dim": obs_dim, "act_dim": act_dim, "batch": batch,
+            "loop_ms": times["loop"] / 1e3, "vmap_ms": times["vmap"] / 1e3,
+            "vmap_over_loop": times["vmap"] / times["loop"], "max_gradient_gap": gap}
+
+
+def bench_seed_batching(out: Path | None = DEFAULT_OUT, rounds: int = 3) -> list[dict]:
+    torch.set_num_threads(1)
+    rows = []
+    lines = [f"{COPIES} copies of each actor, one forward-and-backward pass, 1 torch thread "
+             f"(CPU time, fastest of {rounds} interleaved rounds)"]
+    for agent, obs_dim, act_dim, rollout, update in SHAPES:
+        for phase, batch in (("rollout", rollout), ("update", update)):
+            for kind in KINDS:
+                row = {"agent": agent, "phase": phase, **measure(kind, obs_dim, act_dim, batch, rounds)}
+                rows.append(row)
+                lines.append(f"{agent:4s} {phase:7s} batch {batch:6d} {kind:4s}: loop {row['loop_ms']:8.1f} ms, "
+                             f"vmap {row['vmap_ms']:8.1f} ms (x {row['vmap_over_loop']:.2f}), "
+                             f"largest gradient gap {row['max_gradient_gap']:.1e}")
+    print("\n".join(lines))
+    if out is not None:
+        from mcs.experiments import write_report
+
+        write_report(out, {"copies": COPIES, "rounds": rounds, "rows": rows}, lines)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report file (.json; a .txt beside it)")
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args(argv)
+    bench_seed_batching(args.out, args.rounds)
+
+
+if __name__ == "__main__":
+    main()
