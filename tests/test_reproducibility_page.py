@@ -155,3 +155,15 @@ def test_only_the_records_of_the_reproduction_are_committed():
     """The first reproduction's flat files are gone: every result record lies under runs/."""
     stray = sorted(p.name for p in DEFAULT_RESULTS_DIR.glob("*__seed*.json"))
     assert not stray, f"result records outside {RUNS_DIR}: {stray[:3]}"
+
+
+def test_the_seed_batching_paragraph_is_the_committed_benchmark(flat):
+    rows = json.loads((DEFAULT_RESULTS_DIR / "bench_seed_batching.json").read_text())["rows"]
+    update = {r["kind"]: r["vmap_over_loop"] for r in rows if (r["agent"], r["phase"]) == ("user", "update")}
+    others = [r["vmap_over_loop"] for r in rows if (r["agent"], r["phase"]) != ("user", "update")]
+    assert (f"the vmapped call takes {update['ckan']:.2f} times as long as the loop for the CKAN actor, "
+            f"{update['cnn']:.2f} times for the CNN and {update['mlp']:.2f} times for the MLP") in flat
+    assert f"it takes {min(others):.2f} to {max(others):.2f} times as long" in flat
+    assert min(update.values()) > 1  # the paragraph's conclusion: no gain at the update's batch
+    gaps = [r["max_gradient_gap"] for r in rows if r["kind"] != "mlp"]
+    assert max(gaps) < 1e-7 and "(below 1e-7)" in flat
