@@ -162,3 +162,21 @@ def test_uav_energy_cannot_bind_by_default():
 def test_bad_arguments_raise_value_error_naming_them(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_relaxation_rate_helpers_are_certified():
+    from mcs.relaxation import _bandwidth_lower, _offload_bound, _rate
+
+    snr = np.array([1e6, 1e8, 1e10])  # S = p |g|^2 / N0 (Hz)
+    band = np.array([0.0, 1e6, 1e6])
+    assert _rate(band, snr).tolist() == pytest.approx([0.0, *(1e6 * np.log2(1.0 + snr[1:] / 1e6))])
+    rate = np.array([1e5, 5e6, 2e7])
+    low = _bandwidth_lower(rate, snr)
+    assert np.all(_rate(low, snr) <= rate) and np.all(_rate(low * 1.01, snr) > rate)  # just below R^{-1}
+    assert np.isinf(_bandwidth_lower(np.array([2e6]), np.array([1e6]))[0])  # above S / ln 2: unreachable
+    # the priced offload value, max over B of min(a R(B), Y) (1 - nu / c) - lam B, against a fine grid
+    up, comp, cap, lam, nu = 0.3, 0.5, 4e6, 0.05, 0.1
+    grid = np.linspace(0.0, 1e7, 200001)
+    brute = np.max(np.minimum(up * _rate(grid, 1e8), cap) * (1.0 - nu / comp) - lam * grid)
+    bound = _offload_bound(*(np.array([v]) for v in (up, comp, cap, 1e8, lam, nu)), 1e7)[0]
+    assert brute <= bound <= brute * 1.01
