@@ -1,9 +1,11 @@
 """The paper's Fig. 3-6, the book's other results figures and the statistics behind them, drawn from
-result files (``mcs.experiments``).
+result files (``mcs.experiments``), with the selection of records and the names of the metrics that
+the tables share (:func:`select_records`, :func:`job_status`).
 
 Every learned curve and point is the mean over seeds with a 95% confidence interval from the
 t-distribution (book: Modelling decisions, 'Figures and intervals'). Nothing here trains or
-evaluates: it only reads records. The tables of chapters 9 and 10 are in :mod:`mcs.report`.
+evaluates: it only reads records. The tables are in :mod:`mcs.report`, :mod:`mcs.sweep_tables` and
+:mod:`mcs.comparisons`.
 """
 
 from __future__ import annotations

@@ -20,8 +20,8 @@ import numpy as np
 
 from mcs.config import ScenarioConfig
 from mcs.evaluate import EVAL_SEED, RandomPolicy, evaluate, policy_scenario
-from mcs.report import Table, interval
 from mcs.stats import mean_ci95, paired_contrast
+from mcs.table import Table, interval
 
 DETERMINISTIC_NOTE = ("the trained policy acts with its mean action (no exploration noise) on held-out "
                       "episodes; the training curve is the exploring policy on its training episodes, so "

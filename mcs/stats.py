@@ -98,9 +98,9 @@ def contrast_ci95(groups: list, weights: list[float]) -> dict:
     The standard error is ``sqrt(sum_i w_i^2 s_i^2 / n_i)`` and the degrees of freedom the
     Welch-Satterthwaite value ``SE^4 / sum_i (w_i^2 s_i^2 / n_i)^2 / (n_i - 1)``. Every group needs at
     least two samples (``ValueError`` otherwise). Returns ``{"estimate", "ci95", "df", "n"}``; when every
-    group has zero spread the half-width is 0 and ``df`` is ``inf``. Chapters 9 and 10 test the
-    paper's claims with it (through :func:`mcs.plotting.claim`); for two methods evaluated on the same
-    seeds, :func:`paired_contrast` is the paired counterpart.
+    group has zero spread the half-width is 0 and ``df`` is ``inf``. The book's exercises set it against
+    the paired interval: for two methods evaluated on the same seeds, :func:`paired_contrast` is the
+    paired counterpart, with which the chapters compare methods.
     """
     if len(groups) != len(weights) or not groups:
         raise ValueError(f"groups and weights: contrast_ci95 needs one weight per group, "

@@ -247,3 +247,10 @@ def test_bound_check_oracle_and_parameter_tables():
     assert rows[1][2] == "1050.5"
     table = parameter_table(records, {"CKAN-HAPPO": Arm("ckan-happo"), "missing": Arm("mlp-happo")})
     assert table.rows == [("CKAN-HAPPO", "3,319", "55,815", "59,134")]
+
+
+def test_sweep_arm_names_the_default_point_with_no_overrides():
+    from mcs.comparisons import sweep_arm
+
+    assert sweep_arm("ckan-happo", "num_uavs", 2) == Arm("ckan-happo", scenario={"num_uavs": 2})
+    assert sweep_arm("heuristic", "num_uavs", 5) == Arm("heuristic", scenario={})

@@ -316,3 +316,24 @@ def test_docstring_is_refilled_to_the_page_width():
         report.docstring(Documented, width=5)
     with pytest.raises(ValueError, match="no docstring"):
         report.docstring(type("Bare", (), {}))
+
+
+def test_curve_runs_keeps_the_default_runs_that_have_curves():
+    records = [_record("ckan-happo", 1.0, seed=1, curve=np.ones(10)), _record("ckan-happo", 1.0, seed=0, curve=np.ones(10)),
+               _record("ckan-happo", 1.0, seed=2),  # no curve
+               _record("ckan-happo", 1.0, seed=3, curve=np.ones(10), scenario={"num_uavs": 2}),
+               _record("cnn-happo", 1.0, seed=0, curve=np.ones(10), trainer={"critic": "shared"})]
+    runs = report.curve_runs(records, ("ckan-happo", "cnn-happo"))
+    assert [r["seed"] for r in runs["ckan-happo"]] == [0, 1] and runs["cnn-happo"] == []
+    assert list(report.by_label(runs)) == ["CKAN-HAPPO", "CNN-HAPPO"]
+
+
+def test_violation_type_table_in_percent_per_constraint():
+    runs = []
+    for seed, rate in ((0, 0.01), (1, 0.03)):
+        record = _record("heuristic", 1.0, seed=seed)
+        record["evaluation"].update({f"violation_rate_{c}": rate for c in report.USER_SLOT + report.UAV_SLOT})
+        record["evaluation"]["violation_rate_uav_idle_cpu"] = 0.5
+        runs.append(record)
+    table = report.violation_type_table(runs, ("heuristic", "random"))
+    assert table.rows == [("heuristic", "2", "2.00", "2.00", "2.00", "2.00", "2.00", "50.00")]
