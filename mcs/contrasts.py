@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcs.plotting import NOT_MEASURED, select_records
+from mcs.plotting import METRIC_NAMES, NOT_MEASURED, select_records
 from mcs.report import final_mean
 from mcs.stats import holm, paired_contrast
 from mcs.table import PM, Table
 
-# the two metrics of every comparison: the book's capped processed data and the paper's objective
-METRICS = {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
+# the two metrics of every comparison, by their names in the tables (the book's capped processed data
+# and the paper's objective)
+METRICS = {metric: name for metric, (name, _) in METRIC_NAMES.items()}
 # chapter 9's final rewards: the mean of a training curve over its last 10% of episodes
 REWARD_METRICS = {"user_reward": "user reward", "uav_reward": "UAV reward"}
 SPLITS = ("evaluation", "validation")  # the test episodes, the validation episodes

@@ -1,6 +1,6 @@
 """The paper's Fig. 3-6, the book's other results figures and the statistics behind them, drawn from
 result files (``mcs.experiments``), with the selection of records and the names of the metrics that
-the tables share (:func:`select_records`, :func:`job_status`).
+the tables share (:func:`select_records`, :func:`job_status`, :data:`METRIC_NAMES`).
 
 Every learned curve and point is the mean over seeds with a 95% confidence interval from the
 t-distribution (book: Modelling decisions, 'Figures and intervals'). Nothing here trains or
@@ -116,8 +116,11 @@ def point_stats(records: list[dict], parameter: str, default_value,
     return out
 
 
-METRIC_AXES = {"processed_mbit_mean": "processed data per episode (Mbit)",
-               "objective_mbit_mean": "the paper's objective per episode (Mbit)"}
+# the metrics of every results figure and comparison, the book's capped processed data and the paper's
+# objective: a key of a record's evaluation -> (its name in the tables, its figures' axis label)
+METRIC_NAMES = {"processed_mbit_mean": ("processed", "processed data per episode (Mbit)"),
+                "objective_mbit_mean": ("objective", "the paper's objective per episode (Mbit)")}
+METRIC_AXES = {metric: axis for metric, (_, axis) in METRIC_NAMES.items()}
 
 
 def plot_processed_vs(ax, records: list[dict], parameter: str, default_value, xscale: float = 1.0,

@@ -100,7 +100,8 @@ def conclusions_table(trends: dict[str, list[dict]], orderings: list[dict],
         for metric in METRICS:
             cells += list(overall_verdict([r for r in rows if r["metric"] == metric]))
         body.append((name, *cells))
-    return Table(("conclusion", "processed", "rows", "objective", "rows"), body, align="lllll",
+    columns = ("conclusion", *(column for name in METRICS.values() for column in (name, "rows")))
+    return Table(columns, body, align="lllll",
                  notes=("rows: how many contrasts, and Holm's verdicts on them",))
 
 

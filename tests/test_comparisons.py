@@ -98,6 +98,7 @@ def test_trend_and_ordering_claims_pair_the_points_by_seed():
     assert by_pair[("ckan-happo", "cnn-happo")] == "no difference shown"
     assert by_pair[("ckan-happo", "heuristic")] == "a > b"
     table = conclusions_table({"more UAVs": trends}, orderings)
+    assert table.columns == ("conclusion", "processed", "rows", "objective", "rows")
     cells = {row[0]: row[1:] for row in table.rows}
     assert cells["more UAVs, increase"][0] == "reproduced" and cells["more UAVs, increase"][1] == "3: a > b 3"
     assert cells["CKAN > CNN > MLP at every point"][0] == "not reproduced"
@@ -247,6 +248,16 @@ def test_bound_check_oracle_and_parameter_tables():
     assert rows[1][2] == "1050.5"
     table = parameter_table(records, {"CKAN-HAPPO": Arm("ckan-happo"), "missing": Arm("mlp-happo")})
     assert table.rows == [("CKAN-HAPPO", "3,319", "55,815", "59,134")]
+
+
+def test_metric_names_have_one_source():
+    from mcs import comparisons, plotting
+    from mcs.comparisons import metric_label
+
+    assert comparisons.METRICS == {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
+    assert list(plotting.METRIC_AXES) == list(comparisons.METRICS)
+    assert plotting.METRIC_AXES["objective_mbit_mean"] == "the paper's objective per episode (Mbit)"
+    assert metric_label("processed_mbit_mean") == "processed (Mbit)" and metric_label("uav_reward") == "UAV reward"
 
 
 def test_sweep_arm_names_the_default_point_with_no_overrides():
