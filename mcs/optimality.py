@@ -55,11 +55,12 @@ def optimality_table(records: list[dict], methods: tuple[str, ...]) -> Table:
     """Every method at the default scenario as a percentage of the upper bound and of each oracle
     (the oracles on the heuristic's UAV trajectories, and on the method's own where they were run):
     the ratio of the mean processed data over the test episodes, mean over seeds."""
-    (bound,) = [r for r in select_records(records, "upper-bound")] or [None]
+    bounds = select_records(records, "upper-bound")
     oracle_runs = select_records(records, "oracles")
-    if bound is None or not oracle_runs:
-        raise ValueError("the default point needs its upper-bound record and its oracles records")
-    bound_mean = float(np.mean(bound["bound"]["bound_mbit_episodes"]))
+    if len(bounds) != 1 or not oracle_runs:
+        raise ValueError(f"the default point needs one upper-bound record and its oracles records, got "
+                         f"{len(bounds)} upper-bound and {len(oracle_runs)} oracles records")
+    bound_mean = float(np.mean(bounds[0]["bound"]["bound_mbit_episodes"]))
 
     def oracle_mean(source: str, rule: str, seed: int | None = None) -> float | None:
         runs = [r for r in oracle_runs if seed is None or r["seed"] == seed]

@@ -198,6 +198,8 @@ def test_optimality_table_divides_by_the_bound_and_the_oracles():
     assert row[7] == f"{100 * np.mean([800 / 1250, 801 / 1250]):.1f}"
     with pytest.raises(ValueError, match="upper-bound"):
         optimality_table(records[:2], ("ckan-happo",))
+    with pytest.raises(ValueError, match="one upper-bound record"):  # two bounds for one point
+        optimality_table(records + [records[2]], ("ckan-happo",))
 
 
 def test_claims_cover_both_metrics_and_the_validation_split():
