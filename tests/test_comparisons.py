@@ -98,6 +98,7 @@ def test_trend_and_ordering_claims_pair_the_points_by_seed():
     assert by_pair[("ckan-happo", "cnn-happo")] == "no difference shown"
     assert by_pair[("ckan-happo", "heuristic")] == "a > b"
     table = conclusions_table({"more UAVs": trends}, orderings)
+    assert table.columns == ("conclusion", "processed", "rows", "objective", "rows")
     cells = {row[0]: row[1:] for row in table.rows}
     assert cells["more UAVs, increase"][0] == "reproduced" and cells["more UAVs, increase"][1] == "3: a > b 3"
     assert cells["CKAN > CNN > MLP at every point"][0] == "not reproduced"
@@ -197,6 +198,8 @@ def test_optimality_table_divides_by_the_bound_and_the_oracles():
     assert row[7] == f"{100 * np.mean([800 / 1250, 801 / 1250]):.1f}"
     with pytest.raises(ValueError, match="upper-bound"):
         optimality_table(records[:2], ("ckan-happo",))
+    with pytest.raises(ValueError, match="one upper-bound record"):  # two bounds for one point
+        optimality_table(records + [records[2]], ("ckan-happo",))
 
 
 def test_claims_cover_both_metrics_and_the_validation_split():
@@ -247,3 +250,20 @@ def test_bound_check_oracle_and_parameter_tables():
     assert rows[1][2] == "1050.5"
     table = parameter_table(records, {"CKAN-HAPPO": Arm("ckan-happo"), "missing": Arm("mlp-happo")})
     assert table.rows == [("CKAN-HAPPO", "3,319", "55,815", "59,134")]
+
+
+def test_metric_names_have_one_source():
+    from mcs import comparisons, plotting
+    from mcs.comparisons import metric_label
+
+    assert comparisons.METRICS == {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
+    assert list(plotting.METRIC_AXES) == list(comparisons.METRICS)
+    assert plotting.METRIC_AXES["objective_mbit_mean"] == "the paper's objective per episode (Mbit)"
+    assert metric_label("processed_mbit_mean") == "processed (Mbit)" and metric_label("uav_reward") == "UAV reward"
+
+
+def test_sweep_arm_names_the_default_point_with_no_overrides():
+    from mcs.comparisons import sweep_arm
+
+    assert sweep_arm("ckan-happo", "num_uavs", 2) == Arm("ckan-happo", scenario={"num_uavs": 2})
+    assert sweep_arm("heuristic", "num_uavs", 5) == Arm("heuristic", scenario={})
