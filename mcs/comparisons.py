@@ -19,6 +19,7 @@ from mcs.contrasts import (
     comparison_table,
     contrast_claim,
     holm_verdicts,
+    kept_claims,
     metric_label,
     paired_claim,
     parameter_table,
@@ -46,7 +47,7 @@ __all__ = [
     "ALPHA", "METRICS", "MIN_PAIRS", "NOT_REPRODUCED", "REFUTED", "REPRODUCED", "REWARD_METRICS", "SPLITS",
     "SWEEP_PAIRS", "UAV_SLOT", "USER_SLOT", "Arm", "ablation_pairs", "aggregate_table", "bound_check", "claims",
     "comparison_table", "complete_points", "conclusions_table", "contrast_claim", "holm", "holm_verdicts",
-    "improvement_table", "metric_label", "optimality_table", "oracle_table", "ordering_claims",
+    "improvement_table", "kept_claims", "metric_label", "optimality_table", "oracle_table", "ordering_claims",
     "overall_verdict", "paired_claim", "paired_contrast", "parameter_table", "relative_scores", "sweep_arm",
     "trend_claims", "violation_type_table",
 ]

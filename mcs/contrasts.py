@@ -105,6 +105,21 @@ def metric_label(metric: str) -> str:
     return REWARD_METRICS[metric]
 
 
+def kept_claims(rows: list[dict], digits: int = 1) -> str:
+    """What Holm's correction keeps of the rows of :func:`holm_verdicts`, per metric: how many of the
+    measured claims it keeps, and each kept claim with its contrast and 95% interval (``digits``)."""
+    decided = ("a > b", "a < b")
+    lines = []
+    for metric in dict.fromkeys(row["metric"] for row in rows):
+        of_metric = [row for row in rows if row["metric"] == metric]
+        kept = [row for row in of_metric if row["verdict"] in decided]
+        measured = sum(row["verdict"] != NOT_MEASURED for row in of_metric)
+        lines.append(f"{metric_label(metric)}: {len(kept)} of {measured} measured claims kept")
+        lines += [f"  {row['claim']}: {row['verdict']}, {row['mean']:+.{digits}f} "
+                  f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}]" for row in kept]
+    return "\n".join(lines)
+
+
 def comparison_table(rows: list[dict], title: str = "", digits: int = 1) -> Table:
     """The rows of :func:`holm_verdicts`: the contrast with its 95% interval, the wins, the Holm p."""
     body = []

@@ -15,6 +15,7 @@ from mcs.comparisons import (
     contrast_claim,
     holm_verdicts,
     improvement_table,
+    kept_claims,
     optimality_table,
     ordering_claims,
     overall_verdict,
@@ -267,3 +268,14 @@ def test_sweep_arm_names_the_default_point_with_no_overrides():
 
     assert sweep_arm("ckan-happo", "num_uavs", 2) == Arm("ckan-happo", scenario={"num_uavs": 2})
     assert sweep_arm("heuristic", "num_uavs", 5) == Arm("heuristic", scenario={})
+
+
+def test_kept_claims_lists_what_holm_keeps_per_metric():
+    rows = holm_verdicts([
+        {"claim": "x", "metric": "processed_mbit_mean", "n": 5, "mean": 2.5, "low": 1.0, "high": 4.0, "p": 0.001},
+        {"claim": "y", "metric": "processed_mbit_mean", "n": 5, "mean": 0.2, "low": -1.0, "high": 1.4, "p": 0.7},
+        {"claim": "x", "metric": "user_reward", "n": 5, "mean": -0.04, "low": -0.06, "high": -0.02, "p": 0.002},
+        {"claim": "z", "metric": "user_reward", "n": 2}])
+    assert kept_claims(rows, digits=2).splitlines() == [
+        "processed (Mbit): 1 of 2 measured claims kept", "  x: a > b, +2.50 [+1.00, +4.00]",
+        "user reward: 1 of 1 measured claims kept", "  x: a < b, -0.04 [-0.06, -0.02]"]
