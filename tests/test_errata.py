@@ -31,6 +31,7 @@ import numpy as np
 import pytest
 import torch
 
+import mcs.slot as slot
 import mcs.vector_env as vector_env
 from mcs.buffer import compute_gae
 from mcs.channel import large_scale_gain, rician_power_gain, uplink_rate
@@ -168,7 +169,7 @@ def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
 def theorem1_active_bounds() -> dict:
     """Which bound of Theorem 1 decides f_k* in every user-slot of the heuristic's 64 held-out evaluation
     episodes (default scenario, its grid-searched fixed partition, seeds from EVAL_SEED): the inputs of
-    every call of Theorem 1 in ``VectorUAVMCS.step`` are recorded and classified with
+    every call of Theorem 1 in ``VectorUAVMCS.step`` (``mcs.slot.slot_outcome``) are recorded and classified with
     ``local_cpu_bounds``."""
     policy = heuristic_policy(None)
     calls = []
@@ -183,7 +184,7 @@ def theorem1_active_bounds() -> dict:
                       (np.asarray(kwargs["tx_energy_j"]) > 0).ravel()))
         return f_opt
 
-    with mock.patch.object(vector_env, "optimal_local_cpu", recording):
+    with mock.patch.object(slot, "optimal_local_cpu", recording):  # the slot stage that calls Theorem 1
         result = evaluate(policy, None, episodes=64)
     active, over_budget, scheduled = (np.concatenate(parts) for parts in zip(*calls, strict=True))
     return {"xi": policy.xi, "user_slots": active.size, "scheduled": float(scheduled.mean()),

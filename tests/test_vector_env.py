@@ -1,4 +1,5 @@
-"""Tests of mcs.vector_env.VectorUAVMCS: action mapping, constraints, metric, rewards, seeding, errors."""
+"""Tests of mcs.vector_env.VectorUAVMCS: action mapping, constraints, metric, rewards, seeding, errors,
+and of the stages of a slot (mcs.slot) one by one."""
 
 from __future__ import annotations
 
@@ -8,10 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+import mcs.slot as stages
 from mcs.channel import large_scale_gain, link_distance, uplink_rate
 from mcs.computing import local_bits
 from mcs.config import ScenarioConfig
 from mcs.energy import flight_power
+from mcs.layout import ObsLayout
+from mcs.mobility import gauss_markov_step
 from mcs.theorem1 import optimal_local_cpu
 from mcs.vector_env import VIOLATION_NAMES, XI_EPS, VectorStep, VectorUAVMCS
 
@@ -140,7 +144,7 @@ def test_first_argmax_matches_numpy_with_ties():
     env = VectorUAVMCS(ScenarioConfig(num_users=6, num_uavs=4), num_envs=3)
     rng = np.random.default_rng(0)
     values = rng.integers(0, 3, (4, 3, 6)).astype(np.float64)  # many ties
-    best, top = env._first_argmax(values)
+    best, top = env.index.first_argmax(values)
     np.testing.assert_array_equal(best, values.argmax(axis=0))
     np.testing.assert_array_equal(top, values.max(axis=0))
 
@@ -486,20 +490,31 @@ def test_nan_in_a_batch_names_agent_and_environment():
         env.step(user, uav)
 
 
-def test_huge_finite_actions_are_clipped_not_rejected():
-    user, uav = random_actions(VectorUAVMCS(SMALL, num_envs=1, seed=0), np.random.default_rng(0))
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_huge_finite_actions_are_clipped_not_rejected(sign):
+    """Every entry +-1e308 (finite; a sum of two overflows to inf) acts exactly as the boundary action +-1."""
     steps = []
-    for value in (1e308, 1.0):  # a sum of the huge entries overflows to inf, but every entry is finite
-        env = VectorUAVMCS(SMALL, num_envs=1, seed=0)
+    for value in (1e308, 1.0):
+        env = VectorUAVMCS(SMALL, num_envs=2, seed=0)
         env.reset()
-        actions = user.copy()
-        actions[0, 0, :] = value
-        steps.append(env.step(actions, uav))
-    huge, clipped = steps  # the huge action acts exactly as the largest one, 1
-    for key in ("xi", "association", "processed_mbit", "local_cpu_hz"):
-        np.testing.assert_array_equal(huge.info[key], clipped.info[key])
-    np.testing.assert_array_equal(huge.user_rewards, clipped.user_rewards)
-    assert np.all(np.isfinite(huge.user_rewards)) and huge.info["xi"][0, 0].max() < 1.0
+        user, uav = random_actions(env, np.random.default_rng(0))
+        user[0, 0, :] = sign * value  # every entry of one user's action
+        uav[1, 1, :] = sign * value  # and of one UAV's: acceleration, bandwidth and CPU weights
+        steps.append(env.step(user, uav))
+    huge, boundary = steps
+    for name in ("user_obs", "uav_obs", "user_rewards", "uav_rewards"):
+        np.testing.assert_array_equal(getattr(huge, name), getattr(boundary, name))
+    for key, value in boundary.info.items():
+        if key == "violations":
+            for name in VIOLATION_NAMES:
+                np.testing.assert_array_equal(huge.info[key][name], value[name])
+        else:
+            np.testing.assert_array_equal(huge.info[key], value, err_msg=key)
+    assert np.isfinite(huge.user_rewards).all() and np.isfinite(huge.uav_rewards).all()
+    expected_xi = 1.0 - XI_EPS if sign > 0 else XI_EPS
+    np.testing.assert_allclose(huge.info["xi"][0, 0], [expected_xi, expected_xi], rtol=1e-15)
+    accel_norm = np.linalg.norm(huge.info["uav_acceleration"][1, 1])
+    np.testing.assert_allclose(accel_norm, SMALL.max_accel_mps2, rtol=1e-12)  # (+-1, +-1, +-1) rescaled to a_max
 
 
 def test_wrong_shapes_name_the_array_and_expected_shape():
@@ -510,3 +525,152 @@ def test_wrong_shapes_name_the_array_and_expected_shape():
         env.step(user[:, :3], uav)
     with pytest.raises(ValueError, match=r"uav_actions must have shape \(2, 2, 11\)"):
         env.step(user, uav[..., :-1])
+
+
+# ---------------------------------------------------------------- the stages of a slot (mcs.slot), one by one
+def hand_env(cfg: ScenarioConfig = SMALL, seed: int = 0) -> VectorUAVMCS:
+    """A reset single environment with user k at (100 + 200 k, 500) and the UAVs parked at rest."""
+    env = VectorUAVMCS(cfg, num_envs=1, seed=seed)
+    env.reset()
+    env.user_position[0] = [[100.0 + 200.0 * k, 500.0] for k in range(cfg.num_users)]
+    park_uavs(env, [[100.0 + 300.0 * u, 500.0, 100.0] for u in range(cfg.num_uavs)])
+    return env
+
+
+def test_batch_index_reads_and_sums_at_each_users_uav():
+    index = stages.BatchIndex(2, ObsLayout(num_users=3, num_uavs=2))
+    user_uav = (np.array([[1, 0, 1], [0, 0, 1]]) + index.uav_offset).ravel()
+    per_uav = np.array([[10.0, 20.0], [30.0, 40.0]])
+    np.testing.assert_array_equal(index.of_user(per_uav, user_uav), [[20.0, 10.0, 20.0], [30.0, 30.0, 40.0]])
+    per_user = np.array([[1.0, 2.0, 4.0], [8.0, 16.0, 32.0]])
+    np.testing.assert_array_equal(index.sum_per_uav(per_user, user_uav), [[2.0, 5.0], [24.0, 32.0]])
+
+
+def test_decide_maps_the_hand_actions():
+    env = hand_env()
+    user, uav = hand_actions()
+    uav[0, 1, 0:3] = [2.0, -0.5, 0.0]  # clipped to [-1, 1]
+    d = stages.decide(user, uav, env.index, env.cfg)
+    np.testing.assert_array_equal(d.association, [[1, -1, 0, 0]])
+    np.testing.assert_array_equal(d.scheduled, [[True, False, True, True]])
+    np.testing.assert_array_equal(d.sched, d.scheduled.astype(float))
+    np.testing.assert_array_equal(d.user_uav, [1, 1, 0, 0])  # an unscheduled user keeps its largest UAV (.4)
+    np.testing.assert_allclose(d.xi1[0], [1 - XI_EPS, 0.5, XI_EPS, XI_EPS + (1 - 2 * XI_EPS) * 0.6], rtol=1e-15)
+    np.testing.assert_allclose(d.bandwidth[0], [B, 0.0, 2 * B / 3, B / 3], rtol=1e-14)
+    np.testing.assert_allclose(d.uav_cpu[0], [F_UAV, 0.0, F_UAV / 2, F_UAV / 2], rtol=1e-14)
+    np.testing.assert_array_equal(d.accel_action[0, 1], [1.0, -0.5, 0.0])
+
+
+def test_slot_outcome_is_the_physics_of_the_decisions():
+    env = hand_env()
+    cfg = env.cfg
+    d = stages.decide(*hand_actions(), env.index, cfg)
+    velocity = env.uav_velocity.copy()
+    o = stages.slot_outcome(env, d)
+    np.testing.assert_allclose(o.d_sensed, d.xi1 * env.sensing_rate_bps * cfg.slot_s, rtol=1e-14)
+    assert o.d_offloaded[0, 1] == 0.0 and o.d_computed[0, 1] == 0.0  # not scheduled: no bandwidth, no CPU
+    e_sense = cfg.sensing_energy_j_per_bit * o.d_sensed
+    e_tx = cfg.tx_power_w * (1 - d.xi1) * d.xi2 * cfg.slot_s * d.sched
+    e_local = cfg.kappa * o.f_local ** 3 * (1 - d.xi1) * cfg.slot_s
+    np.testing.assert_allclose(o.user_energy, e_sense + e_tx + e_local, rtol=1e-12)
+    e_comp = cfg.kappa * d.uav_cpu ** 3 * (1 - d.xi1) * (1 - d.xi2) * cfg.slot_s
+    per_uav = [e_comp[0, [2, 3]].sum(), e_comp[0, 0]]  # UAV 0 serves users 2 and 3, UAV 1 user 0
+    np.testing.assert_allclose(o.uav_energy[0], per_uav + flight_power(velocity[0], cfg) * cfg.slot_s, rtol=1e-12)
+    np.testing.assert_allclose(o.local_mbit, o.d_local / 1e6)
+    np.testing.assert_allclose(o.served_mbit, (o.d_local + o.d_computed) / 1e6 * d.sched)
+    assert (o.f_local >= 0).all() and (o.f_local <= cfg.user_cpu_hz).all()
+
+
+def test_move_applies_the_kinematics_and_measures_the_separation():
+    cfg = ScenarioConfig(num_users=2, num_uavs=3, num_slots=2)
+    env = hand_env(cfg)
+    park_uavs(env, [[400.0, 500.0, 200.0], [430.0, 500.0, 200.0], [800.0, 800.0, 200.0]])
+    accel = np.zeros((1, 3, 3))
+    accel[0, 2] = [1.0, 0.0, 0.0]  # UAV 2 accelerates east at a_max: 1.5 m in the slot
+    state = env.rng.bit_generator.state
+    motion = stages.move(env, accel)
+    np.testing.assert_allclose(motion.uav_position[0, 2], [801.5, 800.0, 200.0])
+    np.testing.assert_allclose(motion.uav_velocity[0, 2], [3.0, 0.0, 0.0])
+    np.testing.assert_allclose(motion.shortfall[0], [20.0, 20.0, 0.0])  # UAVs 0 and 1 are 30 m apart
+    np.testing.assert_array_equal(motion.out_of_area, [[0.0, 0.0, 0.0]])
+    replay = np.random.Generator(np.random.PCG64())
+    replay.bit_generator.state = state
+    expected = gauss_markov_step(env.user_position, env.user_speed, env.user_direction, env.user_mean_direction,
+                                 replay, cfg)
+    for got, want in zip(motion.user_state, expected, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert env.uav_position[0, 2, 0] == 800.0 and env.slot == 0  # a stage changes nothing
+
+
+def test_constraints_and_the_metric_by_hand():
+    cfg = ScenarioConfig(num_users=4, num_uavs=2, num_slots=2, uav_energy_budget_j=(1.0, 1.0))
+    env = hand_env(cfg)
+    d = stages.decide(*hand_actions(), env.index, cfg)
+    o = stages.slot_outcome(env, d)
+    env.user_energy_budget_j[0, 3] = 0.0  # user 3 is now over its budget
+    motion = stages.move(env, d.accel_action)
+    c = stages.check_constraints(env, d, o, motion)
+    np.testing.assert_array_equal(c.uav_energy, [[True, True]])  # hovering alone costs 168 J > 1 J
+    assert c.user_energy[0, 3] and not c.user_energy[0, :3].any()
+    np.testing.assert_array_equal(c.counts()["uav_energy"], [2])
+    assert set(c.counts()) == set(VIOLATION_NAMES)
+    np.testing.assert_array_equal(c.violating_agents(), (c.user_energy | c.data).sum(1) + 2)
+    processed = stages.processed_mbit(env.index, d, o, c)
+    # no UAV computes (both over budget): a scheduled user within budget processes D_loc + min(D^t, D^s) - 0
+    expected = np.where(d.scheduled & ~c.user_energy, np.minimum(o.d_local + np.minimum(o.d_offloaded, 0.0),
+                                                                 o.d_sensed), 0.0) / 1e6
+    np.testing.assert_allclose(processed, expected, rtol=1e-12)
+    assert processed[0, 1] == 0.0 and processed[0, 3] == 0.0
+
+
+def test_rewards_by_hand():
+    cfg = ScenarioConfig(num_users=2, num_uavs=3, num_slots=2, penalty_separation=2.0, penalty_area=0.5)
+    env = hand_env(cfg)
+    park_uavs(env, [[400.0, 500.0, 200.0], [430.0, 500.0, 200.0], [cfg.area_x_m - 1.0, 800.0, 200.0]])
+    env.uav_velocity[0, 2] = [30.0, 0.0, 0.0]  # leaves the area by 29 m
+    user = -np.ones((1, 2, 5))  # nobody scheduled
+    d = stages.decide(user, np.zeros((1, 3, 7)), env.index, cfg)
+    o = stages.slot_outcome(env, d)
+    motion = stages.move(env, d.accel_action)
+    user_rewards, uav_rewards = stages.rewards(env, d, o, motion)
+    energy = cfg.penalty_uav_energy * np.maximum(o.uav_energy - env.uav_energy_budget_j, 0.0)
+    np.testing.assert_allclose(uav_rewards[0], np.array([-40.0, -40.0, -0.5 * 29.0]) - energy[0], atol=1e-9)
+    np.testing.assert_allclose(user_rewards[0], -cfg.penalty_user_energy
+                               * np.maximum(o.user_energy - env.user_energy_budget_j, 0.0)[0], atol=1e-12)
+    info = stages.slot_info(d, o, motion, stages.check_constraints(env, d, o, motion), np.zeros((1, 2)))
+    np.testing.assert_array_equal(info["association"], [[-1, -1]])
+    np.testing.assert_array_equal(info["out_of_area_m"][0], motion.out_of_area[0])
+    np.testing.assert_array_equal(info["violations"]["separation"], [2])
+
+
+def test_advance_starts_the_next_slot_where_the_motion_ended():
+    env = hand_env()
+    user, uav = hand_actions()
+    d = stages.decide(user, uav, env.index, env.cfg)
+    stages.slot_outcome(env, d)
+    motion = stages.move(env, d.accel_action)
+    env._advance(motion, d.association)
+    assert env.slot == 1
+    np.testing.assert_array_equal(env.uav_position, motion.uav_position)
+    np.testing.assert_array_equal(env.user_position, motion.user_state[0])
+    np.testing.assert_array_equal(env.association, [[1, -1, 0, 0]])
+    user_obs, _ = env._user_obs, env._uav_obs
+    np.testing.assert_array_equal(user_obs[0, :, :2], (motion.user_state[0][0] / 1000.0).astype(np.float32))
+
+
+def test_step_is_the_stages_in_order():
+    """One step equals the stages run by hand on a copy with the same generator state."""
+    a, b = VectorUAVMCS(SMALL, num_envs=3, seed=8), VectorUAVMCS(SMALL, num_envs=3, seed=8)
+    a.reset()
+    b.reset()
+    user, uav = random_actions(a, np.random.default_rng(1))
+    result = a.step(user, uav)
+    d = stages.decide(user, uav, b.index, b.cfg)
+    o = stages.slot_outcome(b, d)
+    motion = stages.move(b, d.accel_action)
+    c = stages.check_constraints(b, d, o, motion)
+    user_rewards, uav_rewards = stages.rewards(b, d, o, motion)
+    np.testing.assert_array_equal(result.user_rewards, user_rewards)
+    np.testing.assert_array_equal(result.uav_rewards, uav_rewards)
+    np.testing.assert_array_equal(result.info["processed_mbit"], stages.processed_mbit(b.index, d, o, c).sum(axis=1))
+    np.testing.assert_array_equal(a.uav_position, motion.uav_position)
