@@ -4,8 +4,8 @@ A :class:`HAPPOPolicy` maps every group's observations ``(E, n, obs_dim)`` to ac
 ``(E, n, act_dim)`` in the raw action units (the environment clips to [-1, 1]). Per group:
 
 1. optional input features computed from the observation (:class:`UserRelativeFeatures`: per UAV,
-   the user's offset and horizontal distance to it,
-   (book: Modelling decisions, 'Observations and state')),
+   the user's offset and horizontal distance to it; :func:`user_input_features` decides when;
+   book: Modelling decisions, 'Observations and state'),
 2. running observation normalisation, frozen in a saved policy (:class:`RunningMeanStd`),
 3. the actors (:class:`GroupActors`): either one network shared by the group's agents, with the
    agent's one-hot index appended to its input, or one network per agent, evaluated together in
@@ -29,6 +29,8 @@ import torch
 from torch import nn
 
 from mcs.atomic import save_torch_atomic
+from mcs.config import ScenarioConfig
+from mcs.layout import RELATIVE_PER_UAV, user_relative_features
 from mcs.multiagent import AgentGroup
 from mcs.networks import ActorConfig, BatchedActors, make_actor
 
@@ -82,10 +84,10 @@ class RunningMeanStd:
 class UserRelativeFeatures:
     """Append, per UAV u, ``[(x_u - x_k)/X, (y_u - y_k)/Y, d_h/X]`` to a user's observation.
 
-    Computed from the observation itself (its first two entries are the user's scaled position and
-    entries ``5 + 3u, 5 + 3u + 1`` the UAV's), so a policy with these features runs on
-    the paper's observation; the same numbers as ``ScenarioConfig.user_relative_features`` puts
-    into the environment's observation instead. ``aspect`` is Y / X.
+    Computed from the observation itself by :func:`mcs.layout.user_relative_features`, the function
+    the environment uses with ``ScenarioConfig.user_relative_features``, so a policy with these
+    features runs on the paper's observation and sees the very numbers the environment would have
+    appended. ``aspect`` is Y / X. :func:`user_input_features` decides when a policy has them.
     """
 
     num_uavs: int
@@ -93,18 +95,35 @@ class UserRelativeFeatures:
 
     @property
     def extra_dim(self) -> int:
-        return 3 * self.num_uavs
+        return RELATIVE_PER_UAV * self.num_uavs
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        U = self.num_uavs
-        uav_xy = obs[..., 5 : 5 + 3 * U].reshape(obs.shape[:-1] + (U, 3))[..., :2]
-        delta = uav_xy - obs[..., None, 0:2]  # (..., U, 2): dx/X, dy/Y
-        distance = np.sqrt(delta[..., 0] ** 2 + (delta[..., 1] * self.aspect) ** 2)  # d_h / X
-        rel = np.concatenate([delta, distance[..., None]], axis=-1).reshape(obs.shape[:-1] + (3 * U,))
+        rel = user_relative_features(obs, self.num_uavs, self.aspect)
         return np.concatenate([obs, rel.astype(np.float32)], axis=-1)
 
     def to_dict(self) -> dict:
         return {"num_uavs": self.num_uavs, "aspect": self.aspect}
+
+
+def user_input_features(scenario: ScenarioConfig, actors_see_relative: bool) -> dict[str, UserRelativeFeatures]:
+    """The input features of the users' actors for ``scenario``: the one rule joining the two flags.
+
+    ``actors_see_relative`` (``HAPPOConfig.user_relative_features``) says whether the users' actors see
+    the relative features; ``scenario.user_relative_features`` whether the environment's observation
+    already carries them. The features are computed once: by the environment when it carries them
+    (no input feature, ``{}``), otherwise by the policy (``{"user": UserRelativeFeatures}``).
+    Actors without the features on an observation that carries them cannot be had (the policy does
+    not strip entries), so that combination raises ``ValueError``.
+    """
+    if scenario.user_relative_features and not actors_see_relative:
+        raise ValueError(
+            "HAPPOConfig.user_relative_features=False asks for users' actors without the relative "
+            "features, but ScenarioConfig.user_relative_features=True puts them in the observation; "
+            "set one of the two to match the other"
+        )
+    if not actors_see_relative or scenario.user_relative_features:
+        return {}
+    return {"user": UserRelativeFeatures(scenario.num_uavs, scenario.area_y_m / scenario.area_x_m)}
 
 
 class GroupActors(nn.Module):

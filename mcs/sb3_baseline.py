@@ -41,6 +41,7 @@ from mcs.atomic import write_atomic
 from mcs.centralized_env import CentralizedEnv, split_joint_actions, team_rewards
 from mcs.config import ScenarioConfig
 from mcs.evaluate import check_int, resolve_cfg
+from mcs.layout import ObsLayout
 from mcs.vector_env import VectorUAVMCS
 
 # The starting exploration std of the HAPPO actors, 0.5 sigmoid(1) ~ 0.37
@@ -59,13 +60,7 @@ def joint_observation(user_obs, uav_obs, slot: int, cfg: ScenarioConfig) -> np.n
         slot: the slot index n the observations belong to (0 right after reset).
         cfg: the scenario (``state_time_feature`` decides whether ``slot / N`` is appended).
     """
-    user_obs = np.asarray(user_obs, dtype=np.float32)
-    uav_obs = np.asarray(uav_obs, dtype=np.float32)
-    E = user_obs.shape[0]
-    parts = [user_obs.reshape(E, -1), uav_obs.reshape(E, -1)]
-    if cfg.state_time_feature:
-        parts.append(np.full((E, 1), slot / cfg.num_slots, dtype=np.float32))
-    return np.concatenate(parts, axis=1)
+    return ObsLayout.from_config(cfg).state(user_obs, uav_obs, slot / cfg.num_slots)
 
 
 class CentralizedVecEnv(VecEnv):

@@ -30,7 +30,7 @@ import torch
 from mcs.config import ScenarioConfig
 from mcs.happo import HAPPOConfig, HAPPOTrainer
 from mcs.multiagent import UAVMCSVecEnv
-from mcs.policy import HAPPOPolicy, UserRelativeFeatures
+from mcs.policy import HAPPOPolicy, user_input_features
 
 ALGORITHMS = {"ckan-happo": "ckan", "cnn-happo": "cnn", "mlp-happo": "mlp", "cnnmatched-happo": "cnn-kanmatched"}
 # The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
@@ -99,11 +99,8 @@ class TrainingRun:
         self.config = make_config(algo, num_envs, base=config, **overrides)
         self.seed = seed
         self.episodes = episodes
+        features = user_input_features(self.scenario, self.config.user_relative_features)
         env = UAVMCSVecEnv(self.scenario, num_envs=self.config.num_envs, seed=seed)
-        features = {}
-        if self.config.user_relative_features and not self.scenario.user_relative_features:
-            features["user"] = UserRelativeFeatures(self.scenario.num_uavs,
-                                                    self.scenario.area_y_m / self.scenario.area_x_m)
         meta = {"algo": algo, "seed": seed, "config": self.config.to_dict(), "scenario": self.scenario.to_dict()}
         self.trainer = HAPPOTrainer(env, self.config, seed=seed, features=features, meta=meta)
         episodes_per_iteration = self.config.num_envs * self.trainer.rollout_length // self.scenario.num_slots
