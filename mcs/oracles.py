@@ -36,7 +36,7 @@ from mcs.computing import local_bits, offloaded_bits, processed_bits, sensed_bit
 from mcs.config import ScenarioConfig
 from mcs.energy import local_cpu_energy, sensing_energy, transmit_energy
 from mcs.evaluate import check_int, evaluation_batches, resolve_cfg
-from mcs.heuristic import HeuristicPolicy, ObservationLayout, xi_to_raw
+from mcs.heuristic import HeuristicPolicy, users_view, xi_to_raw
 from mcs.theorem1 import optimal_local_cpu
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
 
@@ -200,7 +200,7 @@ class ObservedRule:
 def observed_features(cfg: ScenarioConfig, user_obs: np.ndarray, association: np.ndarray) -> np.ndarray:
     """(E, K, 3): the user's o_k / o_hi and E_k^max / E_hi and the 3-D distance to its UAV / X, all
     read from its own observation."""
-    own, uavs = ObservationLayout(cfg).users_view(user_obs)
+    own, uavs = users_view(cfg, user_obs)
     chosen = np.take_along_axis(uavs, association[..., None, None], axis=-2)[..., 0, :]
     gap = np.concatenate([chosen[..., :2] - own, chosen[..., 2:3]], axis=-1)
     distance = np.sqrt((gap * gap).sum(-1)) / cfg.area_x_m

@@ -177,3 +177,19 @@ def test_bad_inputs_raise_value_error():
     user_obs, uav_obs = VectorUAVMCS(ScenarioConfig(num_users=3), num_envs=1).reset()
     with pytest.raises(ValueError, match="observations"):
         HeuristicPolicy(CFG).act(user_obs, uav_obs)
+
+
+def test_reset_announces_the_batch_size():
+    small = ScenarioConfig(num_users=3, num_uavs=2)
+    policy = HeuristicPolicy(small, xi=(0.5, 0.5))
+    user_obs, uav_obs = VectorUAVMCS(small, num_envs=2, seed=0).reset()
+    policy.reset(2)
+    assert policy.num_envs == 2
+    policy.act(user_obs, uav_obs)
+    with pytest.raises(ValueError, match=r"observations of 1 environments, but reset\(num_envs=2\)"):
+        policy.act(user_obs[:1], uav_obs[:1])
+    policy.reset()  # announces nothing: any batch size is accepted
+    policy.act(user_obs[:1], uav_obs[:1])
+    for bad in (0, True, 2.5):
+        with pytest.raises(ValueError, match="num_envs"):
+            policy.reset(bad)

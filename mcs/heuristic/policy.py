@@ -1,48 +1,19 @@
-"""The heuristic baseline: the bar a learned policy has to clear.
+"""The heuristic's agents: nearest-UAV users with one fixed partition, centroid-seeking UAVs.
 
-Every agent acts on its own observation only, like a trained actor
-(book: Modelling decisions, 'Observations and state'):
-
-- **Users** associate with the nearest UAV (3-D distance, the one the channel sees) and use one fixed
-  time partition (xi1, xi2). Raw actions: xi encoded by the inverse of the environment's map
-  (book: Modelling decisions, 'From actions to decisions'), beta
-  one-hot on the nearest UAV (raw 1.0 for it, -1.0 for the others).
-- **UAVs** split bandwidth and CPU equally among their associated users (all weights raw 1.0; the
-  environment normalises the weights among the associated users). A UAV does not see which
-  users chose it, but it sees every user position and every UAV position, so it recomputes the users'
-  nearest-UAV rule itself, from the same float32 numbers and with the same arithmetic, hence exactly
-  the users' choice. It flies towards the centroid of its users (a UAV nobody chose: towards its
-  nearest user) at altitude Z_min (the best channel; higher only to keep the separation d_min from a
-  lower-indexed UAV nearby), with a speed-aware braking rule (it can always stop at the target and
-  before the area's walls), a repulsion from UAVs about to come closer than 1.5 d_min, and a speed
-  cap that keeps the flight power plus its computing energy within the UAV's energy budget (both
-  known to it: the budget is in its observation).
-- **Velocity memory.** The UAV velocity is not in the observation. The policy remembers, per
-  environment, last slot's observed positions, velocity estimate and acceleration action, and
-  propagates them through the known kinematics (``mcs.mobility.uav_kinematics_step``), which gives
-  the velocity exactly. A new episode is detected by the observed positions jumping away from the
-  prediction (or by ``reset(num_envs)``, which :func:`mcs.evaluate.evaluate` calls); the velocity then
-  starts at 0, as at every reset
-  (book: Modelling decisions, 'Chosen constants of the default scenario').
-
-The fixed partition is chosen by :func:`grid_search_partition` on episodes that are never test
-episodes (a training stream by default, the validation episodes in the book's result files): a coarse grid, then hill climbs on finer and finer lattices until no
-neighbour on the 0.025 lattice is better. :func:`heuristic_policy` runs it for its ``cfg`` and memoises
-the result per (cfg, search settings) in-process. At the paper scenario it evaluates ~55 partitions
-on 64 episodes each, ~4-7 s on one core (``GridSearchResult.seconds`` records it).
+:class:`HeuristicPolicy` acts on each agent's own observation only (:mod:`mcs.heuristic` describes
+the rules); it reads the observations through :mod:`mcs.layout`.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
 from numbers import Integral
 
 import numpy as np
 
 from mcs.config import ScenarioConfig
 from mcs.energy import flight_power
-from mcs.evaluate import evaluate, resolve_cfg
+from mcs.evaluate import resolve_cfg
+from mcs.layout import UAV_ACCELERATION, USER_POSITION, USER_XI, ObsLayout, user_uav_positions
 from mcs.mobility import uav_kinematics_step
 from mcs.vector_env import XI_EPS  # xi = eps + (1 - 2 eps) x keeps xi in (0, 1)
 
@@ -99,44 +70,20 @@ def nearest_uav(user_xy: np.ndarray, uav_xyz: np.ndarray) -> np.ndarray:
     return np.argmin(dx * dx + dy * dy + dz * dz, axis=-1)
 
 
-@dataclass
-class ObservationLayout:
-    """Where the heuristic reads positions and budgets in the observations."""
+def users_view(cfg: ScenarioConfig, user_obs) -> tuple[np.ndarray, np.ndarray]:
+    """What each user sees, in m: (own xy (E, K, 2), every UAV's xyz (E, K, U, 3))."""
+    obs = np.asarray(user_obs, dtype=np.float64)
+    own = obs[..., USER_POSITION] * np.array([cfg.area_x_m, cfg.area_y_m])
+    uavs = user_uav_positions(obs, cfg.num_uavs) * np.array([cfg.area_x_m, cfg.area_y_m, cfg.altitude_max_m])
+    return own, uavs
 
-    cfg: ScenarioConfig
 
-    @property
-    def user_scale(self) -> np.ndarray:
-        return np.array([self.cfg.area_x_m, self.cfg.area_y_m])
-
-    @property
-    def uav_scale(self) -> np.ndarray:
-        return np.array([self.cfg.area_x_m, self.cfg.area_y_m, self.cfg.altitude_max_m])
-
-    def users_view(self, user_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(own xy (E, K, 2), UAV xyz as seen by each user (E, K, U, 3)) in m."""
-        U = self.cfg.num_uavs
-        obs = np.asarray(user_obs, dtype=np.float64)
-        own = obs[..., 0:2] * self.user_scale
-        uavs = obs[..., 5:5 + 3 * U].reshape(obs.shape[:-1] + (U, 3)) * self.uav_scale
-        return own, uavs
-
-    def uavs_view(self, uav_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(all UAV xyz in index order as seen by each UAV (E, U, U, 3), user xy as seen by each UAV
-        (E, U, K, 2), the UAV's energy budget E_u^max (E, U) in J)."""
-        K, U = self.cfg.num_users, self.cfg.num_uavs
-        obs = np.asarray(uav_obs, dtype=np.float64)
-        own = obs[..., 0:3] * self.uav_scale  # (E, U, 3)
-        others = obs[..., 3:3 * U].reshape(obs.shape[:-1] + (U - 1, 3)) * self.uav_scale
-        # UAV u lists the others in index order, skipping itself: slot j of u's full list is its own
-        # position for j = u, else others[j] for j < u and others[j - 1] for j > u.
-        j = np.arange(U)
-        source = np.where(j[None, :] < j[:, None], j[None, :], j[None, :] - 1).clip(0, max(U - 2, 0))
-        full = others[..., np.arange(U)[:, None], source, :] if U > 1 else own[..., None, :]
-        full = np.where((j[:, None] == j[None, :])[..., None], own[..., None, :], full)
-        budget = obs[..., 3 * U] * self.cfg.uav_energy_budget_j[1]
-        users = obs[..., 3 * U + 1:3 * U + 1 + 3 * K].reshape(obs.shape[:-1] + (K, 3))[..., :2]
-        return full, users * self.user_scale, budget
+def uavs_view(cfg: ScenarioConfig, uav_obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What each UAV sees: (every UAV's xyz in index order (E, U, U, 3) in m, the users' xy
+    (E, U, K, 2) in m, the UAV's energy budget E_u^max (E, U) in J)."""
+    full, users, budget = ObsLayout.from_config(cfg).uav_views(np.asarray(uav_obs, dtype=np.float64))
+    full = full * np.array([cfg.area_x_m, cfg.area_y_m, cfg.altitude_max_m])
+    return full, users[..., :2] * np.array([cfg.area_x_m, cfg.area_y_m]), budget * cfg.uav_energy_budget_j[1]
 
 
 class HeuristicPolicy:
@@ -149,7 +96,7 @@ class HeuristicPolicy:
     Attributes:
         cfg: the scenario the policy acts in.
         xi: the partition (xi1, xi2).
-        search: the :class:`GridSearchResult` that chose ``xi``, or ``None`` when it was given.
+        search: the :class:`~mcs.heuristic.search.GridSearchResult` that chose ``xi``, or ``None`` when it was given.
     """
 
     def __init__(self, cfg: ScenarioConfig | None = None, xi=(0.5, 0.4), search=None):
@@ -159,7 +106,8 @@ class HeuristicPolicy:
             raise ValueError(f"xi must be two numbers in [{XI_EPS}, {1 - XI_EPS}], got {xi!r}")
         self.xi = xi
         self.search = search
-        self.layout = ObservationLayout(self.cfg)
+        self.layout = ObsLayout.from_config(self.cfg)
+        self.num_envs: int | None = None  # announced by reset(num_envs); act then checks the batch size
         self._raw_xi = xi_to_raw(xi)
         self._memory: dict | None = None
         self.velocity_estimate: np.ndarray | None = None  # (E, U, 3) v[n] used by the last act, m/s
@@ -171,27 +119,35 @@ class HeuristicPolicy:
         return f"HeuristicPolicy(xi=({self.xi[0]:.3f}, {self.xi[1]:.3f}))"
 
     def reset(self, num_envs: int | None = None) -> None:
-        """Forget the velocity memory (call before the first slot of an episode). ``num_envs`` is the
-        policy protocol's argument (mcs.evaluate); the memory takes its size from the first slot's
-        observations, so it is not needed here."""
+        """Forget the velocity memory (call before the first slot of an episode).
+
+        ``num_envs`` (the policy protocol's argument, :mod:`mcs.evaluate`) announces how many
+        environments the episode's observations come from; :meth:`act` then refuses a batch of another
+        size, which would otherwise pair one environment's memory with another's observations.
+        ``None`` announces nothing (the memory then restarts wherever the batch size changes).
+        """
+        if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, Integral)
+                                     or num_envs < 1):
+            raise ValueError(f"num_envs must be a positive integer or None, got {num_envs!r}")
+        self.num_envs = None if num_envs is None else int(num_envs)
         self._memory = None
         self.velocity_estimate = None
 
     # ---------------------------------------------------------------- users
     def user_actions(self, user_obs) -> np.ndarray:
         """(E, K, 2 + U) raw user actions: the fixed xi, beta one-hot on the nearest UAV."""
-        U = self.cfg.num_uavs
-        own, uavs = self.layout.users_view(user_obs)
+        layout = self.layout
+        own, uavs = users_view(self.cfg, user_obs)
         choice = nearest_uav(own, uavs)  # (E, K)
-        actions = np.empty(choice.shape + (2 + U,))
-        actions[..., 0:2] = self._raw_xi
-        actions[..., 2:] = np.where(np.arange(U) == choice[..., None], 1.0, -1.0)
+        actions = np.empty(choice.shape + (layout.user_action_dim,))
+        actions[..., USER_XI] = self._raw_xi
+        actions[..., layout.user_association] = np.where(np.arange(layout.num_uavs) == choice[..., None], 1.0, -1.0)
         return actions
 
     # ---------------------------------------------------------------- UAVs
     def inferred_association(self, uav_obs) -> np.ndarray:
         """(E, U, K) bool: UAV u's reconstruction of "user k chose me" from its own observation."""
-        full, users, _ = self.layout.uavs_view(uav_obs)
+        full, users, _ = uavs_view(self.cfg, uav_obs)
         choice = nearest_uav(users, full[..., None, :, :])  # (E, U, K)
         return choice == np.arange(self.cfg.num_uavs)[:, None]
 
@@ -241,8 +197,8 @@ class HeuristicPolicy:
         acceleration reaches it in one slot if a_max allows (the environment rescales longer ones).
         """
         cfg = self.cfg
-        K, U = cfg.num_users, cfg.num_uavs
-        full, users, budget = self.layout.uavs_view(uav_obs)
+        U = cfg.num_uavs
+        full, users, budget = uavs_view(self.cfg, uav_obs)
         mine = self.inferred_association(uav_obs)
         count = mine.sum(axis=-1)
         own = full[..., np.arange(U), np.arange(U), :]
@@ -261,8 +217,8 @@ class HeuristicPolicy:
         accel_action = accel / cfg.max_accel_mps2
         self._memory = {"position": own, "velocity": velocity, "action": accel_action}
         self.velocity_estimate = velocity
-        actions = np.ones(own.shape[:-1] + (3 + 2 * K,))
-        actions[..., 0:3] = accel_action
+        actions = np.ones(own.shape[:-1] + (self.layout.uav_action_dim,))
+        actions[..., UAV_ACCELERATION] = accel_action
         return actions
 
     def _repulsion(self, full: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -349,114 +305,7 @@ class HeuristicPolicy:
                 f"observations must be (E, {K}, du) and (E, {U}, dv) for this cfg, got "
                 f"{user_obs.shape} and {uav_obs.shape}"
             )
+        if self.num_envs is not None and (user_obs.shape[0] != self.num_envs or uav_obs.shape[0] != self.num_envs):
+            raise ValueError(f"observations of {user_obs.shape[0]} environments, but reset(num_envs="
+                             f"{self.num_envs}) announced {self.num_envs}")
         return self.user_actions(user_obs), self.uav_actions(uav_obs)
-
-
-# -------------------------------------------------------------------- the partition's grid search
-
-@dataclass(frozen=True)
-class GridSearchResult:
-    """What :func:`grid_search_partition` evaluated and chose.
-
-    Attributes:
-        xi: the chosen (xi1, xi2), the best evaluated point.
-        processed_mbit: its mean processed Mbit per episode on the search episodes.
-        values: every evaluated point, ``{(xi1, xi2): processed_mbit_mean}``.
-        lattice_step: spacing of the fine lattice; every lattice neighbour of ``xi`` was evaluated.
-        episodes, seed: the search episodes (``evaluate(..., episodes, seed)``).
-        seconds: wall time of the search.
-    """
-
-    xi: tuple[float, float]
-    processed_mbit: float
-    values: dict = field(repr=False)
-    lattice_step: float
-    episodes: int
-    seed: int
-    seconds: float
-
-
-COARSE_STEPS = (4, 12, 20, 28, 36)  # xi = n / 40: 0.1, 0.3, 0.5, 0.7, 0.9 in each coordinate
-REFINE_STEPS = (4, 2, 1)  # hill-climbing steps on the lattice: 0.1, 0.05, then 0.025
-LATTICE = 40  # fine lattice xi = n / 40 (step 0.025), n in 1..39
-
-
-def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64, seed: int = 0,
-                          coarse=COARSE_STEPS, refine=REFINE_STEPS,
-                          lattice: int = LATTICE) -> GridSearchResult:
-    """Choose the heuristic's fixed (xi1, xi2) by maximising processed Mbit on the given episodes.
-
-    Points live on the lattice xi = n / ``lattice`` (step 0.025 by default). First every pair of the
-    coarse grid (indices ``coarse`` in each coordinate: 0.1, 0.3, ..., 0.9, 25 points), then for each
-    step s of ``refine`` (0.1, 0.05, 0.025) a hill climb: evaluate the 8 neighbours at distance s of
-    the best point so far and move to the best, until none improves. The last step is 1, so every
-    lattice neighbour of the result has been evaluated and none is better. Every point is scored by
-    :func:`mcs.evaluate.evaluate` with the same ``episodes`` and ``seed`` (common random numbers: the
-    comparisons are much sharper than the episode-to-episode spread). The processed-Mbit surface is
-    smooth and single-peaked in (xi1, xi2) at the paper's scenario (a full 0.1 grid found the same
-    point), and the search costs ~60 evaluations instead of the 1521 of the whole lattice.
-    """
-    cfg = resolve_cfg(cfg)
-    if isinstance(episodes, bool) or not isinstance(episodes, Integral) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    if isinstance(lattice, bool) or not isinstance(lattice, Integral) or lattice < 2:
-        raise ValueError(f"lattice must be an integer >= 2, got {lattice!r}")
-    lo = int(np.ceil(XI_EPS * lattice))
-    hi = int(np.floor((1.0 - XI_EPS) * lattice))
-    coarse = [int(n) for n in coarse]
-    if not coarse or any(not lo <= n <= hi for n in coarse):
-        raise ValueError(f"coarse must be lattice indices in [{lo}, {hi}], got {coarse!r}")
-    refine = [int(n) for n in refine]
-    if not refine or refine[-1] != 1 or any(n < 1 for n in refine):
-        raise ValueError(f"refine must be positive lattice steps ending with 1, got {refine!r}")
-
-    start = time.perf_counter()
-    scores: dict[tuple[int, int], float] = {}
-
-    def score(point: tuple[int, int]) -> float:
-        if point not in scores:
-            policy = HeuristicPolicy(cfg, xi=(point[0] / lattice, point[1] / lattice))
-            scores[point] = evaluate(policy, cfg, episodes=episodes, seed=seed)["processed_mbit_mean"]
-        return scores[point]
-
-    best = max(((a, b) for a in coarse for b in coarse), key=score)
-    for step in refine:
-        while True:
-            neighbours = [(best[0] + da, best[1] + db) for da in (-step, 0, step) for db in (-step, 0, step)
-                          if (da or db) and lo <= best[0] + da <= hi and lo <= best[1] + db <= hi]
-            candidate = max(neighbours, key=score)
-            if scores[candidate] <= scores[best]:
-                break
-            best = candidate
-    return GridSearchResult(
-        xi=(best[0] / lattice, best[1] / lattice), processed_mbit=scores[best],
-        values={(a / lattice, b / lattice): v for (a, b), v in scores.items()},
-        lattice_step=1.0 / lattice, episodes=int(episodes), seed=int(seed),
-        seconds=time.perf_counter() - start,
-    )
-
-
-_SEARCH_CACHE: dict = {}
-
-
-def heuristic_policy(cfg: ScenarioConfig | None = None, xi=None, search_episodes: int = 64,
-                     search_seed: int = 0) -> HeuristicPolicy:
-    """The heuristic baseline for ``cfg``; usable wherever a trained policy is.
-
-    Args:
-        cfg: the scenario (``None``: the paper's).
-        xi: a fixed (xi1, xi2); ``None`` runs :func:`grid_search_partition` for ``cfg`` on the episodes
-            ``evaluate(..., search_episodes, search_seed)``, memoised per (cfg, search_episodes,
-            search_seed) for the life of the process. The default, stream 0, is a training stream; the
-            book's result files search on the validation episodes (``mcs.seeds.VALIDATION_SEED``).
-    """
-    cfg = resolve_cfg(cfg)
-    if xi is not None:
-        return HeuristicPolicy(cfg, xi=xi)
-    key = (cfg, search_episodes, search_seed)
-    if key not in _SEARCH_CACHE:
-        _SEARCH_CACHE[key] = grid_search_partition(cfg, episodes=search_episodes, seed=search_seed)
-    search = _SEARCH_CACHE[key]
-    return HeuristicPolicy(cfg, xi=search.xi, search=search)
