@@ -120,6 +120,8 @@ class VectorUAVMCS:
     ``uav_position (E, U, 3)``, ``uav_velocity (E, U, 3)``, ``sensing_rate_bps``,
     ``user_cycles_per_bit``, ``user_energy_budget_j (E, K)``, ``uav_cycles_per_bit``,
     ``uav_energy_budget_j (E, U)``, ``association (E, K)`` (the previous slot's, -1 = none).
+    ``layout`` (:class:`mcs.layout.ObsLayout`) says where everything sits in the observations,
+    ``index`` (:class:`mcs.slot.BatchIndex`) holds the batch's index arrays the stages use.
     """
 
     def __init__(self, cfg: ScenarioConfig | None = None, num_envs: int = 1, seed: int | None = 0):
