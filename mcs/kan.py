@@ -28,10 +28,10 @@ Two implementations of the bases:
   coordinate ``t`` of each input give its 4 nonzero bases as the uniform cubic B-spline polynomials
   (:func:`cubic_bspline_local`). The layer either scatters them into the dense basis tensor and does
   one matmul with the coefficients (``basis="dense"``, the default, with a hand-written backward) or
-  gathers the 4 matching coefficient vectors per input (``basis="gather"``). ``benchmarks.networks_bench``
-  measures both; dense is ~3x faster on CPU at the actor sizes (the gathered (N, in, 4, out) tensor
-  is larger than the (N, in, G+3) basis tensor as soon as out > 2). ``basis="cox-de-boor"`` runs the
-  recursion in the layer, for the same measurement.
+  gathers the 4 matching coefficient vectors per input (``basis="gather"``). Dense is the default
+  because the gathered (N, in, 4, out) tensor is larger than the (N, in, G+3) basis tensor as soon as
+  out > 2; ``benchmarks.networks_bench`` measures both (its report gives the ratio).
+  ``basis="cox-de-boor"`` runs the recursion in the layer, for the same measurement.
 """
 
 from __future__ import annotations
