@@ -7,10 +7,11 @@ bit, energy budgets) are given as ``(low, high)`` ranges of a uniform distributi
 of the rewards (book: Modelling decisions, 'Penalty factors') live here too, so that one object
 describes one experiment.
 
-Every field is validated on construction; a bad value raises ``ValueError`` naming the field. A
-valid value that is implausible by orders of magnitude (a bandwidth below 1 kHz, a separation the
-area cannot hold, ...) gives one :class:`ImplausibleScenarioWarning` listing everything that looks
-wrong (:meth:`ScenarioConfig.implausible`), and the scenario is built all the same.
+Every field declares what it accepts (:mod:`mcs.validation`) and is checked on construction; a bad
+value raises ``ValueError`` naming the field. A valid value that is implausible by orders of
+magnitude (a bandwidth below 1 kHz, a separation the area cannot hold, ...) gives one
+:class:`ImplausibleScenarioWarning` listing everything that looks wrong
+(:meth:`ScenarioConfig.implausible`), and the scenario is built all the same.
 """
 
 from __future__ import annotations
@@ -19,7 +20,19 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
-from numbers import Real
+
+from mcs.validation import (
+    check_known_fields,
+    choice,
+    finite,
+    flag,
+    low_high,
+    non_negative,
+    positive,
+    positive_int,
+    probability,
+    validate,
+)
 
 USER_REWARDS = ("objective", "paper")
 
@@ -43,131 +56,83 @@ class ScenarioConfig:
     """One scenario of the UAV-assisted crowdsensing network."""
 
     # --- network and time ---
-    num_users: int = 20  # K
-    num_uavs: int = 5  # U
-    area_x_m: float = 1000.0  # X_max
-    area_y_m: float = 1000.0  # Y_max
-    num_slots: int = 20  # N
-    slot_s: float = 1.0  # delta; T = N * delta = 20 s
+    num_users: int = positive_int(20)  # K
+    num_uavs: int = positive_int(5)  # U
+    area_x_m: float = positive(1000.0)  # X_max
+    area_y_m: float = positive(1000.0)  # Y_max
+    num_slots: int = positive_int(20)  # N
+    slot_s: float = positive(1.0)  # delta; T = N * delta = 20 s
 
     # --- users: sensing and computing ---
-    sensing_rate_bps: tuple[float, float] = (5e6, 10e6)  # o_k ~ U[5, 10] Mbit/s, drawn at reset
-    user_cycles_per_bit: tuple[float, float] = (100.0, 500.0)  # C_k, drawn at reset
-    uav_cycles_per_bit: tuple[float, float] = (100.0, 500.0)  # C_u, drawn at reset
-    user_cpu_hz: float = 1e9  # f_k^max
-    uav_cpu_hz: float = 8e9  # f_u^max
-    kappa: float = 1e-28  # effective switched capacitance, users and UAVs
-    sensing_energy_j_per_bit: float = 1e-8  # e_k
-    tx_power_w: float = 0.2  # p_k
-    user_energy_budget_j: tuple[float, float] = (0.05, 0.25)  # E_k^max per slot, drawn at reset
-    uav_energy_budget_j: tuple[float, float] = (250.0, 350.0)  # E_u^max per slot, drawn at reset
+    sensing_rate_bps: tuple[float, float] = low_high((5e6, 10e6))  # o_k ~ U[5, 10] Mbit/s, drawn at reset
+    user_cycles_per_bit: tuple[float, float] = low_high((100.0, 500.0))  # C_k, drawn at reset
+    uav_cycles_per_bit: tuple[float, float] = low_high((100.0, 500.0))  # C_u, drawn at reset
+    user_cpu_hz: float = positive(1e9)  # f_k^max
+    uav_cpu_hz: float = positive(8e9)  # f_u^max
+    kappa: float = positive(1e-28)  # effective switched capacitance, users and UAVs
+    sensing_energy_j_per_bit: float = non_negative(1e-8)  # e_k
+    tx_power_w: float = positive(0.2)  # p_k
+    user_energy_budget_j: tuple[float, float] = low_high((0.05, 0.25))  # E_k^max per slot, drawn at reset
+    uav_energy_budget_j: tuple[float, float] = low_high((250.0, 350.0))  # E_u^max per slot, drawn at reset
 
     # --- channel ---
-    bandwidth_hz: float = 10e6  # B_u, per UAV
-    gain_at_1m_db: float = -30.0  # beta0
-    noise_dbm_per_hz: float = -127.0  # N0
-    rician_k_db: float = 10.0  # K_a
+    bandwidth_hz: float = positive(10e6)  # B_u, per UAV
+    gain_at_1m_db: float = finite(-30.0)  # beta0
+    noise_dbm_per_hz: float = finite(-127.0)  # N0
+    rician_k_db: float = finite(10.0)  # K_a
 
     # --- UAV kinematics ---
-    altitude_min_m: float = 100.0  # Z_min
-    altitude_max_m: float = 300.0  # Z_max
-    max_speed_mps: float = 30.0  # v_max
-    max_accel_mps2: float = 3.0  # a_max
-    min_separation_m: float = 50.0  # d_min
+    altitude_min_m: float = positive(100.0)  # Z_min
+    altitude_max_m: float = positive(300.0)  # Z_max
+    max_speed_mps: float = positive(30.0)  # v_max
+    max_accel_mps2: float = positive(3.0)  # a_max
+    min_separation_m: float = non_negative(50.0)  # d_min
 
     # --- rotary-wing flight power (Zeng, Xu, Zhang 2019) ---
-    blade_profile_power_w: float = 79.86  # P0
-    induced_power_w: float = 88.63  # P_i
-    rotor_solidity: float = 0.05  # s
-    hover_induced_velocity_mps: float = 3.6  # v0 (the paper's value; Zeng et al. have 4.03)
-    tip_speed_mps: float = 120.0  # U_tip = Omega r
-    fuselage_drag_ratio: float = 0.6  # d0
-    air_density_kg_m3: float = 1.225  # rho
-    rotor_disc_area_m2: float = 0.503  # A
-    climb_weight_n: float = 20.0  # G in G * max(v_z, 0)
+    blade_profile_power_w: float = non_negative(79.86)  # P0
+    induced_power_w: float = non_negative(88.63)  # P_i
+    rotor_solidity: float = non_negative(0.05)  # s
+    hover_induced_velocity_mps: float = positive(3.6)  # v0 (the paper's value; Zeng et al. have 4.03)
+    tip_speed_mps: float = positive(120.0)  # U_tip = Omega r
+    fuselage_drag_ratio: float = non_negative(0.6)  # d0
+    air_density_kg_m3: float = positive(1.225)  # rho
+    rotor_disc_area_m2: float = positive(0.503)  # A
+    climb_weight_n: float = non_negative(20.0)  # G in G * max(v_z, 0)
 
     # --- user mobility: Gauss-Markov ---
-    gm_speed_memory: float = 0.5  # c1
-    gm_direction_memory: float = 0.5  # c2
-    gm_mean_speed_mps: float = 2.0  # v_bar
-    gm_speed_noise_mps: float = 1.0  # std of Psi'
-    gm_direction_noise_rad: float = 0.5  # std of Psi
+    gm_speed_memory: float = probability(0.5)  # c1
+    gm_direction_memory: float = probability(0.5)  # c2
+    gm_mean_speed_mps: float = non_negative(2.0)  # v_bar
+    gm_speed_noise_mps: float = non_negative(1.0)  # std of Psi'
+    gm_direction_noise_rad: float = non_negative(0.5)  # std of Psi
 
     # --- rewards: data in Mbit, energy in J, distance in m ---
     # (book: Modelling decisions, 'The rewards' and 'Penalty factors')
-    user_reward: str = "objective"  # "objective" (D_loc only when scheduled) or "paper"
-    penalty_user_energy: float = 200.0  # mu^e, Mbit per J over budget
-    penalty_user_data: float = 2.0  # mu^c, per Mbit processed beyond sensed
-    penalty_user_compute: float = 1.0  # mu^t, per Mbit computed beyond transmitted
-    penalty_uav_energy: float = 50.0  # mu_bar^e, Mbit per J over budget
-    penalty_uav_compute: float = 1.0  # mu_bar^t, per Mbit computed beyond transmitted
-    penalty_area: float = 1.0  # mu_bar^r, per m outside the area
-    penalty_separation: float = 1.0  # mu_bar^c, per m closer than d_min
+    user_reward: str = choice("objective", USER_REWARDS)  # "objective" (D_loc only when scheduled) or "paper"
+    penalty_user_energy: float = non_negative(200.0)  # mu^e, Mbit per J over budget
+    penalty_user_data: float = non_negative(2.0)  # mu^c, per Mbit processed beyond sensed
+    penalty_user_compute: float = non_negative(1.0)  # mu^t, per Mbit computed beyond transmitted
+    penalty_uav_energy: float = non_negative(50.0)  # mu_bar^e, Mbit per J over budget
+    penalty_uav_compute: float = non_negative(1.0)  # mu_bar^t, per Mbit computed beyond transmitted
+    penalty_area: float = non_negative(1.0)  # mu_bar^r, per m outside the area
+    penalty_separation: float = non_negative(1.0)  # mu_bar^c, per m closer than d_min
 
     # --- observations (book: Modelling decisions, 'Observations and state') ---
-    user_relative_features: bool = False  # add (dx, dy, distance) to each UAV in the user observation
-    uav_sees_association: bool = False  # add "user k chose me last slot" to the UAV observation
-    state_time_feature: bool = True  # append slot / N to the global state
+    user_relative_features: bool = flag(False)  # add (dx, dy, distance) to each UAV in the user observation
+    uav_sees_association: bool = flag(False)  # add "user k chose me last slot" to the UAV observation
+    state_time_feature: bool = flag(True)  # append slot / N to the global state
 
     # --- numerics ---
     # budgets are compared with this slack (book: Modelling decisions, 'Numerics')
-    energy_tolerance_j: float = 1e-9
-
-    # names of the fields of each kind, for validation
-    _COUNTS = ("num_users", "num_uavs", "num_slots")
-    _POSITIVE = (
-        "area_x_m", "area_y_m", "slot_s", "user_cpu_hz", "uav_cpu_hz", "kappa", "tx_power_w",
-        "bandwidth_hz", "altitude_min_m", "altitude_max_m", "max_speed_mps", "max_accel_mps2",
-        "hover_induced_velocity_mps", "tip_speed_mps", "air_density_kg_m3", "rotor_disc_area_m2",
-    )
-    _NON_NEGATIVE = (
-        "sensing_energy_j_per_bit", "min_separation_m", "blade_profile_power_w", "induced_power_w",
-        "rotor_solidity", "fuselage_drag_ratio", "climb_weight_n", "gm_mean_speed_mps",
-        "gm_speed_noise_mps", "gm_direction_noise_rad", "penalty_user_energy", "penalty_user_data",
-        "penalty_user_compute", "penalty_uav_energy", "penalty_uav_compute", "penalty_area",
-        "penalty_separation", "energy_tolerance_j",
-    )
-    _UNIT_INTERVAL = ("gm_speed_memory", "gm_direction_memory")
-    _ANY_REAL = ("gain_at_1m_db", "noise_dbm_per_hz", "rician_k_db")
-    _RANGES = (
-        "sensing_rate_bps", "user_cycles_per_bit", "uav_cycles_per_bit",
-        "user_energy_budget_j", "uav_energy_budget_j",
-    )
-    _FLAGS = ("user_relative_features", "uav_sees_association", "state_time_feature")
+    energy_tolerance_j: float = non_negative(1e-9)
 
     def __post_init__(self) -> None:
-        for name in self._COUNTS:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"ScenarioConfig.{name} must be a positive integer, got {value!r}")
-        for name in self._POSITIVE:
-            _check_real(name, getattr(self, name), lower=0.0, strict=True)
-        for name in self._NON_NEGATIVE:
-            _check_real(name, getattr(self, name), lower=0.0, strict=False)
-        for name in self._UNIT_INTERVAL:
-            value = _check_real(name, getattr(self, name), lower=0.0, strict=False)
-            if value > 1.0:
-                raise ValueError(f"ScenarioConfig.{name} must lie in [0, 1], got {value!r}")
-        for name in self._ANY_REAL:
-            _check_real(name, getattr(self, name), lower=None, strict=False)
-        for name in self._RANGES:
-            value = getattr(self, name)
-            if not isinstance(value, tuple) or len(value) != 2:
-                raise ValueError(f"ScenarioConfig.{name} must be a (low, high) tuple, got {value!r}")
-            low = _check_real(f"{name}[0]", value[0], lower=0.0, strict=True)
-            high = _check_real(f"{name}[1]", value[1], lower=0.0, strict=True)
-            if low > high:
-                raise ValueError(f"ScenarioConfig.{name} must have low <= high, got {value!r}")
-        for name in self._FLAGS:
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"ScenarioConfig.{name} must be a bool, got {getattr(self, name)!r}")
+        validate(self)
         if self.altitude_min_m > self.altitude_max_m:
             raise ValueError(
                 "ScenarioConfig.altitude_min_m must not exceed altitude_max_m, got "
                 f"{self.altitude_min_m!r} > {self.altitude_max_m!r}"
             )
-        if self.user_reward not in USER_REWARDS:
-            raise ValueError(f"ScenarioConfig.user_reward must be one of {USER_REWARDS}, got {self.user_reward!r}")
         doubts = self.implausible()
         if doubts:
             warnings.warn("ScenarioConfig looks implausible: " + "; ".join(doubts), ImplausibleScenarioWarning,
@@ -231,24 +196,4 @@ class ScenarioConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
         check_known_fields(cls, data)
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
-
-
-def check_known_fields(cls, data: dict) -> None:
-    """``ValueError`` naming the keys of ``data`` that are not fields of the dataclass ``cls``."""
-    if not isinstance(data, dict):
-        raise ValueError(f"{cls.__name__}.from_dict needs a dict, got {type(data).__name__}")
-    unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
-    if unknown:
-        raise ValueError(f"{cls.__name__} has no field(s) {unknown}")
-
-
-def _check_real(name: str, value, lower: float | None, strict: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise ValueError(f"ScenarioConfig.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"ScenarioConfig.{name} must be finite, got {value!r}")
-    if lower is not None and (value <= lower if strict else value < lower):
-        bound = "positive" if strict else "non-negative"
-        raise ValueError(f"ScenarioConfig.{name} must be {bound}, got {value!r}")
-    return float(value)
 

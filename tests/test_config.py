@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from mcs import validation
 from mcs.config import ScenarioConfig, db_to_linear, dbm_to_watt
 
 # the default scenario, value by value: the paper's values, and the book's
@@ -116,19 +117,32 @@ def test_to_dict_round_trip_and_unknown_key():
         ScenarioConfig.from_dict({**data, "no_such_field": 1})
 
 
-def _every_scalar_real_field():
-    cfg = ScenarioConfig()
-    return (cfg._POSITIVE + cfg._NON_NEGATIVE + cfg._UNIT_INTERVAL + cfg._ANY_REAL)
+def _fields(*rules):
+    """The ScenarioConfig fields that declare one of ``rules``."""
+    return [name for name, rule in validation.rules(ScenarioConfig).items() if rule in rules]
 
 
-@pytest.mark.parametrize("name", _every_scalar_real_field())
+POSITIVE = _fields(validation.POSITIVE)
+NON_NEGATIVE = _fields(validation.NON_NEGATIVE)
+UNIT_INTERVAL = _fields(validation.PROBABILITY)
+COUNTS = _fields(validation.POSITIVE_INT)
+RANGES = _fields(validation.LOW_HIGH)
+FLAGS = _fields(validation.FLAG)
+
+
+def test_every_field_declares_its_rule():
+    assert set(validation.rules(ScenarioConfig)) == {f.name for f in dataclasses.fields(ScenarioConfig)}
+
+
+@pytest.mark.parametrize("name", _fields(validation.POSITIVE, validation.NON_NEGATIVE, validation.PROBABILITY,
+                                         validation.FINITE))
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "1.0", None, True])
 def test_non_finite_or_wrong_type_real_raises(name, bad):
     with pytest.raises(ValueError, match=name):
         ScenarioConfig(**{name: bad})
 
 
-@pytest.mark.parametrize("name", ScenarioConfig._POSITIVE)
+@pytest.mark.parametrize("name", POSITIVE)
 @pytest.mark.parametrize("bad", [0.0, -1.0])
 def test_positive_fields_reject_zero_and_negative(name, bad):
     with pytest.raises(ValueError, match=name) as excinfo:
@@ -136,21 +150,21 @@ def test_positive_fields_reject_zero_and_negative(name, bad):
     assert repr(bad) in str(excinfo.value)
 
 
-@pytest.mark.parametrize("name", ScenarioConfig._NON_NEGATIVE)
+@pytest.mark.parametrize("name", NON_NEGATIVE)
 def test_non_negative_fields(name):
     assert getattr(ScenarioConfig(**{name: 0.0}), name) == 0.0
     with pytest.raises(ValueError, match=name):
         ScenarioConfig(**{name: -1e-3})
 
 
-@pytest.mark.parametrize("name", ScenarioConfig._UNIT_INTERVAL)
+@pytest.mark.parametrize("name", UNIT_INTERVAL)
 @pytest.mark.parametrize("bad", [-0.1, 1.5])
 def test_unit_interval_fields(name, bad):
     with pytest.raises(ValueError, match=name):
         ScenarioConfig(**{name: bad})
 
 
-@pytest.mark.parametrize("name", ScenarioConfig._COUNTS)
+@pytest.mark.parametrize("name", COUNTS)
 @pytest.mark.parametrize("bad", [0, -3, 2.0, 2.5, True, False, "4", None, math.nan])
 def test_counts_must_be_positive_int(name, bad):
     with pytest.raises(ValueError, match=name) as excinfo:
@@ -158,7 +172,7 @@ def test_counts_must_be_positive_int(name, bad):
     assert repr(bad) in str(excinfo.value)
 
 
-@pytest.mark.parametrize("name", ScenarioConfig._RANGES)
+@pytest.mark.parametrize("name", RANGES)
 @pytest.mark.parametrize(
     "bad",
     [(2.0, 1.0), (-1.0, 1.0), (0.0, 1.0), (1.0, math.nan), (1.0,), (1.0, 2.0, 3.0), [1.0, 2.0], 1.0,
@@ -169,7 +183,7 @@ def test_ranges(name, bad):
         ScenarioConfig(**{name: bad})
 
 
-@pytest.mark.parametrize("name", ScenarioConfig._FLAGS)
+@pytest.mark.parametrize("name", FLAGS)
 @pytest.mark.parametrize("bad", [1, 0, "yes", None, np.float64(1.0)])
 def test_flags_must_be_bool(name, bad):
     with pytest.raises(ValueError, match=name):
