@@ -1,4 +1,4 @@
-"""Actors, critics and BatchedActors (mcs/networks.py; book: Modelling decisions, 'The networks')."""
+"""Actors, critics and BatchedActors (mcs/networks/; book: Modelling decisions, 'The networks')."""
 
 import math
 
