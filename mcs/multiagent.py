@@ -193,6 +193,11 @@ def agent_type(name: str) -> str:
     return match.group(1) if match and match.group(1) else name
 
 
+def group_type(group_name: str) -> str:
+    """The agent type of a group from its name (:class:`PettingZooVecEnv`'s ``"agent[3x2]"`` -> ``"agent"``)."""
+    return group_name.split("[", 1)[0]
+
+
 def _box_dim(space, agent: str, what: str) -> int:
     shape = getattr(space, "shape", None)
     if shape is None or len(shape) != 1 or not hasattr(space, "low"):
