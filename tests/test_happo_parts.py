@@ -1,0 +1,107 @@
+"""The parts of the HAPPO trainer on their own: the shared critic's advantages, ValueNorm, the
+observation normaliser, the per-type settings, and short runs of the configurations the other tests
+leave out (the HAPPO authors' preset, no observation normalisation)."""
+
+import numpy as np
+import pytest
+import torch
+
+from mcs.config import ScenarioConfig
+from mcs.happo import HAPPOConfig, HAPPOTrainer, TypeSettings, ValueNorm
+from mcs.multiagent import UAVMCSVecEnv
+from mcs.policy import RunningMeanStd
+
+TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=5)
+
+
+def _trainer(config: HAPPOConfig, seed: int = 0) -> HAPPOTrainer:
+    return HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=config.num_envs, seed=seed), config, seed=seed)
+
+
+def _advantage_per_agent(trainer: HAPPOTrainer) -> torch.Tensor:
+    """(N, agents): the advantage each agent's surrogate sees, blocks in order."""
+    advantages, _ = trainer.advantages()
+    flat = advantages.reshape(trainer.rollout_length * trainer.env.num_envs, -1)
+    return torch.cat([flat[:, block.heads] for block in trainer.blocks], dim=1)
+
+
+def test_the_shared_critic_gives_every_agent_of_a_step_the_same_advantage():
+    trainer = _trainer(HAPPOConfig(actor_kind="mlp", num_envs=4, critic="shared"))
+    trainer.collect()
+    assert trainer.critic.num_heads == 1 and trainer.gammas.tolist() == pytest.approx([0.99])
+    per_agent = _advantage_per_agent(trainer)
+    assert per_agent.shape == (4 * TINY.num_slots, TINY.num_users + TINY.num_uavs)
+    assert torch.equal(per_agent, per_agent[:, :1].expand_as(per_agent))
+    assert per_agent.std() > 0  # a real advantage, not a constant
+
+    separate = _trainer(HAPPOConfig(actor_kind="mlp", num_envs=4))  # per-agent critics, for contrast
+    separate.collect()
+    per_agent = _advantage_per_agent(separate)
+    assert (per_agent - per_agent[:, :1]).abs().max() > 1e-3
+
+
+def test_value_norm_round_trip_and_state_dict():
+    rng = np.random.default_rng(0)
+    batch = torch.from_numpy(rng.normal([5.0, -3.0, 100.0], [2.0, 0.5, 30.0], size=(200, 3))).float()
+    norm = ValueNorm(3, beta=0.99)
+    norm.update(batch)
+    normalized = norm.normalize(batch)
+    # one update: the debiased averages are the batch's own mean and mean square
+    torch.testing.assert_close(normalized.mean(0), torch.zeros(3), atol=1e-4, rtol=0)
+    torch.testing.assert_close(normalized.std(0, unbiased=False), torch.ones(3), atol=1e-4, rtol=0)
+    torch.testing.assert_close(norm.denormalize(normalized), batch, atol=1e-4, rtol=1e-5)
+
+    norm.update(batch * 2.0)
+    copy = ValueNorm(3, beta=0.99)
+    copy.load_state_dict(norm.state_dict())
+    for got, want in zip(copy.mean_var(), norm.mean_var(), strict=True):
+        assert torch.equal(got, want)
+    assert torch.equal(copy.normalize(batch), norm.normalize(batch))
+    norm.update(batch)  # the copy holds its own tensors
+    assert not torch.equal(copy.mean_var()[0], norm.mean_var()[0])
+
+
+def test_running_mean_std_equals_numpy_over_the_concatenated_batches():
+    rng = np.random.default_rng(1)
+    batches = [rng.normal(3.0, 2.0, size=(n, 4)) for n in (7, 30, 1)] + [rng.normal(-1.0, 5.0, size=(2, 5, 4))]
+    stats = RunningMeanStd(4)
+    for batch in batches:
+        stats.update(batch)
+    everything = np.concatenate([b.reshape(-1, 4) for b in batches])
+    # the prior (mean 0, variance 1, pseudo-count 1e-4) moves the result by about 1e-4 / 48
+    np.testing.assert_allclose(stats.mean, everything.mean(axis=0), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(stats.var, everything.var(axis=0), rtol=1e-5, atol=1e-5)
+    assert stats.count == pytest.approx(len(everything) + 1e-4)
+
+
+def test_type_settings_come_from_the_flat_fields_and_reach_the_optimisers():
+    config = HAPPOConfig(actor_kind="mlp", num_envs=2, actor_lr_users=2e-3, actor_lr_uavs=3e-4, gamma_uavs=0.8)
+    settings = config.type_settings(["user", "uav", "agent"])
+    assert settings == {"user": TypeSettings(actor_lr=2e-3, gamma=0.0), "uav": TypeSettings(actor_lr=3e-4, gamma=0.8),
+                        "agent": TypeSettings(actor_lr=1e-3, gamma=0.99)}  # a type without fields: the plain ones
+    trainer = _trainer(config)
+    assert {(b.group, b.optimizer.param_groups[0]["lr"]) for b in trainer.blocks} == {("user", 2e-3), ("uav", 3e-4)}
+    assert trainer.gammas.tolist() == pytest.approx([0.0] * TINY.num_users + [0.8] * TINY.num_uavs)
+
+
+def _actor_parameters(trainer: HAPPOTrainer) -> dict[str, torch.Tensor]:
+    return {f"{group}.{name}": tensor.detach().clone()
+            for group, actors in trainer.policy.actors.items() for name, tensor in actors.state_dict().items()}
+
+
+@pytest.mark.parametrize("config", [HAPPOConfig.harl(actor_kind="mlp", num_envs=4),
+                                    HAPPOConfig(actor_kind="mlp", num_envs=4, normalize_obs=False)],
+                         ids=["harl", "normalize_obs=False"])
+def test_a_few_iterations_change_every_actor_parameter(config):
+    trainer = _trainer(config)
+    before = _actor_parameters(trainer)
+    for _ in range(2):
+        trainer.train_iteration()
+    after = _actor_parameters(trainer)
+    assert trainer.iteration == 2 and trainer.episodes_done == 2 * config.num_envs
+    assert set(after) == set(before)
+    unchanged = [name for name in before if torch.equal(before[name], after[name])]
+    assert unchanged == [], unchanged
+    assert all(torch.isfinite(t).all() for t in after.values())
+    if not config.normalize_obs:
+        assert trainer.policy.obs_norm == {} and trainer.state_norm is None
