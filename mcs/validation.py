@@ -72,7 +72,7 @@ POSITIVE = number_rule(0.0, low_open=True)
 NON_NEGATIVE = number_rule(0.0)
 PROBABILITY = number_rule(0.0, 1.0)
 SIZES = Rule("a tuple of positive ints", lambda v: isinstance(v, tuple) and all(POSITIVE_INT.accepts(h) for h in v))
-NON_EMPTY_SIZES = Rule("a non-empty tuple of positive ints", lambda v: bool(v) and SIZES.accepts(v))
+NON_EMPTY_SIZES = Rule("a non-empty tuple of positive ints", lambda v: SIZES.accepts(v) and len(v) > 0)
 NAMES = Rule("a tuple of str", lambda v: isinstance(v, tuple) and all(isinstance(s, str) for s in v))
 LOW_HIGH = Rule("a (low, high) tuple of finite numbers with 0 < low <= high",
                 lambda v: isinstance(v, tuple) and len(v) == 2 and all(POSITIVE.accepts(x) for x in v)
