@@ -71,6 +71,43 @@ def _complete_record(job) -> dict:
             "policy": {"kind": "random", "seed": policy.seed}}
 
 
+def test_a_job_may_carry_a_budget_of_its_own_and_sb3_trainer_overrides():
+    import dataclasses
+
+    from mcs.experiments import Budget
+
+    own = dataclasses.replace(BUDGETS["paper"], name="tuning", episodes=40)
+    job = make_job("sb3-ppo", 0, own, trainer={"n_epochs": 5})
+    assert job.spec == own and job.name.startswith("tuning__sb3-ppo__n_epochs=5__")
+    assert job.to_dict()["budget"] == "tuning" and make_job("random", 0, "smoke").spec == BUDGETS["smoke"]
+    assert isinstance(job.spec, Budget)
+    with pytest.raises(ValueError, match="Job.budget"):
+        make_job("random", 0, "tuning")  # a name must be one of BUDGETS
+    with pytest.raises(ValueError, match="Job.budget"):
+        make_job("random", 0, dataclasses.replace(own, name="paper"))  # and a Budget of its own another name
+
+
+def test_run_job_scores_only_the_splits_asked_for():
+    from mcs.experiments import run_job
+
+    record, curves, _ = run_job(make_job("random", 0, "smoke"), splits=("validation",))
+    assert "validation" in record and "evaluation" not in record and curves == {}
+    assert record["seeds"]["test"] == [] and len(record["seeds"]["validation"]) == 1
+    with pytest.raises(ValueError, match="splits"):
+        run_job(make_job("random", 0, "smoke"), splits=("test",))
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_run_all_keeps_the_order_of_its_items(processes):
+    from mcs.experiments import run_all
+
+    finished = []
+    assert run_all(abs, [-3, 1, -2], processes, done=finished.append, fresh_workers=True) == [3, 1, 2]
+    assert sorted(finished) == [1, 2, 3]
+    with pytest.raises(ValueError, match="processes"):
+        run_all(abs, [1], 0)
+
+
 def test_atomic_write_and_is_done(tmp_path):
     job = make_job("random", 0, "smoke")
     path = record_path(tmp_path, job.name)

@@ -1,0 +1,77 @@
+"""The paper's experiments as independent, resumable jobs (book: Modelling decisions, 'Figures and intervals').
+
+A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out,
+with the trained policy and the training curves beside it (:mod:`mcs.records`). The modules:
+
+- :mod:`~mcs.experiments.jobs`: the methods, the budgets, :class:`Job` and the figures' job lists;
+- :mod:`~mcs.experiments.run`: one job, trained and evaluated (:func:`run_job`);
+- :mod:`~mcs.experiments.reproduction`: lists of jobs, here or in worker processes (:func:`run_all`),
+  and the resumable reproduction (:func:`reproduce`);
+- :mod:`~mcs.experiments.results`: the records read back, their cost, :func:`rerun_check`;
+- :mod:`~mcs.experiments.provenance`: the commit and the machine, and the benchmark reports' writer;
+- :mod:`~mcs.experiments.cli`: ``python -m mcs reproduce`` and ``python -m mcs rerun``.
+
+A record has the keys ``job``, ``commit``, ``config``, ``scenario``, ``trainer``, ``trainer_config``,
+``seed``, ``seeds`` (``training``, ``validation``, ``test``), ``budget``, ``budget_spec``, ``method``,
+``wall_s`` and ``cpu_s`` (the job's wall and CPU seconds), ``machine``, ``policy``, ``validation`` and
+``evaluation`` (the test episodes), and ``curves_file`` for a method that trains. An analysis job (the
+upper bound of a point's test episodes, the oracles on stored policies' UAV trajectories) has
+``bound`` or ``oracles`` instead of ``policy``, ``validation`` and ``evaluation``.
+"""
+
+from mcs.atomic import write_json_atomic  # importable from here as before
+from mcs.experiments.cli import add_reproduce_arguments, add_rerun_arguments, cmd_reproduce, cmd_rerun
+from mcs.experiments.jobs import (
+    ABLATIONS,
+    ALL_METHODS,
+    ANALYSIS_METHODS,
+    BASELINE_METHODS,
+    BUDGETS,
+    CONTROL_METHODS,
+    DEPENDENT_METHODS,
+    FIG5_NUM_UAVS,
+    FIG6_UAV_CPU_HZ,
+    FIGURES,
+    HAPPO_METHODS,
+    LEARNED_METHODS,
+    METHODS,
+    MIXED_METHODS,
+    ORACLE_SOURCES,
+    TRAINED_METHODS,
+    TRAINING_SEEDED_METHODS,
+    Budget,
+    Job,
+    all_jobs,
+    figure_jobs,
+    job_from_record,
+    make_job,
+    mixed_sources,
+    scenario_overrides,
+    sources,
+    sweep_points,
+)
+from mcs.experiments.provenance import git_commit, machine_info, write_report
+from mcs.experiments.reproduction import is_done, jobs_to_run, reproduce, run_all
+from mcs.experiments.results import (
+    DEFAULT_RESULTS_DIR,
+    PARTS,
+    RERUN_KEYS,
+    RUNS_DIR,
+    compute_time,
+    cost_by_part,
+    load_report,
+    load_results,
+    rerun_check,
+)
+from mcs.experiments.run import SPLITS, run_job, train_policy
+
+__all__ = [
+    "ABLATIONS", "ALL_METHODS", "ANALYSIS_METHODS", "BASELINE_METHODS", "BUDGETS", "CONTROL_METHODS",
+    "DEFAULT_RESULTS_DIR", "DEPENDENT_METHODS", "FIG5_NUM_UAVS", "FIG6_UAV_CPU_HZ", "FIGURES", "HAPPO_METHODS",
+    "LEARNED_METHODS", "METHODS", "MIXED_METHODS", "ORACLE_SOURCES", "PARTS", "RERUN_KEYS", "RUNS_DIR", "SPLITS",
+    "TRAINED_METHODS", "TRAINING_SEEDED_METHODS", "Budget", "Job", "add_reproduce_arguments",
+    "add_rerun_arguments", "all_jobs", "cmd_reproduce", "cmd_rerun", "compute_time", "cost_by_part",
+    "figure_jobs", "git_commit", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
+    "machine_info", "make_job", "mixed_sources", "reproduce", "rerun_check", "run_all", "run_job",
+    "scenario_overrides", "sources", "sweep_points", "train_policy", "write_json_atomic", "write_report",
+]

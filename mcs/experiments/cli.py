@@ -1,0 +1,63 @@
+"""``python -m mcs reproduce`` and ``python -m mcs rerun``: their options and what they run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mcs.experiments.jobs import ALL_METHODS, BUDGETS, FIGURES, all_jobs
+from mcs.experiments.reproduction import is_done, reproduce
+from mcs.experiments.results import RUNS_DIR, rerun_check
+
+
+def add_reproduce_arguments(parser) -> None:
+    """The options of ``python -m mcs reproduce``."""
+    parser.add_argument("--figure", default="all", choices=FIGURES + ("all",),
+                        help="which figure's jobs to run (3 and 4 share their jobs)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="seeds per curve / point (default: the budget's)")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes")
+    parser.add_argument("--budget", default="paper", choices=tuple(BUDGETS))
+    parser.add_argument("--out", type=Path, default=RUNS_DIR, help="result folder")
+    parser.add_argument("--method", action="append", choices=ALL_METHODS, dest="methods",
+                        help="run only this method's jobs (repeatable; default: every method)")
+    parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    parser.add_argument("--scheduler", default=None, metavar="local:N|tcp://HOST:PORT",
+                        help="run the jobs on a Dask cluster: a LocalCluster of N workers, or a running "
+                             "dask scheduler (default: --jobs local processes)")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="scenario",
+                        help="start every job from this ScenarioConfig change (repeatable; use your own --out)")
+
+
+def cmd_reproduce(args) -> int:
+    from mcs.__main__ import parse_scenario
+
+    figures = FIGURES if args.figure == "all" else (args.figure,)
+    methods = tuple(args.methods) if args.methods else None
+    base = parse_scenario(args.scenario or [])
+    total = len(all_jobs(figures, args.budget, args.seeds, methods, base))
+    ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
+                    progress=not args.no_progress, methods=methods, base=base, scheduler=args.scheduler)
+    done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
+    print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
+    return 0
+
+
+def add_rerun_arguments(parser) -> None:
+    """The options of ``python -m mcs rerun``."""
+    parser.add_argument("result", type=Path, help="a result file, e.g. book/results/paper__mlp-happo__...json")
+    parser.add_argument("--out", type=Path, default=None, help="write the comparison report (JSON) here")
+
+
+def cmd_rerun(args) -> int:
+    """Exit status 0 when the rerun's processed Mbit lies within the original's 95% interval, else 1."""
+    report = rerun_check(args.result, args.out)
+    original, rerun = report["original"], report["rerun"]
+    print(f"job {report['job']}")
+    for label, run in (("original", original), ("rerun", rerun)):
+        print(f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation rate "
+              f"{run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}")
+    print(f"  difference {report['difference_mbit']:+.3f} Mbit: "
+          f"{'within' if report['within_noise'] else 'OUTSIDE'} the original's 95% interval; evaluation "
+          f"{'bitwise identical' if report['identical_evaluation'] else 'not identical'}, curves "
+          f"{'identical' if report['identical_curves'] else 'not identical'}")
+    return 0 if report["within_noise"] else 1

@@ -1,0 +1,117 @@
+"""The result records on disk, read back: where they live, what they cost, whether one of them
+comes out the same when its job runs again, and the benchmark reports beside them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mcs import records
+from mcs.atomic import write_json_atomic
+from mcs.experiments.jobs import figure_jobs, job_from_record
+from mcs.experiments.provenance import REPO_ROOT
+from mcs.experiments.run import run_job
+from mcs.records import read_record
+
+DEFAULT_RESULTS_DIR = REPO_ROOT / "book" / "results"
+RUNS_DIR = DEFAULT_RESULTS_DIR / "runs"  # the records of `python -m mcs reproduce`, with their policies
+
+
+def load_results(out_dir: Path | str = RUNS_DIR, budget: str | None = None) -> list[dict]:
+    """Every result record under ``out_dir`` (optionally of one budget), sorted by job name, with
+    its curves (:func:`mcs.records.load_results`)."""
+    return records.load_results(out_dir, budget)
+
+
+def load_report(name: str, out_dir: Path | str = DEFAULT_RESULTS_DIR) -> dict:
+    """A benchmark report beside the result files, e.g. ``load_report("bench_train.json")`` (chapters 9
+    and 10 read ``bench_train.json`` and ``sb3_tuning.json``)."""
+    path = Path(out_dir) / name
+    if path.suffix != ".json" or not path.is_file():
+        raise ValueError(f"name must be a .json report under {out_dir}, got {name!r}")
+    return json.loads(path.read_text())
+
+
+def compute_time(records: list[dict], workers: int = 2) -> dict:
+    """What the result files cost, from their own ``wall_s``: per method and in total.
+
+    Returns ``{"per_method": {method: {"jobs", "seconds", "mean_s"}}, "jobs", "seconds",
+    "hours_on_workers"}``, where ``hours_on_workers`` is the total divided among ``workers``
+    processes that are never idle: the shortest wall time the jobs can take on that many cores.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    per_method: dict[str, dict] = {}
+    for record in records:
+        row = per_method.setdefault(record["method"], {"jobs": 0, "seconds": 0.0})
+        row["jobs"] += 1
+        row["seconds"] += float(record["wall_s"])
+    for row in per_method.values():
+        row["mean_s"] = row["seconds"] / row["jobs"]
+    total = sum(row["seconds"] for row in per_method.values())
+    return {"per_method": dict(sorted(per_method.items())), "jobs": len(records), "seconds": total,
+            "hours_on_workers": total / workers / 3600}
+
+
+PARTS = {"3": "Fig. 3 and Fig. 4 (the curve runs)", "ablations": "the studies of chapters 9 and 11",
+         "5": "Fig. 5 (the number of UAVs)", "6": "Fig. 6 (the UAV CPU frequency)",
+         "optimality": "the bounds and the oracles"}  # the parts of the job list, in FIGURES order
+
+
+def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
+    """What each part of the job list (:data:`PARTS`) has cost so far, from the records' ``wall_s``:
+    per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and their
+    ``seconds``. A job that several parts need (the default scenario is a point of Fig. 5 and of
+    Fig. 6) counts in the first part that needs it, so the parts add up to the whole job list."""
+    wall = {r["job"]: float(r["wall_s"]) for r in records}
+    claimed: set[str] = set()
+    parts = {}
+    for figure in PARTS:
+        jobs = [job for job in figure_jobs(figure, budget) if job.name not in claimed]
+        claimed |= {job.name for job in jobs}
+        parts[figure] = {"planned": len(jobs), "done": sum(job.name in wall for job in jobs),
+                         "seconds": sum(wall.get(job.name, 0.0) for job in jobs)}
+    return parts
+
+
+
+RERUN_KEYS = ("processed_mbit_mean", "processed_mbit_ci95", "violation_rate")
+
+
+def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
+    """Rerun the job of one result file from its recorded configuration and seed, and compare.
+
+    Returns (and writes atomically to ``out``, if given) a report with both runs' commit, machine,
+    wall time and headline evaluation, ``difference_mbit`` (rerun minus original processed Mbit per
+    episode), ``within_noise`` (the difference is inside the original's 95% interval over its
+    evaluation episodes) and whether the evaluation and the curves are bitwise identical.
+    """
+    path = Path(path)
+    try:
+        record = read_record(path)
+    except OSError as exc:
+        raise ValueError(f"cannot read result file {path}: {exc}") from exc
+    again, curves, _ = run_job(job_from_record(record), out_dir=path.parent)
+    stored_curves = record.get("curves", {})
+
+    def summary(r: dict) -> dict:
+        return {"commit": r["commit"], "machine": r["machine"], "wall_s": r["wall_s"],
+                **{key: r["evaluation"][key] for key in RERUN_KEYS}}
+
+    difference = again["evaluation"]["processed_mbit_mean"] - record["evaluation"]["processed_mbit_mean"]
+    report = {
+        "job": record["job"],
+        "original": summary(record),
+        "rerun": summary(again),
+        "difference_mbit": difference,
+        "within_noise": abs(difference) <= record["evaluation"]["processed_mbit_ci95"],
+        "identical_evaluation": again["evaluation"] == record["evaluation"],
+        "identical_curves": curves.keys() == stored_curves.keys() and all(  # stored as float32
+            np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves),
+    }
+    if out is not None:
+        write_json_atomic(Path(out), report)
+    return report
+

@@ -1,0 +1,159 @@
+"""One job, trained (if its method learns) and evaluated: :func:`run_job`, configuration and seed in,
+one result record out (its keys: :mod:`mcs.experiments`).
+
+Each job trains on stream ``seed`` (a training seed), and its policy is scored on the budget's
+validation episodes and on its test episodes, the same for every method and seed at a point
+(:mod:`mcs.seeds`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mcs.config import ScenarioConfig
+from mcs.experiments.jobs import (
+    ANALYSIS_METHODS,
+    HAPPO_METHODS,
+    MIXED_METHODS,
+    TRAINING_SEEDED_METHODS,
+    Budget,
+    Job,
+    mixed_sources,
+    sources,
+)
+from mcs.experiments.provenance import git_commit, machine_info
+from mcs.records import load_record_policy, read_record, record_path
+from mcs.seeds import TEST_SEED, VALIDATION_SEED, batch_seeds
+
+# The record's scores of a policy, in the order they are played: its test episodes ("evaluation")
+# and its validation episodes.
+SPLITS = {"evaluation": TEST_SEED, "validation": VALIDATION_SEED}
+
+
+def train_policy(job: Job, cfg: ScenarioConfig, spec: Budget):
+    """The job's policy, its training curves and the trainer's configuration (None for a baseline)."""
+    from mcs.evaluate import RandomPolicy
+    from mcs.heuristic import heuristic_policy
+
+    if job.method in HAPPO_METHODS:
+        from mcs.train import train
+
+        result = train(job.method, cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
+                       **dict(job.trainer))
+        return result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict()
+    if job.method == "sb3-ppo":
+        from mcs.sb3_baseline import train_sb3_ppo
+
+        return train_sb3_ppo(cfg, total_env_steps=spec.episodes * cfg.num_slots, seed=job.seed,
+                             **dict(job.trainer)), {}, None
+    if job.method == "heuristic":  # the partition is searched on the validation episodes
+        return heuristic_policy(cfg, search_episodes=spec.heuristic_episodes, search_seed=VALIDATION_SEED), {}, None
+    return RandomPolicy(cfg, seed=job.seed), {}, None
+
+
+def _analyse(job: Job, cfg: ScenarioConfig, spec: Budget, out_dir: Path | None) -> dict:
+    """The record entries of an analysis job: ``bound`` (:func:`mcs.bounds.upper_bounds` on the test
+    episodes) or ``oracles`` (:func:`mcs.oracles.oracles` per source method, fitted on the validation
+    episodes, scored on the test episodes)."""
+    if job.method == "upper-bound":
+        from mcs.bounds import upper_bounds
+
+        return {"bound": upper_bounds(cfg, spec.eval_episodes, TEST_SEED)}
+    from mcs.oracles import oracles
+
+    found = {}
+    for source in sources(job):
+        policy = load_record_policy(_source_record(job, source, out_dir), out_dir)
+        found[source.method] = oracles(policy, cfg, VALIDATION_SEED, TEST_SEED, spec.eval_episodes)
+    return {"oracles": found}
+
+
+def _source_record(job: Job, source: Job, out_dir: Path | None) -> dict:
+    """The record of ``source`` in ``out_dir``, which ``job`` reads; ValueError naming both if missing."""
+    if out_dir is None:
+        raise ValueError(f"job {job.name} reads stored policies: give the results folder out_dir")
+    path = record_path(out_dir, source.name)
+    if not path.is_file():
+        raise ValueError(f"job {job.name} needs the result of job {source.name} in {out_dir}")
+    return read_record(path)
+
+
+def _mixed(job: Job, out_dir: Path | None):
+    from mcs.evaluate import MixedPolicy
+
+    parts, entry = {}, {"kind": "mixed"}
+    for role, source in mixed_sources(job).items():
+        parts[role] = load_record_policy(_source_record(job, source, out_dir), out_dir)
+        entry[role] = source.name
+    return MixedPolicy(parts["users"], parts["uavs"]), entry
+
+
+def _scores(job: Job, cfg: ScenarioConfig, spec: Budget, policy, splits: tuple[str, ...]) -> dict:
+    """The policy's evaluation on each of ``splits`` (:data:`SPLITS`), each time from a fresh copy (the
+    random policy's draws start again)."""
+    from mcs.evaluate import evaluate
+
+    scores = {}
+    for name in splits:
+        fresh = train_policy(job, cfg, spec)[0] if job.method == "random" else policy
+        score = evaluate(fresh, cfg, episodes=spec.eval_episodes, seed=SPLITS[name])
+        scores[name] = {k: (float(v) if isinstance(v, (int, float, np.number)) else v) for k, v in score.items()}
+    return scores
+
+
+def _seeds(job: Job, spec: Budget, splits: tuple[str, ...]) -> dict:
+    """The streams a record used: its training seed, and the episodes of each split it played."""
+    analysis = job.method in ANALYSIS_METHODS
+    validation = job.method == "oracles" or (not analysis and "validation" in splits)
+    test = analysis or "evaluation" in splits
+    seeds = {"training": [job.seed] if job.method in TRAINING_SEEDED_METHODS else [],
+             "validation": batch_seeds(VALIDATION_SEED, spec.eval_episodes, None) if validation else [],
+             "test": batch_seeds(TEST_SEED, spec.eval_episodes, None) if test else []}
+    if job.method == "heuristic":
+        seeds["search"] = batch_seeds(VALIDATION_SEED, spec.heuristic_episodes, None)
+    return seeds
+
+
+def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = None,
+            splits: tuple[str, ...] = tuple(SPLITS)) -> tuple[dict, dict, object]:
+    """Train (if the method learns) and evaluate one job; returns ``(record, curves, policy)``.
+
+    The policy is scored on the test episodes (``evaluation``) and on the validation episodes
+    (``validation``), or on ``splits`` only (a tuning run looks at validation episodes alone). A
+    mixed job reads its two source jobs' stored policies from ``out_dir`` (``policy`` is then the
+    record's ``policy`` entry); an analysis job (:data:`ANALYSIS_METHODS`) evaluates no policy of its
+    own and writes ``bound`` or ``oracles`` instead. ``commit`` names the code that runs (default: the
+    working tree's commit now); :func:`reproduce` passes the commit of the tree its workers imported.
+    """
+    import torch
+
+    if not splits or any(name not in SPLITS for name in splits):
+        raise ValueError(f"splits must be a non-empty selection of {tuple(SPLITS)}, got {splits!r}")
+    torch.set_num_threads(1)
+    cfg, spec = job.config(), job.spec
+    out_dir = None if out_dir is None else Path(out_dir)
+    start, cpu_start = time.perf_counter(), time.process_time()
+    curves, trainer_config, stored = {}, None, None
+    if job.method in ANALYSIS_METHODS:
+        results = _analyse(job, cfg, spec, out_dir)
+    else:
+        if job.method in MIXED_METHODS:
+            policy, stored = _mixed(job, out_dir)
+        else:
+            policy, curves, trainer_config = train_policy(job, cfg, spec)
+            stored = policy
+        results = _scores(job, cfg, spec, policy, splits)
+    record = {
+        "job": job.name, "commit": commit or git_commit(), "config": cfg.to_dict(),
+        "scenario": dict(job.scenario), "trainer": dict(job.trainer), "trainer_config": trainer_config,
+        "seed": job.seed, "seeds": _seeds(job, spec, splits), "budget": spec.name,
+        "budget_spec": dataclasses.asdict(spec), "method": job.method,
+        "wall_s": round(time.perf_counter() - start, 3),
+        "cpu_s": round(time.process_time() - cpu_start, 3),  # this process only: less affected by other load
+        "machine": machine_info(), **results,
+    }
+    return record, curves, stored
