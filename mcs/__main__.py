@@ -184,11 +184,12 @@ def cmd_plot(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from mcs.evaluate import scenario_for
     from mcs.render import episode_trace, save_trajectories
-    from mcs.runs import load_run, scenario_of
+    from mcs.runs import load_run
 
     policy = load_run(args.run)
-    trace = episode_trace(policy, scenario_of(policy, parse_scenario(args.scenario or [])), seed=args.seed)
+    trace = episode_trace(policy, scenario_for(policy, None, parse_scenario(args.scenario or [])), seed=args.seed)
     save_trajectories(trace, args.out)
     print(f"wrote {args.out}: {trace['processed_mbit'].sum():.1f} Mbit processed in the episode of seed {args.seed}")
     return 0

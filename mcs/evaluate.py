@@ -82,15 +82,16 @@ def policy_scenario(policy) -> ScenarioConfig | None:
     return None
 
 
-def scenario_for(policy, cfg) -> ScenarioConfig:
-    """The scenario to run ``policy`` in: ``cfg`` if given, else the policy's own, else the paper's.
+def scenario_for(policy, cfg=None, overrides: dict | None = None) -> ScenarioConfig:
+    """The scenario to run ``policy`` in: ``cfg`` if given, else the policy's own, else the paper's,
+    with ``overrides`` (ScenarioConfig fields) applied.
 
-    Raises ``ValueError`` naming both sizes when ``cfg`` has other numbers of users or UAVs than the
-    policy was made for (its actions would not fit)."""
+    Raises ``ValueError`` naming both sizes when the scenario has other numbers of users or UAVs than
+    the policy was made for (its actions would not fit)."""
     own = policy_scenario(policy)
-    if cfg is None:
-        return own or ScenarioConfig()
-    cfg = resolve_cfg(cfg)
+    cfg = (own or ScenarioConfig()) if cfg is None else resolve_cfg(cfg)
+    if overrides:
+        cfg = cfg.replace(**overrides)
     if own is not None and (own.num_users, own.num_uavs) != (cfg.num_users, cfg.num_uavs):
         raise ValueError(f"the policy was made for K={own.num_users} users and U={own.num_uavs} UAVs, "
                          f"but the scenario has K={cfg.num_users} and U={cfg.num_uavs}")
@@ -150,56 +151,59 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
     if not callable(getattr(policy, "act", None)):
         raise ValueError(f"policy must have an act(user_obs, uav_obs, deterministic) method, got {policy!r}")
     cfg = scenario_for(policy, cfg)
-    batches = evaluation_batches(episodes, seed, num_envs)
-    episodes = sum(size for _, size in batches)
+    played = [_play_batch(policy, cfg, batch_seed, size) for batch_seed, size in evaluation_batches(episodes, seed, num_envs)]
+    return _summary(played, cfg)
 
+
+def _play_batch(policy, cfg: ScenarioConfig, batch_seed: int, size: int) -> dict:
+    """One batch of ``size`` lockstep episodes from ``batch_seed``: per episode the processed data, the
+    objective and the mean user and UAV returns; over the batch the violating agent-slots and the
+    count of every constraint's violations."""
+    env = VectorUAVMCS(cfg, num_envs=size, seed=batch_seed)
+    user_obs, uav_obs = env.reset(seed=batch_seed)
+    if callable(getattr(policy, "reset", None)):
+        policy.reset(size)
+    out = {key: np.zeros(size) for key in ("processed", "objective", "user_return", "uav_return")}
+    out["violating"] = 0
+    out["constraints"] = dict.fromkeys(USER_CONSTRAINTS + UAV_CONSTRAINTS, 0)
+    done = False
+    while not done:
+        user_actions, uav_actions = policy.act(user_obs, uav_obs, deterministic=True)
+        step = env.step(user_actions, uav_actions)
+        info = step.info
+        out["processed"] += info["processed_mbit"]
+        out["objective"] += info["objective_mbit"]
+        out["user_return"] += step.user_rewards.mean(axis=1)
+        out["uav_return"] += step.uav_rewards.mean(axis=1)
+        out["violating"] += int(np.sum(info["violating_agents"]))
+        for name in out["constraints"]:
+            out["constraints"][name] += int(np.sum(info["violations"][name]))
+        user_obs, uav_obs, done = step.user_obs, step.uav_obs, step.done
+    return out
+
+
+def _summary(played: list[dict], cfg: ScenarioConfig) -> dict:
+    """The dict :func:`evaluate` returns, from its batches (:func:`_play_batch`)."""
     K, U, N = cfg.num_users, cfg.num_uavs, cfg.num_slots
-    processed, objective, user_return, uav_return, violating = [], [], [], [], 0
-    constraint_counts = dict.fromkeys(USER_CONSTRAINTS + UAV_CONSTRAINTS, 0)
-    for batch_seed, size in batches:
-        env = VectorUAVMCS(cfg, num_envs=size, seed=batch_seed)
-        user_obs, uav_obs = env.reset(seed=batch_seed)
-        if callable(getattr(policy, "reset", None)):
-            policy.reset(size)
-        batch_processed = np.zeros(size)
-        batch_objective = np.zeros(size)
-        batch_user = np.zeros(size)
-        batch_uav = np.zeros(size)
-        done = False
-        while not done:
-            user_actions, uav_actions = policy.act(user_obs, uav_obs, deterministic=True)
-            step = env.step(user_actions, uav_actions)
-            info = step.info
-            batch_processed += info["processed_mbit"]
-            batch_objective += info["objective_mbit"]
-            batch_user += step.user_rewards.mean(axis=1)
-            batch_uav += step.uav_rewards.mean(axis=1)
-            violating += int(np.sum(info["violating_agents"]))
-            for name in constraint_counts:
-                constraint_counts[name] += int(np.sum(info["violations"][name]))
-            user_obs, uav_obs, done = step.user_obs, step.uav_obs, step.done
-        processed.append(batch_processed)
-        objective.append(batch_objective)
-        user_return.append(batch_user)
-        uav_return.append(batch_uav)
-
-    processed = np.concatenate(processed)
+    processed, objective = (np.concatenate([batch[key] for batch in played]) for key in ("processed", "objective"))
+    episodes = processed.size
+    counts = {name: sum(batch["constraints"][name] for batch in played) for name in USER_CONSTRAINTS + UAV_CONSTRAINTS}
     result = {
         "processed_mbit_mean": float(processed.mean()),
         "processed_mbit_std": float(processed.std(ddof=1)) if episodes > 1 else 0.0,
         "processed_mbit_ci95": confidence_half_width(processed),
-        "objective_mbit_mean": float(np.concatenate(objective).mean()),
-        "violation_rate": violating / (episodes * N * (K + U)),
+        "objective_mbit_mean": float(objective.mean()),
+        "violation_rate": sum(batch["violating"] for batch in played) / (episodes * N * (K + U)),
     }
     for name in USER_CONSTRAINTS:
-        result[f"violation_rate_{name}"] = constraint_counts[name] / (episodes * N * K)
+        result[f"violation_rate_{name}"] = counts[name] / (episodes * N * K)
     for name in UAV_CONSTRAINTS:
-        result[f"violation_rate_{name}"] = constraint_counts[name] / (episodes * N * U)
-    result["user_reward_mean"] = float(np.concatenate(user_return).mean())
-    result["uav_reward_mean"] = float(np.concatenate(uav_return).mean())
+        result[f"violation_rate_{name}"] = counts[name] / (episodes * N * U)
+    result["user_reward_mean"] = float(np.concatenate([batch["user_return"] for batch in played]).mean())
+    result["uav_reward_mean"] = float(np.concatenate([batch["uav_return"] for batch in played]).mean())
     result["episodes"] = episodes
     result["processed_mbit_episodes"] = processed.tolist()
-    result["objective_mbit_episodes"] = np.concatenate(objective).tolist()
+    result["objective_mbit_episodes"] = objective.tolist()
     return result
 
 

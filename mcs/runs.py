@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import EVAL_SEED, RandomPolicy, evaluate, policy_scenario
+from mcs.evaluate import EVAL_SEED, RandomPolicy, evaluate, scenario_for
 from mcs.report import Table, interval
 from mcs.stats import mean_ci95, paired_contrast
 
@@ -56,11 +55,6 @@ def run_label(path: Path | str) -> str:
     return folder.name
 
 
-def scenario_of(policy, overrides: dict | None = None) -> ScenarioConfig:
-    """The policy's own scenario, with ``overrides`` (ScenarioConfig fields) applied."""
-    return (policy_scenario(policy) or ScenarioConfig()).replace(**(overrides or {}))
-
-
 def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: int = 32, seed: int = EVAL_SEED,
             overrides: dict | None = None) -> Table:
     """Every run of ``paths`` (folders or policy files) and the chosen baselines on the same episodes of
@@ -75,7 +69,7 @@ def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: 
         if name in policies:  # the same run named twice: keep both rows apart
             name = f"{name} #{sum(key.startswith(name) for key in policies) + 1}"
         policies[name] = load_run(path)
-    cfg = scenario_of(next(iter(policies.values())), overrides)
+    cfg = scenario_for(next(iter(policies.values())), None, overrides)
     if heuristic:
         from mcs.heuristic import heuristic_policy
 

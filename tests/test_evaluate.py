@@ -220,3 +220,17 @@ def test_a_policy_is_evaluated_in_its_own_scenario_unless_told_otherwise():
     with pytest.raises(ValueError, match="made for K=3 users and U=2 UAVs, but the scenario has K=20 and U=5"):
         evaluate(trained, ScenarioConfig(), episodes=2)
     assert policy_scenario(ConstantPolicy()) is None  # says nothing: the paper's scenario
+
+
+def test_scenario_for_applies_overrides_to_the_scenario_it_chooses():
+    from mcs.evaluate import scenario_for
+    from mcs.heuristic import HeuristicPolicy
+
+    wide = ScenarioConfig(area_x_m=3000.0, area_y_m=3000.0)
+    heuristic = HeuristicPolicy(wide, xi=(0.45, 0.3))
+    assert scenario_for(heuristic) == wide  # its own
+    assert scenario_for(heuristic, None, {"num_slots": 10}) == wide.replace(num_slots=10)
+    assert scenario_for(heuristic, ScenarioConfig(), {"num_slots": 10}) == ScenarioConfig(num_slots=10)
+    assert scenario_for(ConstantPolicy(), None, {"num_slots": 10}) == ScenarioConfig(num_slots=10)
+    with pytest.raises(ValueError, match="made for K=20 users and U=5 UAVs, but the scenario has K=20 and U=2"):
+        scenario_for(heuristic, None, {"num_uavs": 2})
