@@ -166,44 +166,31 @@ def test_figures_draw_from_the_smoke_results(smoke_results):
     assert len(violation_type_table(records, METHODS).rows) == 6  # every method at the default scenario
 
 
-def test_a_job_rerun_from_its_record_reproduces_its_evaluation(smoke_results):
-    import numpy as np
-
-    from mcs.experiments import make_job, run_job
+@pytest.mark.parametrize("method, seed", [("ckan-happo", 1), ("mlp-happo", 0)])
+def test_a_record_rerun_from_its_fields_is_bitwise_identical(smoke_results, tmp_path, capsys, method, seed):
+    from mcs.__main__ import main
 
     out, _, _, _ = smoke_results
     record = next(r for r in load_results(out, budget="smoke")
-                  if r["method"] == "ckan-happo" and not r["scenario"] and not r["trainer"] and r["seed"] == 1)
-    job = make_job(record["method"], record["seed"], record["budget"], trainer=record["trainer"],
-                   **record["scenario"])
-    assert job.name == record["job"]
-    again, curves, _ = run_job(job)
-    assert again["config"] == record["config"]
-    assert {k: np.asarray(v, dtype=np.float32).tolist() for k, v in curves.items()} == \
-        {k: v.tolist() for k, v in record["curves"].items()}
-    assert again["evaluation"] == record["evaluation"]
-    assert again["validation"] == record["validation"]
-
-
-def test_rerun_command_compares_a_record_with_a_fresh_run(smoke_results, tmp_path, capsys):
-    from mcs.__main__ import main
-    from mcs.experiments import job_from_record
-
-    out, _, _, _ = smoke_results
-    record = next(r for r in load_results(out, budget="smoke") if r["method"] == "mlp-happo")
-    path = record_path(out, job_from_record(record).name)
+                  if r["method"] == method and not r["scenario"] and not r["trainer"] and r["seed"] == seed)
     report_path = tmp_path / "rerun.json"
-    assert main(["rerun", str(path), "--out", str(report_path)]) == 0
+    assert main(["rerun", str(record_path(out, record["job"])), "--out", str(report_path)]) == 0
     report = json.loads(report_path.read_text())
     assert report["job"] == record["job"] and report["difference_mbit"] == 0.0
     assert report["within_noise"] and report["identical_evaluation"] and report["identical_curves"]
     assert report["original"]["processed_mbit_mean"] == record["evaluation"]["processed_mbit_mean"]
     assert "bitwise identical" in capsys.readouterr().out
-    # a record whose fields do not make its job name is refused, naming both
-    bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({**json.loads(path.read_text()), "seed": record["seed"] + 7}))
-    with pytest.raises(ValueError, match="names job"):
-        job_from_record(json.loads(bad.read_text()))
+
+
+def test_rerun_refuses_a_record_that_does_not_make_its_job_and_a_missing_file(smoke_results, tmp_path):
+    from mcs.__main__ import main
+    from mcs.experiments import job_from_record
+
+    out, _, _, _ = smoke_results
+    record = next(r for r in load_results(out, budget="smoke") if r["method"] == "mlp-happo")
+    assert job_from_record(record).name == record["job"]
+    with pytest.raises(ValueError, match="names job"):  # a record whose fields make another job's name
+        job_from_record({**record, "seed": record["seed"] + 7})
     assert main(["rerun", str(tmp_path / "missing.json")]) == 2
 
 
