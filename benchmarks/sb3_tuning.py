@@ -4,8 +4,13 @@ HAPPO's configuration was chosen from about ten training runs of MLP-HAPPO (seed
 the list in the :class:`mcs.happo.HAPPOConfig` docstring). The SB3 baseline gets the same budget:
 :data:`SB3_CANDIDATES` holds eleven configurations of :func:`mcs.sb3_baseline.train_sb3_ppo` (the
 default and ten one-change variants of it), each trained for the environment steps of 4000
-episodes at seed 0 and evaluated like every run of the project (mean action, 64 held-out
-episodes). The report says which is best; the figures use the default.
+episodes at seed 0 and evaluated like every run of the project (mean action, the figures' number of
+held-out episodes, validation episodes only). The report says which is best; the figures use the default.
+
+Each candidate is a job of :mod:`mcs.experiments` (SB3 PPO with the candidate's keyword arguments
+as its trainer overrides), trained and scored by :func:`mcs.experiments.run_job` in ``jobs``
+processes (:func:`mcs.experiments.run_all`); a candidate's ``wall_s`` is its job's (training and
+evaluation).
 """
 
 from __future__ import annotations
@@ -13,7 +18,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from benchmarks.bench_train import benchmark_budget
 from mcs.config import ScenarioConfig
+from mcs.experiments import Job, make_job, run_all, run_job, write_report
 
 # name -> keyword arguments of train_sb3_ppo on top of its defaults
 SB3_CANDIDATES: dict[str, dict] = {
@@ -30,7 +37,6 @@ SB3_CANDIDATES: dict[str, dict] = {
     "hidden layers 256 x 256": {"policy_kwargs": {"net_arch": [256, 256]}},
 }
 TUNING_EPISODES = 4000
-EVAL_EPISODES = 64
 
 
 def _candidate_kwargs(name: str) -> dict:
@@ -42,26 +48,34 @@ def _candidate_kwargs(name: str) -> dict:
     return kwargs
 
 
-def run_candidate(task: tuple[str, int, int]) -> dict:
-    """Train and evaluate one candidate: ``(name, episodes, seed)`` -> its row of the report."""
-    from mcs.evaluate import evaluate
-    from mcs.sb3_baseline import train_sb3_ppo
-
-    name, episodes, seed = task
-    cfg = ScenarioConfig()
-    row = {"name": name, "kwargs": SB3_CANDIDATES[name], "episodes": episodes, "seed": seed}
+def run_candidate(task: tuple[str, Job]) -> dict:
+    """Train and evaluate one candidate: ``(name, job)`` -> its row of the report."""
+    name, job = task
+    row = {"name": name, "kwargs": SB3_CANDIDATES[name], "episodes": job.spec.episodes, "seed": job.seed}
     start = time.perf_counter()
     try:
-        policy = train_sb3_ppo(cfg, total_env_steps=episodes * cfg.num_slots, seed=seed, **_candidate_kwargs(name))
+        record, _, _ = run_job(job, splits=("validation",))
     except ValueError as exc:  # torch's Normal refuses NaN means: the run diverged, which is a result too
         if "invalid values" not in str(exc):
             raise
         return {**row, "wall_s": time.perf_counter() - start, "diverged": True, "processed_mbit": None,
                 "processed_mbit_ci95": None, "violation_rate": None}
-    wall = time.perf_counter() - start
-    result = evaluate(policy, cfg, episodes=EVAL_EPISODES)
-    return {**row, "wall_s": wall, "diverged": False, "processed_mbit": result["processed_mbit_mean"],
+    result = record["validation"]
+    return {**row, "wall_s": record["wall_s"], "diverged": False, "processed_mbit": result["processed_mbit_mean"],
             "processed_mbit_ci95": result["processed_mbit_ci95"], "violation_rate": result["violation_rate"]}
+
+
+def _lines(rows: list[dict], best: dict | None, episodes: int, seed: int, eval_episodes: int) -> list[str]:
+    lines = [f"SB3 PPO tuning: paper scenario, {episodes} episodes ({episodes * ScenarioConfig().num_slots} "
+             f"env-steps), seed {seed}, mean action on {eval_episodes} held-out episodes"]
+    for row in rows:
+        if row["diverged"]:
+            lines.append(f"  {row['name']:<28} diverged (NaN policy) after {row['wall_s']:5.0f} s")
+            continue
+        lines.append(f"  {row['name']:<28} {row['processed_mbit']:7.1f} +- {row['processed_mbit_ci95']:5.1f} Mbit, "
+                     f"violation rate {row['violation_rate']:.3f}, {row['wall_s']:5.0f} s")
+    lines.append(f"  best: {best['name'] if best else 'none (every candidate diverged)'}")
+    return lines
 
 
 def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out: Path | str | None = None,
@@ -71,31 +85,14 @@ def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out:
     unknown = [n for n in names if n not in SB3_CANDIDATES]
     if unknown:
         raise ValueError(f"unknown SB3 candidate(s) {unknown}; known: {list(SB3_CANDIDATES)}")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
-    tasks = [(name, episodes, seed) for name in names]
-    if jobs == 1:
-        rows = [run_candidate(task) for task in tasks]
-    else:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(jobs, maxtasksperchild=1) as pool:
-            rows = list(pool.imap(run_candidate, tasks))
+    budget = benchmark_budget("sb3-tuning", episodes)
+    tasks = [(name, make_job("sb3-ppo", seed, budget, trainer=_candidate_kwargs(name))) for name in names]
+    rows = run_all(run_candidate, tasks, jobs, fresh_workers=True)
     finished = [row for row in rows if not row["diverged"]]
     best = max(finished, key=lambda row: row["processed_mbit"]) if finished else None
-    lines = [f"SB3 PPO tuning: paper scenario, {episodes} episodes ({episodes * ScenarioConfig().num_slots} "
-             f"env-steps), seed {seed}, mean action on {EVAL_EPISODES} held-out episodes"]
-    for row in rows:
-        if row["diverged"]:
-            lines.append(f"  {row['name']:<28} diverged (NaN policy) after {row['wall_s']:5.0f} s")
-            continue
-        lines.append(f"  {row['name']:<28} {row['processed_mbit']:7.1f} +- {row['processed_mbit_ci95']:5.1f} Mbit, "
-                     f"violation rate {row['violation_rate']:.3f}, {row['wall_s']:5.0f} s")
-    lines.append(f"  best: {best['name'] if best else 'none (every candidate diverged)'}")
+    lines = _lines(rows, best, episodes, seed, budget.eval_episodes)
     print("\n".join(lines), flush=True)
     if out is not None:
-        from mcs.experiments import write_report
-
         write_report(out, {"episodes": episodes, "seed": seed, "rows": rows, "best": best["name"] if best else None},
                      lines)
     return rows

@@ -34,7 +34,7 @@ from mcs.policy import HAPPOPolicy, UserRelativeFeatures
 
 ALGORITHMS = {"ckan-happo": "ckan", "cnn-happo": "cnn", "mlp-happo": "mlp", "cnnmatched-happo": "cnn-kanmatched"}
 # The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
-# checks that it converges and fits in 3 CPU-minutes for CKAN-HAPPO.
+# measures its cost and whether the runs converge.
 PAPER_EPISODES = 8000
 CHECKPOINT_FORMAT = "mcs-happo-checkpoint-v1"
 
