@@ -16,17 +16,15 @@ Timing:
    :class:`mcs.centralized_env.CentralizedEnv` for the same number of environment steps, with
    the ratio (and SB3's mean-action evaluation).
 
-4. Learning report (``--report``, long: every variant x ``--seeds`` seeds at the figures' budget, in
-``--jobs`` processes): mean-action evaluation on held-out seeds (:data:`mcs.evaluate.EVAL_SEED`)
-of the trained policy against the untrained policy, the random policy, the heuristic and SB3 PPO;
-the violation rate; and the convergence check (averaged over windows of 200 episodes,
-the processed-Mbit training curve changes by less than 2% over the last 20% of training).
+4. Learning report (``--report``, long: every variant x ``--seeds`` seeds at the figures' budget):
+mean-action evaluation on held-out seeds (:data:`mcs.evaluate.EVAL_SEED`) of the trained policy
+against the untrained policy, the random policy, the heuristic and SB3 PPO; the violation rate; and
+the convergence check (averaged over windows of 200 episodes, the processed-Mbit training curve
+changes by less than 2% over the last 20% of training). Its runs are jobs (:func:`learning_jobs`)
+that :func:`mcs.experiments.run_job` trains and scores on the validation episodes only, in
+``--jobs`` processes; a run's wall and CPU seconds are its job's (training and that evaluation).
 
-The learning runs are jobs of :mod:`mcs.experiments` (:func:`learning_jobs`), trained and scored by
-:func:`mcs.experiments.run_job` on the validation episodes only, in ``--jobs`` processes
-(:func:`mcs.experiments.run_all`); a run's wall and CPU seconds are its job's (training and that
-evaluation). Results go to ``book/results/bench_train.json`` and ``.txt``
-(:func:`mcs.experiments.write_report`).
+Results go to ``book/results/bench_train.json`` and ``.txt`` (:func:`mcs.experiments.write_report`).
 """
 
 from __future__ import annotations
