@@ -83,15 +83,19 @@ def time_iterations(algo: str, cfg: ScenarioConfig | None = None, iterations: in
 def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict:
     """Microseconds of one actor training step at the update's batch sizes (fastest of ``rounds``)."""
     from mcs.happo import HAPPOConfig
+    from mcs.layout import ObsLayout
     from mcs.networks import make_actor
+    from mcs.policy import user_input_features
 
     cfg = ScenarioConfig() if cfg is None else cfg
     config = HAPPOConfig()
     actor_config = config.actor_config()
-    K, U, N = cfg.num_users, cfg.num_uavs, cfg.num_slots
-    user_obs = 5 + 3 * U + (3 * U if (config.user_relative_features or cfg.user_relative_features) else 0)
-    shapes = {"user (shared network)": (user_obs + (K if config.agent_one_hot else 0), 2 + U, N * config.num_envs * K),
-              "uav (one network)": (3 * U + 1 + 3 * K, 3 + 2 * K, N * config.num_envs)}
+    K, N = cfg.num_users, cfg.num_slots
+    layout = ObsLayout.from_config(cfg)
+    features = user_input_features(cfg, config.user_relative_features).get("user")
+    user_obs = layout.user_obs_dim + (features.extra_dim if features else 0) + (K if config.agent_one_hot else 0)
+    shapes = {"user (shared network)": (user_obs, layout.user_action_dim, N * config.num_envs * K),
+              "uav (one network)": (layout.uav_obs_dim, layout.uav_action_dim, N * config.num_envs)}
     generator = torch.Generator().manual_seed(0)
     out = {}
     for label, (obs_dim, act_dim, batch) in shapes.items():

@@ -18,7 +18,9 @@ from collections.abc import Callable
 
 import torch
 
+from mcs.config import ScenarioConfig
 from mcs.kan import KANLayer
+from mcs.layout import ObsLayout
 from mcs.networks import (
     ACTOR_KINDS,
     MLP,
@@ -31,8 +33,9 @@ from mcs.networks import (
 )
 from mcs.timing import time_interleaved
 
-USER_SHAPE = (20, 7)  # paper scenario, K = 20, U = 5: user obs 5 + 3U, action 2 + U
-UAV_SHAPE = (76, 43)  # UAV obs 3U + 1 + 3K, action 3 + 2K
+_PAPER = ObsLayout.from_config(ScenarioConfig())  # K = 20, U = 5
+USER_SHAPE = (_PAPER.user_obs_dim, _PAPER.user_action_dim)  # (20, 7)
+UAV_SHAPE = (_PAPER.uav_obs_dim, _PAPER.uav_action_dim)  # (76, 43)
 CKAN_CNN_TIME_BOUND = 1.5  # the CKAN actor's training step may cost at most 1.5x the CNN actor's
 
 
