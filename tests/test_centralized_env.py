@@ -95,6 +95,7 @@ def _evaluate(model: PPO, cfg: ScenarioConfig, episodes: int = 8) -> tuple[float
     return float(np.mean(rewards)), float(np.mean(processed))
 
 
+@pytest.mark.slow
 def test_ppo_learns():
     """SB3 PPO improves the team reward and the processed data of its deterministic policy.
 

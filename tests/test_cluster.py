@@ -25,6 +25,7 @@ def _by_job(folder) -> dict[str, dict]:
     return {record["job"]: record for record in load_results(folder)}
 
 
+@pytest.mark.slow
 def test_a_local_cluster_writes_the_records_of_the_local_pool(tmp_path):
     local = reproduce(out_dir=tmp_path / "local", **SMOKE)
     on_dask = reproduce(out_dir=tmp_path / "dask", scheduler="local:2", **SMOKE)
@@ -59,6 +60,7 @@ def _stop(process: subprocess.Popen) -> None:
         process.wait(timeout=30)
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_costs_only_its_job(tmp_path):
     """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1; one worker (with its
     nanny) is killed with SIGKILL once the first record is written. The sweep still completes: every job
@@ -97,6 +99,7 @@ def test_a_worker_killed_mid_sweep_costs_only_its_job(tmp_path):
     assert f"{len(jobs)} job(s) run, 0 already done, 0 still to run" in output
 
 
+@pytest.mark.slow
 def test_a_cluster_run_and_a_local_run_on_one_folder_run_every_job_once(tmp_path):
     """Two terminals: one sends the sweep to a Dask cluster, the other runs it in the local pool. The
     claims (mcs.claims) keep them apart: between them every job ran, and none twice."""

@@ -173,6 +173,7 @@ print(json.dumps(won))
 """
 
 
+@pytest.mark.slow
 def test_runners_racing_for_a_stale_claim_take_it_over_once(tmp_path):
     """Six processes find the same stale claim at (nearly) the same instant, round after round: in each
     round exactly one of them takes the job over."""
@@ -216,6 +217,7 @@ def test_a_fresh_claim_made_while_another_runner_takes_over_is_kept(tmp_path, mo
         live.communicate("")
 
 
+@pytest.mark.slow
 def test_two_runners_on_one_folder_run_every_job_once(tmp_path):
     command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
                "--out", str(tmp_path)] + [arg for m in SMOKE["methods"] for arg in ("--method", m)]

@@ -14,7 +14,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import mcs
+
+pytestmark = pytest.mark.slow  # runs the README's script: a training run and its evaluation
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 

@@ -150,6 +150,7 @@ def test_same_seed_same_curves_other_seed_other_curves():
     assert not np.array_equal(first["processed_mbit"], other["processed_mbit"])
 
 
+@pytest.mark.slow
 def test_toy_heterogeneous_agents_reach_the_optimum():
     env = PettingZooVecEnv(lambda: TargetEnv(), num_envs=8, seed=0)
     assert [(g.name, g.obs_dim, g.act_dim) for g in env.groups] == [("alpha", 3, 2), ("beta", 5, 1)]
@@ -197,6 +198,7 @@ def test_save_load_round_trip_gives_identical_actions(tmp_path):
     assert loaded.num_parameters() == policy.num_parameters()
 
 
+@pytest.mark.slow
 def test_short_ckan_run_on_the_paper_scenario_beats_the_untrained_policy():
     cfg = ScenarioConfig()
     run = TrainingRun("ckan-happo", cfg, episodes=640, seed=0)

@@ -97,6 +97,7 @@ def test_run_job_scores_only_the_splits_asked_for():
         run_job(make_job("random", 0, "smoke"), splits=("test",))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("processes", [1, 2])
 def test_run_all_keeps_the_order_of_its_items(processes):
     from mcs.experiments import run_all

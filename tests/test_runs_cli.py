@@ -67,6 +67,7 @@ def test_compare_pairs_each_run_with_the_heuristic(trained):
     assert ScenarioConfig().num_users == 20
 
 
+@pytest.mark.slow
 def test_every_command_shows_its_defaults():
     for command in ("train", "evaluate", "compare", "plot", "render"):
         text = mcs(command, "--help").stdout
