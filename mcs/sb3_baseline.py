@@ -20,8 +20,8 @@ grouped observations, so the policy counts its ``act`` calls: ``reset(num_envs)`
 ``evaluate`` calls before every batch) sets the counter to 0, and it wraps to 0 after ``N`` calls,
 so consecutive full episodes also line up without a reset.
 
-Seeds: the training copies share one generator, ``PCG64(seed)`` (the evaluation of
-:mod:`mcs.experiments` draws its episodes from seeds 10 000 and above, so it is held out).
+Seeds: the training copies share one generator, ``PCG64(seed)``, with ``seed`` a training seed; the
+validation and test episodes come from the other two ranges of :mod:`mcs.seeds`, so they are held out.
 """
 
 from __future__ import annotations
