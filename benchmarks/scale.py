@@ -18,13 +18,12 @@ of agents, K + U, which is what "linear in the number of agents" predicts.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mcs.config import ScenarioConfig
+from mcs.config import ScenarioConfig, at_paper_density
 
 USERS = (20, 50, 100, 200)
 UAVS = (5, 10, 20)
@@ -35,8 +34,7 @@ DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "ben
 def scaled_scenario(num_users: int, num_uavs: int) -> ScenarioConfig:
     """The paper's scenario with ``num_users`` users and ``num_uavs`` UAVs, each side of the area
     multiplied by ``sqrt(K / 20)`` so that the users per square metre stay the paper's."""
-    side = 1000.0 * math.sqrt(num_users / 20)
-    return ScenarioConfig(num_users=num_users, num_uavs=num_uavs, area_x_m=side, area_y_m=side)
+    return ScenarioConfig(**at_paper_density(num_users, num_uavs, keep="users"))
 
 
 def env_steps_per_second(cfg: ScenarioConfig, episodes: int, seed: int = 0) -> float:

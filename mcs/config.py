@@ -22,12 +22,15 @@ import warnings
 from dataclasses import dataclass
 
 from mcs.validation import (
+    POSITIVE_INT,
+    check,
     check_known_fields,
     choice,
     finite,
     flag,
     low_high,
     non_negative,
+    one_of,
     positive,
     positive_int,
     probability,
@@ -197,3 +200,32 @@ class ScenarioConfig:
         check_known_fields(cls, data)
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
 
+
+
+DENSITIES = ("uavs", "users")
+
+
+def at_paper_density(num_users: int, num_uavs: int, keep: str = "uavs") -> dict:
+    """ScenarioConfig overrides for ``num_users`` users and ``num_uavs`` UAVs in an area grown from the
+    paper's so that one density stays the paper's: the UAVs per square metre (``keep="uavs"``) or the
+    users per square metre (``keep="users"``); each side is scaled by the square root of the ratio.
+    Every UAV keeps its own band and CPU, so nothing else grows with the network.
+
+    With another ratio of users to UAVs than the paper's, the two densities and the users per UAV
+    cannot all stay the paper's. Keeping the UAVs' density keeps what each UAV faces (the area it
+    covers, hence its distances to the users and how long it takes to cross its share) and changes
+    only the users per UAV, which the two counts fix whatever the area."""
+    for name, value in (("num_users", num_users), ("num_uavs", num_uavs)):
+        check(name, value, POSITIVE_INT)
+    check("keep", keep, one_of(DENSITIES))
+    paper = ScenarioConfig()
+    grown = num_uavs / paper.num_uavs if keep == "uavs" else num_users / paper.num_users
+    side = math.sqrt(grown)
+    overrides = {"num_users": num_users, "num_uavs": num_uavs,
+                 "area_x_m": paper.area_x_m * side, "area_y_m": paper.area_y_m * side}
+    ScenarioConfig(**overrides)  # validated like every scenario
+    return overrides
+
+
+# Five times the paper's network (K = 100, U = 20) at the paper's UAVs per square metre: 2 km x 2 km.
+LARGE_NETWORK = at_paper_density(100, 20)

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mcs.experiments.jobs import ALL_METHODS, BUDGETS, FIGURES, all_jobs
+from mcs.experiments.jobs import ALL_METHODS, BUDGETS, EXTRA_FIGURES, FIGURES, all_jobs
 from mcs.experiments.reproduction import is_done, reproduce
 from mcs.experiments.results import RUNS_DIR, rerun_check
 
 
 def add_reproduce_arguments(parser) -> None:
     """The options of ``python -m mcs reproduce``."""
-    parser.add_argument("--figure", default="all", choices=FIGURES + ("all",),
-                        help="which figure's jobs to run (3 and 4 share their jobs)")
+    parser.add_argument("--figure", default="all", choices=FIGURES + EXTRA_FIGURES + ("all",),
+                        help="which figure's jobs to run (3 and 4 share their jobs; all: every one of "
+                             f"{', '.join(FIGURES)}, so not {', '.join(EXTRA_FIGURES)})")
     parser.add_argument("--seeds", type=int, default=None,
                         help="seeds per curve / point (default: the budget's)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")

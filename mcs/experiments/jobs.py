@@ -11,7 +11,7 @@ import dataclasses
 import hashlib
 from dataclasses import dataclass
 
-from mcs.config import ScenarioConfig
+from mcs.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
 from mcs.seeds import check_seeds
 from mcs.train import PAPER_EPISODES
 
@@ -40,6 +40,11 @@ TRAINED_METHODS = HAPPO_METHODS + ("sb3-ppo",)  # the methods that train a polic
 TRAINING_SEEDED_METHODS = TRAINED_METHODS + DEPENDENT_METHODS
 # In the order `reproduce` runs them: the curves and chapter 9's studies first, then the sweeps.
 FIGURES = ("3", "4", "ablations", "5", "6", "optimality")
+# Figures that run only when asked for by name (`--figure large`), never in the default list.
+EXTRA_FIGURES = ("large",)
+# The large network's methods: the three HAPPO variants, the heuristic and random, at the network
+# of LARGE_NETWORKS (their default-scenario jobs, the comparison point, are Fig. 5's and Fig. 6's).
+LARGE_METHODS = LEARNED_METHODS + ("heuristic", "random")
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
 # overrides (HAPPOConfig fields) per study, beside the unchanged default.
 ABLATIONS = {
@@ -56,6 +61,10 @@ ABLATIONS = {
 # for Fig. 6 swaps the two counts; book: Modelling decisions, "Figures and intervals").
 FIG5_NUM_UAVS = (1, 2, 3, 4, 5, 6)
 FIG6_UAV_CPU_HZ = (2e9, 4e9, 6e9, 8e9, 10e9)
+# The scenario of the large network per budget: five times the paper's (mcs.config.LARGE_NETWORK),
+# and in the smoke budget a network only a little larger than the paper's, with the same 5 users
+# per UAV and the same rule for the area, so that the pipeline runs in a test.
+LARGE_NETWORKS = {"paper": LARGE_NETWORK, "smoke": at_paper_density(30, 6)}
 
 
 @dataclass(frozen=True)
@@ -159,10 +168,14 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
                 methods: tuple[str, ...] = METHODS, base: dict | None = None) -> list[Job]:
     """The jobs one figure needs. ``seeds`` overrides the budget's number of seeds; ``base`` (ScenarioConfig
     fields) changes the scenario every job starts from (a sweep still sets its own parameter)."""
-    if figure not in FIGURES:
-        raise ValueError(f"figure must be one of {FIGURES}, got {figure!r}")
+    if figure not in FIGURES + EXTRA_FIGURES:
+        raise ValueError(f"figure must be one of {FIGURES + EXTRA_FIGURES}, got {figure!r}")
     spec = BUDGETS[budget]
     start = scenario_overrides(base or {})
+    if figure == "large":  # the large network, every method of LARGE_METHODS asked for
+        point = scenario_overrides({**(base or {}), **LARGE_NETWORKS[budget]})
+        n = seeds or spec.point_seeds
+        return [make_job(m, s, budget, **point) for m in LARGE_METHODS if m in methods for s in range(n)]
     if figure in ("3", "4"):  # reward curves of the three HAPPO variants at the default scenario
         n = seeds or spec.curve_seeds
         return [make_job(m, s, budget, **start) for m in LEARNED_METHODS if m in methods for s in range(n)]
