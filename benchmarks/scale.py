@@ -54,11 +54,12 @@ def env_steps_per_second(cfg: ScenarioConfig, episodes: int, seed: int = 0) -> f
     return episodes * slots * NUM_ENVS / (time.perf_counter() - start)
 
 
-def iteration_seconds(cfg: ScenarioConfig, iterations: int, seed: int = 0) -> dict[str, float]:
-    """Mean seconds of the rollout and of the update of one CKAN-HAPPO iteration (the first untimed)."""
+def iteration_seconds(cfg: ScenarioConfig, iterations: int, seed: int = 0,
+                      method: str = "ckan-happo") -> dict[str, float]:
+    """Mean seconds of the rollout and of the update of one iteration of ``method`` (the first untimed)."""
     from mcs.train import TrainingRun
 
-    run = TrainingRun("ckan-happo", cfg, episodes=(iterations + 1) * NUM_ENVS, seed=seed, num_envs=NUM_ENVS)
+    run = TrainingRun(method, cfg, episodes=(iterations + 1) * NUM_ENVS, seed=seed, num_envs=NUM_ENVS)
     run.step()  # warm-up: allocations and first-call costs
     start = len(run.trainer.timings)
     while not run.finished:

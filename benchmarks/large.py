@@ -1,0 +1,66 @@
+"""What the large network costs to train: ``python -m benchmarks.large [--iterations N] [--out FILE.json]``.
+
+One training iteration (32 environments, one episode each: the rollout, then the update) of every
+learned method, on one torch thread, at the paper's scenario and at the large network
+(:data:`mcs.config.LARGE_NETWORK`), each averaged over ``iterations`` iterations after a first one
+that is not timed (:func:`benchmarks.scale.iteration_seconds`). The report
+(``book/results/bench_large.json`` and ``.txt``) gives the hours one paper-budget job of each method
+would take at that rate, and the ratio of the two scenarios' times, measured side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from benchmarks.scale import NUM_ENVS, iteration_seconds
+from mcs.config import LARGE_NETWORK, ScenarioConfig
+from mcs.experiments import BUDGETS, LEARNED_METHODS
+
+DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_large.json"
+SCENARIOS = {"paper": {}, "large": LARGE_NETWORK}
+
+
+def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None = DEFAULT_OUT) -> list[dict]:
+    """Every method at both scenarios: the iteration's rollout and update seconds, and the hours of one
+    paper-budget job's training at that rate; with ``out``, the report is written there."""
+    import torch
+
+    torch.set_num_threads(1)
+    spec = BUDGETS["paper"]
+    job_iterations = -(-spec.episodes // spec.num_envs)  # ceil, as mcs.train counts them
+    rows = []
+    for method in methods:
+        for scenario, overrides in SCENARIOS.items():
+            times = iteration_seconds(ScenarioConfig(**overrides), iterations, method=method)
+            seconds = times["rollout_s"] + times["update_s"]
+            rows.append({"method": method, "scenario": scenario, **times, "iteration_s": seconds,
+                         "job_training_hours": seconds * job_iterations / 3600})
+            print(_line(rows[-1]), flush=True)
+    if out is not None:
+        from mcs.experiments import write_report
+
+        lines = [f"one training iteration ({NUM_ENVS} environments), one torch thread; a paper-budget job trains "
+                 f"{job_iterations} iterations", *map(_line, rows)]
+        settings = {"iterations": iterations, "num_envs": NUM_ENVS, "job_iterations": job_iterations,
+                    "large": LARGE_NETWORK}
+        write_report(out, {"settings": settings, "rows": rows}, lines)
+    return rows
+
+
+def _line(row: dict) -> str:
+    return (f"{row['method']:<11} {row['scenario']:<6} iteration {row['iteration_s']:6.2f} s (rollout "
+            f"{row['rollout_s']:5.2f} s, update {row['update_s']:6.2f} s)  one job's training "
+            f"{row['job_training_hours']:5.2f} h")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.large", description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=2, help="timed training iterations per point")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON report (.txt beside it)")
+    args = parser.parse_args(argv)
+    bench_large(iterations=args.iterations, out=args.out)
+
+
+if __name__ == "__main__":
+    main()
