@@ -27,7 +27,7 @@ __all__ = [
     "mean_ci95", "mean_interval", "point_label", "scenario_summary", "sweep_point", "sweep_table",
     # this module's
     "UAV_SLOT", "USER_SLOT", "budget_summary", "by_label", "convergence_table", "cost_table", "curve_runs",
-    "evaluation_table", "final_mean", "job_status_table", "live_run_summary", "method_table",
+    "evaluation_table", "final_mean", "job_status_table", "live_run_summary", "method_table", "network_table",
     "reward_table", "run_convergence", "sb3_tuning_table", "seed_spread_table",
     "seed_table", "start_mean", "study_groups", "trainer_label", "violation_type_table",
 ]
@@ -232,17 +232,32 @@ def sb3_tuning_table(tuning: dict) -> Table:
 def method_table(records: list[dict], methods: tuple[str, ...] = METHODS, scenario: dict | None = None) -> Table:
     """Processed data, the paper's objective and the violation rate per method at one point (default:
     the paper's scenario), mean and 95% interval over seeds (chapter 10, "The default scenario")."""
-    rows = []
-    for method in methods:
-        runs = select_records(records, method, scenario)
-        if not runs:
-            rows.append((label(method), "0", NOT_MEASURED, "", ""))
-            continue
-        cells = [mean_interval([r["evaluation"][key] for r in runs], digits)
-                 for key, digits in (("processed_mbit_mean", 1), ("objective_mbit_mean", 1), ("violation_rate", 3))]
-        rows.append((label(method), str(len(runs)), *cells))
+    rows = [(label(method), *_evaluation_cells(select_records(records, method, scenario))) for method in methods]
     return Table(("method", "seeds", "processed (Mbit)", "objective (Mbit)", "violation rate"), rows,
                  title=f"test episodes, mean {PM} 95% CI over seeds")
+
+
+def network_table(records: list[dict], methods: tuple[str, ...], networks: dict[str, dict | None]) -> Table:
+    """Per method and per network (``{name: scenario overrides}``, ``None`` the paper's scenario): the
+    processed data and the paper's objective per user (a run's means divided by its K), and the
+    violation rate, mean and 95% interval over seeds (chapter 10, "A network five times larger")."""
+    rows = []
+    for method in methods:
+        for name, scenario in networks.items():
+            runs = select_records(records, method, scenario)
+            rows.append((label(method), name, *_evaluation_cells(runs, [r["config"]["num_users"] for r in runs])))
+    return Table(("method", "network", "seeds", "processed per user (Mbit)", "objective per user (Mbit)",
+                  "violation rate"), rows, title=f"test episodes, mean {PM} 95% CI over seeds")
+
+
+def _evaluation_cells(runs: list[dict], divisors: list[float] | None = None) -> tuple[str, ...]:
+    """The seeds, processed data, objective (each run's divided by its divisor) and violation rate of runs."""
+    if not runs:
+        return "0", NOT_MEASURED, "", ""
+    divisors = divisors or [1] * len(runs)
+    data = [mean_interval([r["evaluation"][key] / d for r, d in zip(runs, divisors, strict=True)], digits)
+            for key, digits in (("processed_mbit_mean", 1), ("objective_mbit_mean", 1))]
+    return str(len(runs)), *data, mean_interval([r["evaluation"]["violation_rate"] for r in runs], 3)
 
 
 USER_SLOT = ("user_energy", "data")  # violation rates per user-slot

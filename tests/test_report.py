@@ -337,3 +337,19 @@ def test_violation_type_table_in_percent_per_constraint():
         runs.append(record)
     table = report.violation_type_table(runs, ("heuristic", "random"))
     assert table.rows == [("heuristic", "2", "2.00", "2.00", "2.00", "2.00", "2.00", "50.00")]
+
+
+def test_network_table_divides_by_each_runs_users_and_marks_missing_networks():
+    large = {"num_users": 100, "num_uavs": 20, "area_x_m": 2000.0, "area_y_m": 2000.0}
+    records = []
+    for s, noise in enumerate((-1.0, 0.0, 1.0)):
+        for scenario, mbit in ((None, 200.0), (large, 1000.0)):
+            record = _record("heuristic", mbit + noise, seed=s, scenario=scenario)
+            records.append({**record, "config": {"num_users": (scenario or {}).get("num_users", 20)}})
+    table = report.network_table(records, ("ckan-happo", "heuristic"), {"K=20": None, "K=100": large})
+    half = stats.t.ppf(0.975, 2) / np.sqrt(3)
+    assert table.columns[:3] == ("method", "network", "seeds")
+    assert table.rows[0] == ("CKAN-HAPPO", "K=20", "0", report.NOT_MEASURED, "", "")
+    assert table.rows[2] == ("heuristic", "K=20", "3", f"10.0 {PM} {half / 20:.1f}", f"20.0 {PM} {half / 10:.1f}",
+                             f"0.010 {PM} 0.000")
+    assert table.rows[3][3] == f"10.0 {PM} {half / 100:.1f}" and table.rows[3][2] == "3"

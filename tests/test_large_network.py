@@ -1,0 +1,85 @@
+"""The large network: its preset (five times the paper's network at the paper's UAVs per square metre),
+its jobs (the figure key ``large``, never in the default list) and a smoke run of them."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mcs.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
+from mcs.experiments import (
+    BUDGETS,
+    EXTRA_FIGURES,
+    FIGURES,
+    LARGE_METHODS,
+    LARGE_NETWORKS,
+    all_jobs,
+    figure_jobs,
+    load_results,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _per_square_metre(cfg: ScenarioConfig, count: int) -> float:
+    return count / (cfg.area_x_m * cfg.area_y_m)
+
+
+def test_the_preset_keeps_the_papers_uavs_per_square_metre():
+    paper, large = ScenarioConfig(), ScenarioConfig(**LARGE_NETWORK)
+    assert (large.num_users, large.num_uavs) == (100, 20)
+    assert large.area_x_m == large.area_y_m == 2000.0
+    assert math.isclose(_per_square_metre(large, large.num_uavs), _per_square_metre(paper, paper.num_uavs))
+    # what cannot stay the paper's at 5 users per UAV against its 4: the users per square metre
+    assert math.isclose(_per_square_metre(large, large.num_users), 1.25 * _per_square_metre(paper, paper.num_users))
+    assert large.replace(**{k: getattr(paper, k) for k in LARGE_NETWORK}) == paper  # nothing else changes
+    assert not large.implausible()
+
+
+def test_the_users_density_rule_is_the_scale_benchmarks():
+    users = ScenarioConfig(**at_paper_density(100, 20, keep="users"))
+    assert math.isclose(_per_square_metre(users, 100), _per_square_metre(ScenarioConfig(), 20))
+    assert at_paper_density(20, 5) == at_paper_density(20, 5, keep="users") == {
+        "num_users": 20, "num_uavs": 5, "area_x_m": 1000.0, "area_y_m": 1000.0}
+    for bad, match in (({"num_users": 0, "num_uavs": 5}, "num_users"), ({"num_users": 20, "num_uavs": 2.0}, "num_uavs"),
+                       ({"num_users": 20, "num_uavs": 5, "keep": "agents"}, "keep")):
+        with pytest.raises(ValueError, match=match):
+            at_paper_density(**bad)
+
+
+def test_the_large_figure_has_five_methods_at_the_preset_and_stays_out_of_the_default_list():
+    assert "large" in EXTRA_FIGURES and "large" not in FIGURES
+    assert FIGURES == ("3", "4", "ablations", "5", "6", "optimality") and len(all_jobs(FIGURES, "paper")) == 355
+    jobs = figure_jobs("large", "paper")
+    seeds = BUDGETS["paper"].point_seeds
+    assert len(jobs) == len(LARGE_METHODS) * seeds == 25
+    assert [(j.method, j.seed) for j in jobs] == [(m, s) for m in LARGE_METHODS for s in range(seeds)]
+    assert set(LARGE_METHODS) == {"ckan-happo", "cnn-happo", "mlp-happo", "heuristic", "random"}
+    assert all(dict(j.scenario) == LARGE_NETWORK and j.trainer == () for j in jobs)
+    assert jobs[0].name == ("paper__ckan-happo__area_x_m=2000.0-area_y_m=2000.0-num_uavs=20-num_users=100__"
+                            f"{jobs[0].name.split('__')[3]}__seed0")
+    assert not {j.name for j in jobs} & {j.name for j in all_jobs(FIGURES, "paper")}
+    assert [j.method for j in all_jobs(("large",), "paper", methods=("heuristic",))] == ["heuristic"] * seeds
+
+
+def test_the_smoke_budgets_large_network_is_small_with_five_users_per_uav():
+    jobs = figure_jobs("large", "smoke")
+    assert len(jobs) == len(LARGE_METHODS) and {j.seed for j in jobs} == {0}
+    cfg = ScenarioConfig(**LARGE_NETWORKS["smoke"])
+    assert (cfg.num_users, cfg.num_uavs) == (30, 6)
+    assert math.isclose(_per_square_metre(cfg, cfg.num_uavs), _per_square_metre(ScenarioConfig(), 5))
+
+
+@pytest.mark.slow
+def test_reproduce_runs_the_large_figure_only_when_named(tmp_path):
+    command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "large", "--jobs", "1",
+               "--no-progress", "--out", str(tmp_path)]
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, check=True)
+    assert "5 job(s) run, 0 already done, 0 still to run" in done.stdout
+    records = load_results(tmp_path)
+    assert sorted(r["job"] for r in records) == sorted(j.name for j in figure_jobs("large", "smoke"))
+    assert all(r["config"]["num_users"] == 30 and r["config"]["area_x_m"] == r["config"]["area_y_m"] for r in records)
