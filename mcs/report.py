@@ -29,7 +29,7 @@ __all__ = [
     "UAV_SLOT", "USER_SLOT", "budget_summary", "by_label", "convergence_table", "cost_table", "curve_runs",
     "evaluation_table", "final_mean", "job_status_table", "live_run_summary", "method_table", "network_table",
     "reward_table", "run_convergence", "sb3_tuning_table", "seed_spread_table",
-    "seed_table", "start_mean", "study_groups", "trainer_label", "violation_type_table",
+    "seed_table", "start_mean", "study_cost_table", "study_groups", "trainer_label", "violation_type_table",
 ]
 
 
@@ -76,6 +76,34 @@ def cost_table(records: list[dict], workers: int = 2) -> Table:
     return Table(("method", "jobs", "CPU-hours", "s per job"), rows,
                  notes=(f"shared between {workers} workers that are never idle: "
                         f"{cost['hours_on_workers']:.2f} hours",))
+
+
+def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...], seeds: int) -> Table:
+    """What ``seeds`` jobs of each method cost at the network of a training benchmark (``bench``, the
+    report of ``python -m benchmarks.large``): a learned method's training from its measured iteration
+    (its time at the paper's scenario beside it), any other method's from the ``wall_s`` of its
+    committed records there (chapter 10, "A network five times larger")."""
+    network, iterations = bench["settings"]["large"], bench["settings"]["job_iterations"]
+    measured = {(row["method"], row["scenario"]): row["iteration_s"] for row in bench["rows"]}
+    rows, total = [], 0.0
+    for method in methods:
+        if (method, "large") in measured:
+            paper, large = measured[(method, "paper")], measured[(method, "large")]
+            hours, source = large * iterations / 3600, f"{iterations} iterations of {large:.1f} s"
+            ratio = f"{large / paper:.1f}"
+        else:
+            runs = select_records(records, method, network)
+            if not runs:
+                rows.append((label(method), NOT_MEASURED, "", "", ""))
+                continue
+            hours, ratio = float(np.mean([r["wall_s"] for r in runs])) / 3600, ""
+            source = f"mean wall time of {len(runs)} committed job(s)"
+        total += seeds * hours
+        rows.append((label(method), source, ratio, f"{hours:.2f}", f"{seeds * hours:.1f}"))
+    rows.append(("all", "", "", "", f"{total:.1f}"))
+    return Table(("method", "one job", "x the paper's iteration", "CPU-hours per job", f"CPU-hours, {seeds} seeds"),
+                 rows, title="the cost of the large network's jobs, one torch thread per job",
+                 notes=("a learned method's hours count its training alone, not its evaluation",))
 
 
 # --------------------------------------------------------------------------- chapter 9: curves
