@@ -2,7 +2,7 @@
 
 The page is plain text, not executed, so this test recomputes what it states: the table of what the
 committed records cost (``mcs.experiments.compute_time`` over every ``paper``-budget record under
-``book/results/runs/``) and how many of the planned jobs they are, the rerun check under
+``book/results/runs/``) and how many of the default list's planned jobs they are, the rerun check under
 ``book/results/checks/`` and the SB3 environment benchmark (``book/results/bench_sb3.json``), and
 requires the page to print exactly those numbers. A new or changed record fails the test until the
 page is updated (:func:`expected_numbers` gives every number the page must print).
@@ -17,6 +17,7 @@ import pytest
 
 from mcs.experiments import (
     DEFAULT_RESULTS_DIR,
+    EXTRA_FIGURES,
     FIGURES,
     PARTS,
     RUNS_DIR,
@@ -96,8 +97,10 @@ def expected_numbers(records: list[dict]) -> dict[str, str]:
     cost = compute_time(records, workers=2)
     happo = sum(row["seconds"] for m, row in cost["per_method"].items() if m.endswith("-happo"))
     rerun = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
-    return {"COST_TABLE": cost_table(records), "PART_TABLE": part_table(records), "COMMITTED_JOBS": str(len(records)),
-            "PLANNED_JOBS": str(len(all_jobs(FIGURES, "paper"))), "COMMITTED_HOURS": f"{cost['seconds'] / 3600:.2f}",
+    planned = {job.name for job in all_jobs(FIGURES, "paper")}  # the default list (not the extra figures')
+    committed = sum(r["job"] in planned for r in records)
+    return {"COST_TABLE": cost_table(records), "PART_TABLE": part_table(records), "COMMITTED_JOBS": str(committed),
+            "PLANNED_JOBS": str(len(planned)), "COMMITTED_HOURS": f"{cost['seconds'] / 3600:.2f}",
             "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
             "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
             "RERUN_S": f"{rerun['rerun']['wall_s']:,.0f}", "ORIGINAL_S": f"{rerun['original']['wall_s']:,.0f}",
@@ -155,6 +158,10 @@ def test_only_the_records_of_the_reproduction_are_committed():
     """The first reproduction's flat files are gone: every result record lies under runs/."""
     stray = sorted(p.name for p in DEFAULT_RESULTS_DIR.glob("*__seed*.json"))
     assert not stray, f"result records outside {RUNS_DIR}: {stray[:3]}"
+    # and every record under runs/ is a planned job: of the default list or of a figure run by name
+    planned = {job.name for job in all_jobs(FIGURES + EXTRA_FIGURES, "paper")}
+    unplanned = sorted(p.stem for p in RUNS_DIR.glob("*.json") if p.stem not in planned)
+    assert not unplanned, f"records of no planned job under {RUNS_DIR}: {unplanned[:3]}"
 
 
 def test_the_seed_batching_paragraph_is_the_committed_benchmark(flat):
