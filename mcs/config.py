@@ -12,6 +12,9 @@ value raises ``ValueError`` naming the field. A valid value that is implausible 
 magnitude (a bandwidth below 1 kHz, a separation the area cannot hold, ...) gives one
 :class:`ImplausibleScenarioWarning` listing everything that looks wrong
 (:meth:`ScenarioConfig.implausible`), and the scenario is built all the same.
+
+:func:`at_paper_density` gives the overrides of a larger network at one of the paper's densities;
+:data:`LARGE_NETWORK` is the one the experiments use, five times the paper's.
 """
 
 from __future__ import annotations
