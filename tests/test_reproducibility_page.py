@@ -99,7 +99,7 @@ def expected_numbers(records: list[dict]) -> dict[str, str]:
     rerun = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
     planned = {job.name for job in all_jobs(FIGURES, "paper")}  # the default list (not the extra figures')
     committed = sum(r["job"] in planned for r in records)
-    return {"COST_TABLE": cost_table(records), "PART_TABLE": part_table(records), "COMMITTED_JOBS": str(committed),
+    return {"COST_TABLE": cost_table(records), "PART_TABLE": part_table(records), "COMMITTED_JOBS": str(committed), "EXTRA_JOBS": str(len(records) - committed),
             "PLANNED_JOBS": str(len(planned)), "COMMITTED_HOURS": f"{cost['seconds'] / 3600:.2f}",
             "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
             "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
@@ -113,6 +113,7 @@ def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records
     assert numbers["PART_TABLE"] in page, "book/reproducibility.md: update the table of parts:\n" + numbers["PART_TABLE"]
     n = numbers
     assert f"{n['COMMITTED_JOBS']} of the {n['PLANNED_JOBS']} planned jobs are committed so far" in flat
+    assert f"counts the {n['EXTRA_JOBS']} committed jobs of `--figure large`" in flat
     assert (f"The committed jobs are {n['COMMITTED_HOURS']} CPU-hours of wall time, **{n['WORKER_HOURS']} hours** "
             "when two workers") in flat
     assert f"({n['HAPPO_HOURS']} CPU-hours of the {n['COMMITTED_HOURS']} so far)" in flat
