@@ -6,7 +6,8 @@ does for the rollouts) is much cheaper than S calls. This benchmark measures exa
 in one run on one torch thread: for each actor kind of the figures, at the rollout's and at the update's
 batch sizes of the default scenario, one forward-and-backward pass of the actors' log-probability for
 S = 5 copies, as a loop over the copies and as one vmapped call, and how far the vmapped gradients are
-from the loop's (batched kernels change the round-off).
+from the loop's (batched kernels change the round-off); and a profile of one CKAN user-actor pass at the
+update's batch: the torch operations that take its time.
 """
 
 from __future__ import annotations
@@ -61,6 +62,30 @@ def measure(kind: str, obs_dim: int, act_dim: int, batch: int, rounds: int = 3) 
             "vmap_over_loop": times["vmap"] / times["loop"], "max_gradient_gap": gap}
 
 
+def profile_pass(kind: str = "ckan", top: int = 5, repeats: int = 3) -> list[dict]:
+    """The ``top`` torch operations by their own CPU time in the forward-and-backward pass of one user
+    actor at the update's batch, each with its share of the pass's total."""
+    from torch.profiler import ProfilerActivity, profile
+
+    _, obs_dim, act_dim, _, batch = SHAPES[0]
+    torch.manual_seed(0)
+    actor = make_actor(kind, obs_dim, act_dim)
+    obs, actions = torch.randn(batch, obs_dim), torch.randn(batch, act_dim)
+
+    def one_pass():
+        actor.zero_grad()
+        actor.log_prob(obs, actions).mean().backward()
+
+    one_pass()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(repeats):
+            one_pass()
+    events = [e for e in prof.key_averages() if e.key.startswith("aten::")]
+    total = sum(e.self_cpu_time_total for e in prof.key_averages())
+    events.sort(key=lambda e: e.self_cpu_time_total, reverse=True)
+    return [{"op": e.key, "share": e.self_cpu_time_total / total} for e in events[:top]]
+
+
 def bench_seed_batching(out: Path | None = DEFAULT_OUT, rounds: int = 3) -> list[dict]:
     torch.set_num_threads(1)
     rows = []
@@ -74,11 +99,14 @@ def bench_seed_batching(out: Path | None = DEFAULT_OUT, rounds: int = 3) -> list
                 lines.append(f"{agent:4s} {phase:7s} batch {batch:6d} {kind:4s}: loop {row['loop_ms']:8.1f} ms, "
                              f"vmap {row['vmap_ms']:8.1f} ms (x {row['vmap_over_loop']:.2f}), "
                              f"largest gradient gap {row['max_gradient_gap']:.1e}")
+    profile_rows = profile_pass()
+    lines.append("profile of one CKAN user-actor pass at the update's batch (own CPU time): " + ", ".join(
+        f"{row['op']} {100 * row['share']:.0f}%" for row in profile_rows))
     print("\n".join(lines))
     if out is not None:
         from mcs.experiments import write_report
 
-        write_report(out, {"copies": COPIES, "rounds": rounds, "rows": rows}, lines)
+        write_report(out, {"copies": COPIES, "rounds": rounds, "rows": rows, "profile": profile_rows}, lines)
     return rows
 
 
