@@ -175,3 +175,8 @@ def test_the_seed_batching_paragraph_is_the_committed_benchmark(flat):
     assert min(update.values()) > 1  # the paragraph's conclusion: no gain at the update's batch
     gaps = [r["max_gradient_gap"] for r in rows if r["kind"] != "mlp"]
     assert max(gaps) < 1e-7 and "(below 1e-7)" in flat
+    profile = json.loads((DEFAULT_RESULTS_DIR / "bench_seed_batching.json").read_text())["profile"]
+    assert [row["op"] for row in profile[:3]] == ["aten::convolution_backward", "aten::mm", "aten::mkldnn_convolution"]
+    shares = [f"{100 * row['share']:.0f}%" for row in profile[:3]]
+    assert (f"puts {shares[0]} of its time in the convolutions' backward pass, {shares[1]} in matrix products "
+            f"and {shares[2]} in the convolutions' forward pass") in flat
