@@ -217,7 +217,8 @@ def at_paper_density(num_users: int, num_uavs: int, keep: str = "uavs") -> dict:
     With another ratio of users to UAVs than the paper's, the two densities and the users per UAV
     cannot all stay the paper's. Keeping the UAVs' density keeps what each UAV faces (the area it
     covers, hence its distances to the users and how long it takes to cross its share) and changes
-    only the users per UAV, which the two counts fix whatever the area."""
+    only the users per UAV, which the two counts fix whatever the area (book: Modelling decisions,
+    'A network five times larger')."""
     for name, value in (("num_users", num_users), ("num_uavs", num_uavs)):
         check(name, value, POSITIVE_INT)
     check("keep", keep, one_of(DENSITIES))
