@@ -62,6 +62,9 @@ def parse_overrides(items: list[str]) -> tuple[dict, dict]:
         else:
             target = "happo" if key in happo_fields else "scenario" if key in scenario_fields else None
         if target == "happo" and key in happo_fields:
+            if isinstance(value, str) and isinstance(getattr(HAPPOConfig(), key), tuple):
+                raise ValueError(f"--set {key}: a tuple is written as a JSON list, e.g. {key}='[\"user\"]' "
+                                 f"or {key}='[]', got {text!r}")
             happo[key] = value
         elif target == "scenario" and key in scenario_fields:
             scenario[key] = tuple(value) if isinstance(value, list) else value

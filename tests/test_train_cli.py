@@ -119,6 +119,9 @@ def test_parse_overrides():
         parse_overrides(["no_such_field=1"])
     with pytest.raises(ValueError, match="key=value"):
         parse_overrides(["actor_lr"])
+    with pytest.raises(ValueError, match=r"--set share_actor_types: a tuple is written as a JSON list.*got 'user'"):
+        parse_overrides(["share_actor_types=user"])
+    assert parse_overrides(['share_actor_types=["user"]'])[0] == {"share_actor_types": ["user"]}
 
 
 def test_a_setting_with_no_effect_is_refused_by_name(tmp_path):
