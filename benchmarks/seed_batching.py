@@ -3,7 +3,7 @@
 Training S runs of one method in one process pays off only if one network call for all S copies (the
 copies' parameters stacked, ``torch.func.vmap`` over ``functional_call``, as ``mcs.networks.BatchedActors``
 does for the rollouts) is much cheaper than S calls. This benchmark measures exactly that, side by side
-in one run on one torch thread: for each actor kind of the figures, at the rollout's and at the update's
+in one run on one torch thread: for each actor kind of the figures, at the sizes the figures' runs train, at the rollout's and at the update's
 batch sizes of the default scenario, one forward-and-backward pass of the actors' log-probability for
 S = 5 copies, as a loop over the copies and as one vmapped call, and how far the vmapped gradients are
 from the loop's (batched kernels change the round-off); and a profile of one CKAN user-actor pass at the
@@ -20,6 +20,7 @@ from pathlib import Path
 import torch
 from torch.func import functional_call, grad, stack_module_state, vmap
 
+from mcs.happo import HAPPOConfig
 from mcs.networks import make_actor
 from mcs.timing import time_interleaved
 
@@ -28,6 +29,7 @@ COPIES = 5
 # 20 users and 5 UAVs, 32 environments, 20 slots (see the training benchmark's report).
 SHAPES = (("user", 35, 7, 20 * 32, 20 * 32 * 20), ("uav", 76, 43, 5 * 32, 32 * 20))
 KINDS = ("ckan", "cnn", "mlp")
+TRAINED = HAPPOConfig().actor_config()  # the actors' sizes of the figures' runs, not the networks' defaults
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_seed_batching.json"
 
 
@@ -40,7 +42,7 @@ def _mean_log_prob(actor, params, buffers, obs, actions):
 def measure(kind: str, obs_dim: int, act_dim: int, batch: int, rounds: int = 3) -> dict:
     """Loop and vmap times (ms) of one forward-and-backward pass over COPIES actors, and their gap."""
     torch.manual_seed(0)
-    actors = [make_actor(kind, obs_dim, act_dim) for _ in range(COPIES)]
+    actors = [make_actor(kind, obs_dim, act_dim, TRAINED) for _ in range(COPIES)]
     obs, actions = torch.randn(COPIES, batch, obs_dim), torch.randn(COPIES, batch, act_dim)
 
     def loop():
@@ -69,7 +71,7 @@ def profile_pass(kind: str = "ckan", top: int = 5, repeats: int = 3) -> list[dic
 
     _, obs_dim, act_dim, _, batch = SHAPES[0]
     torch.manual_seed(0)
-    actor = make_actor(kind, obs_dim, act_dim)
+    actor = make_actor(kind, obs_dim, act_dim, TRAINED)
     obs, actions = torch.randn(batch, obs_dim), torch.randn(batch, act_dim)
 
     def one_pass():
