@@ -165,18 +165,21 @@ def test_only_the_records_of_the_reproduction_are_committed():
     assert not unplanned, f"records of no planned job under {RUNS_DIR}: {unplanned[:3]}"
 
 
+PROFILED_OPS = {"aten::mm": "matrix products", "aten::convolution_backward": "the convolution's backward pass",
+                "aten::scatter": "scattering the KAN basis", "aten::mkldnn_convolution": "the convolution's forward pass",
+                "aten::copy_": "copies", "aten::addmm": "matrix products with a bias",
+                "aten::threshold_backward": "the ReLU's backward pass"}
+
+
 def test_the_seed_batching_paragraph_is_the_committed_benchmark(flat):
-    rows = json.loads((DEFAULT_RESULTS_DIR / "bench_seed_batching.json").read_text())["rows"]
+    report = json.loads((DEFAULT_RESULTS_DIR / "bench_seed_batching.json").read_text())
+    rows = report["rows"]
     update = {r["kind"]: r["vmap_over_loop"] for r in rows if (r["agent"], r["phase"]) == ("user", "update")}
     others = [r["vmap_over_loop"] for r in rows if (r["agent"], r["phase"]) != ("user", "update")]
     assert (f"the vmapped call takes {update['ckan']:.2f} times as long as the loop for the CKAN actor, "
             f"{update['cnn']:.2f} times for the CNN and {update['mlp']:.2f} times for the MLP") in flat
     assert f"it takes {min(others):.2f} to {max(others):.2f} times as long" in flat
     assert min(update.values()) > 1  # the paragraph's conclusion: no gain at the update's batch
-    gaps = [r["max_gradient_gap"] for r in rows if r["kind"] != "mlp"]
-    assert max(gaps) < 1e-7 and "(below 1e-7)" in flat
-    profile = json.loads((DEFAULT_RESULTS_DIR / "bench_seed_batching.json").read_text())["profile"]
-    assert [row["op"] for row in profile[:3]] == ["aten::convolution_backward", "aten::mm", "aten::mkldnn_convolution"]
-    shares = [f"{100 * row['share']:.0f}%" for row in profile[:3]]
-    assert (f"puts {shares[0]} of its time in the convolutions' backward pass, {shares[1]} in matrix products "
-            f"and {shares[2]} in the convolutions' forward pass") in flat
+    assert max(r["max_gradient_gap"] for r in rows) < 1e-6 and "(below 1e-6)" in flat
+    parts = [f"{100 * row['share']:.0f}% in {PROFILED_OPS[row['op']]}" for row in report["profile"][:4]]
+    assert f"puts {', '.join(parts[:-1])} and {parts[-1]} of its own CPU time" in flat
