@@ -46,6 +46,7 @@ def parse_overrides(items: list[str]) -> tuple[dict, dict]:
     """``["key=value", ...]`` -> (HAPPOConfig overrides, ScenarioConfig overrides)."""
     happo_fields = {f.name for f in dataclasses.fields(HAPPOConfig)}
     scenario_fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    tuple_fields = {name for name in happo_fields if isinstance(getattr(HAPPOConfig(), name), tuple)}
     happo, scenario = {}, {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -62,7 +63,7 @@ def parse_overrides(items: list[str]) -> tuple[dict, dict]:
         else:
             target = "happo" if key in happo_fields else "scenario" if key in scenario_fields else None
         if target == "happo" and key in happo_fields:
-            if isinstance(value, str) and isinstance(getattr(HAPPOConfig(), key), tuple):
+            if isinstance(value, str) and key in tuple_fields:
                 raise ValueError(f"--set {key}: a tuple is written as a JSON list, e.g. {key}='[\"user\"]' "
                                  f"or {key}='[]', got {text!r}")
             happo[key] = value
