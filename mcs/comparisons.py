@@ -40,6 +40,7 @@ from mcs.sweep_comparisons import (
     overall_verdict,
     relative_scores,
     sweep_arm,
+    sweep_claims,
     trend_claims,
 )
 
@@ -49,5 +50,5 @@ __all__ = [
     "comparison_table", "complete_points", "conclusions_table", "contrast_claim", "holm", "holm_verdicts",
     "improvement_table", "kept_claims", "metric_label", "optimality_table", "oracle_table", "ordering_claims",
     "overall_verdict", "paired_claim", "paired_contrast", "parameter_table", "relative_scores", "sweep_arm",
-    "trend_claims", "violation_type_table",
+    "sweep_claims", "trend_claims", "violation_type_table",
 ]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcs.contrasts import METRICS, MIN_PAIRS, Arm, contrast_claim, paired_claim
+from mcs.contrasts import METRICS, MIN_PAIRS, Arm, contrast_claim, holm_verdicts, paired_claim
 from mcs.experiments import LEARNED_METHODS, METHODS
 from mcs.plotting import NOT_MEASURED, select_records
 from mcs.stats import iqm, probability_of_improvement_ci, stratified_bootstrap_ci
@@ -57,6 +57,20 @@ def ordering_claims(records: list[dict], parameter: str, values: tuple,
     return [{**paired_claim(f"{label(a)} vs {label(b)} at {point_label(parameter, x)}", sweep_arm(a, parameter, x),
                             sweep_arm(b, parameter, x), records, metric), "a": a, "b": b, "x": x, "parameter": parameter}
             for a, b in pairs for x in values if x not in skip for metric in METRICS]
+
+
+def sweep_claims(records: list[dict], fig5_num_uavs: tuple, fig6_uav_cpu_hz: tuple,
+                 default_cpu_hz: float) -> dict[str, list[dict]]:
+    """Chapter 10's family of claims, judged together by Holm's correction (:func:`holm_verdicts`): the
+    trends and the orderings of the paper's Fig. 5 (``num_uavs``) and Fig. 6 (``uav_cpu_hz``), keyed
+    ``"fig5_trends"``, ``"fig6_trends"``, ``"fig5_order"`` and ``"fig6_order"``. Fig. 6's orderings skip
+    ``default_cpu_hz``, whose runs are Fig. 5's default point (compared there)."""
+    groups = {"fig5_trends": trend_claims(records, "num_uavs", fig5_num_uavs),
+              "fig6_trends": trend_claims(records, "uav_cpu_hz", fig6_uav_cpu_hz),
+              "fig5_order": ordering_claims(records, "num_uavs", fig5_num_uavs),
+              "fig6_order": ordering_claims(records, "uav_cpu_hz", fig6_uav_cpu_hz, skip=(default_cpu_hz,))}
+    judged = iter(holm_verdicts([row for rows in groups.values() for row in rows]))
+    return {name: [next(judged) for _ in rows] for name, rows in groups.items()}
 
 
 def overall_verdict(rows: list[dict]) -> tuple[str, str]:

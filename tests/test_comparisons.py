@@ -21,6 +21,7 @@ from mcs.comparisons import (
     overall_verdict,
     paired_claim,
     relative_scores,
+    sweep_claims,
     trend_claims,
     violation_type_table,
 )
@@ -105,6 +106,26 @@ def test_trend_and_ordering_claims_pair_the_points_by_seed():
     assert cells["CKAN > CNN > MLP at every point"][0] == "not reproduced"
     with pytest.raises(ValueError, match="at least 3 points"):
         trend_claims(records, "num_uavs", (1, 2))
+
+
+def test_sweep_claims_judge_both_sweeps_as_one_family():
+    records = _sweep_records(lambda m, u: 100.0 * np.log(u))
+    for r in [r for r in records if not r["scenario"]]:  # the default point is also Fig. 6's 8 GHz
+        for hz in (2e9, 4e9):
+            records.append({**r, "scenario": {"uav_cpu_hz": hz},
+                            "evaluation": {**r["evaluation"], "processed_mbit_mean": r["evaluation"]
+                                           ["processed_mbit_mean"] - 20.0 * (8e9 - hz) / 1e9}})
+    claims = sweep_claims(records, (1, 2, 3, 4, 5), (2e9, 4e9, 8e9), default_cpu_hz=8e9)
+    assert list(claims) == ["fig5_trends", "fig6_trends", "fig5_order", "fig6_order"]
+    alone = {"fig5_trends": trend_claims(records, "num_uavs", (1, 2, 3, 4, 5)),
+             "fig6_trends": trend_claims(records, "uav_cpu_hz", (2e9, 4e9, 8e9)),
+             "fig5_order": ordering_claims(records, "num_uavs", (1, 2, 3, 4, 5)),
+             "fig6_order": ordering_claims(records, "uav_cpu_hz", (2e9, 4e9, 8e9), skip=(8e9,))}
+    assert {name: len(rows) for name, rows in claims.items()} == {name: len(rows) for name, rows in alone.items()}
+    assert all("8 GHz" not in row["claim"] for row in claims["fig6_order"])
+    family = [row for rows in claims.values() for row in rows]
+    assert family == holm_verdicts([row for rows in alone.values() for row in rows])
+    assert {row["family"] for row in family} == {len(family)}  # one correction over both sweeps
 
 
 def test_overall_verdict_rules():
