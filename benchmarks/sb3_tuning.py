@@ -67,7 +67,7 @@ def run_candidate(task: tuple[str, Job]) -> dict:
 
 def _lines(rows: list[dict], best: dict | None, episodes: int, seed: int, eval_episodes: int) -> list[str]:
     lines = [f"SB3 PPO tuning: paper scenario, {episodes} episodes ({episodes * ScenarioConfig().num_slots} "
-             f"env-steps), seed {seed}, mean action on {eval_episodes} held-out episodes"]
+             f"env-steps), seed {seed}, mean action on {eval_episodes} validation episodes"]
     for row in rows:
         if row["diverged"]:
             lines.append(f"  {row['name']:<28} diverged (NaN policy) after {row['wall_s']:5.0f} s")
@@ -93,6 +93,6 @@ def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out:
     lines = _lines(rows, best, episodes, seed, budget.eval_episodes)
     print("\n".join(lines), flush=True)
     if out is not None:
-        write_report(out, {"episodes": episodes, "seed": seed, "rows": rows, "best": best["name"] if best else None},
-                     lines)
+        write_report(out, {"episodes": episodes, "seed": seed, "eval_episodes": budget.eval_episodes, "rows": rows,
+                           "best": best["name"] if best else None}, lines)
     return rows

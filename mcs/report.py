@@ -244,14 +244,16 @@ def seed_spread_table(runs: dict[str, list[dict]]) -> Table:
 
 
 def sb3_tuning_table(tuning: dict) -> Table:
-    """The SB3 PPO tuning record (``book/results/sb3_tuning.json``): every variant's evaluation
-    (chapter 9, "What was tuned, and on what")."""
+    """The SB3 PPO tuning record (``book/results/sb3_tuning.json``): every variant's evaluation on
+    validation episodes (chapter 9, "What was tuned, and on what")."""
+    # a record without the count ran on the figures' budget's evaluation episodes (benchmark_budget)
+    episodes = tuning.get("eval_episodes", BUDGETS["paper"].eval_episodes)
     rows = [(row["name"], "diverged (NaN policy)", "") if row["diverged"] else
             (row["name"], interval(row["processed_mbit"], row["processed_mbit_ci95"]), f"{row['violation_rate']:.3f}")
             for row in tuning["rows"]]
     return Table(("SB3 PPO variant", "processed (Mbit)", "violation rate"), rows,
                  title=f"SB3 PPO tuning: {tuning['episodes']} episodes, seed {tuning['seed']}, "
-                       f"mean action on 64 held-out episodes", notes=(f"best: {tuning['best']}",))
+                       f"mean action on {episodes} validation episodes", notes=(f"best: {tuning['best']}",))
 
 
 # --------------------------------------------------------------------------- chapter 10: every method at one point

@@ -13,7 +13,7 @@ import pytest  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from mcs import plotting, report  # noqa: E402
-from mcs.experiments import ABLATIONS, figure_jobs, load_report  # noqa: E402
+from mcs.experiments import ABLATIONS, BUDGETS, figure_jobs, load_report  # noqa: E402
 
 PM = report.PM
 
@@ -162,6 +162,8 @@ def test_sb3_tuning_table():
     table = report.sb3_tuning_table(tuning)
     assert table.rows == [("a", f"1.2 {PM} 0.5", "0.100"), ("b", "diverged (NaN policy)", "")]
     assert table.notes == ("best: b",)
+    assert table.title.endswith(f"mean action on {BUDGETS['paper'].eval_episodes} validation episodes")
+    assert report.sb3_tuning_table({**tuning, "eval_episodes": 16}).title.endswith("on 16 validation episodes")
 
 
 def test_load_report_reads_a_committed_report_and_refuses_other_names():
