@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import shutil
 import signal
 import subprocess
@@ -20,8 +21,10 @@ import torch
 from mcs import claims
 from mcs.__main__ import main
 from mcs.atomic import write_json_atomic
-from mcs.experiments import all_jobs, is_done, load_results, reproduce
+from mcs.experiments import all_jobs, is_done, load_results, make_job, reproduce, run_job
+from mcs.experiments.run import checkpoint_path
 from mcs.records import REQUIRED
+from mcs.train import TrainingRun
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["--set", "scenario.num_users=3", "--set", "scenario.num_uavs=2", "--set", "scenario.num_slots=5"]
@@ -69,6 +72,92 @@ def test_a_checkpoint_of_another_format_or_run_is_refused_with_the_reason(tmp_pa
     assert "not a training checkpoint" in message and str(run / "checkpoint.pt") in message
     (run / "checkpoint.pt").write_bytes(good)
     assert _train(run, "--episodes", "16") == 0  # the good checkpoint resumes
+
+
+# --------------------------------------------------------------------------- a job's checkpoint
+
+
+def _interrupt_before(monkeypatch, iteration: int) -> None:
+    """Make every training run stop (as a Ctrl-C would) when it is about to start ``iteration``."""
+    step = TrainingRun.step
+
+    def stepping(run):
+        if run.iteration == iteration:
+            raise KeyboardInterrupt
+        step(run)
+
+    monkeypatch.setattr(TrainingRun, "step", stepping)
+
+
+def _cut_off(job, checkpoint: Path, monkeypatch) -> Path:
+    """Run ``job`` with a checkpoint after every iteration, interrupted before its second iteration."""
+    with monkeypatch.context() as patch:
+        _interrupt_before(patch, 1)
+        with pytest.raises(KeyboardInterrupt):
+            run_job(job, "c0", checkpoint=checkpoint, checkpoint_every_s=0)
+    return checkpoint
+
+
+@pytest.fixture(scope="module")
+def whole_job():
+    """An uninterrupted smoke job of MLP-HAPPO (2 iterations of 8 episodes): its record and curves."""
+    job = make_job("mlp-happo", 0, "smoke")
+    record, curves, _ = run_job(job, "c0")
+    return job, record, curves
+
+
+def test_an_interrupted_job_goes_on_from_its_checkpoint_to_the_same_record(whole_job, tmp_path, monkeypatch):
+    job, whole, whole_curves = whole_job
+    checkpoint = _cut_off(job, tmp_path / "job.checkpoint.pt", monkeypatch)
+    saved = torch.load(checkpoint, weights_only=False)
+    assert saved["commit"] == "c0" and saved["run"]["trainer"]["iteration"] == 1 and saved["spent"]["wall_s"] > 0
+    record, curves, _ = run_job(job, "c0", checkpoint=checkpoint, checkpoint_every_s=0)
+    assert record["resumed"] == {"episodes": 8} and "resumed" not in whole
+    for split in ("evaluation", "validation"):
+        assert record[split] == whole[split]  # bitwise: the same numbers as the uninterrupted job
+    assert curves.keys() == whole_curves.keys()
+    for name, curve in curves.items():
+        np.testing.assert_array_equal(curve, whole_curves[name])
+    assert record["wall_s"] >= saved["spent"]["wall_s"] and record["cpu_s"] >= saved["spent"]["cpu_s"]
+
+
+def test_a_checkpoint_of_other_code_or_damaged_is_not_used(whole_job, tmp_path, monkeypatch, capsys):
+    job, whole, _ = whole_job
+    checkpoint = _cut_off(job, tmp_path / "job.checkpoint.pt", monkeypatch)
+    record, _, _ = run_job(job, "c1", checkpoint=checkpoint)  # saved by commit c0: not this code's
+    assert "resumed" not in record and record["evaluation"] == whole["evaluation"]
+    assert "saved by commit c0, not c1: the job starts again" in capsys.readouterr().out
+    good = checkpoint.read_bytes()
+    for damaged in (good[: len(good) // 2], b"", pickle.dumps({"format": "something else"})):
+        checkpoint.write_bytes(damaged)
+        record, _, _ = run_job(job, "c0", checkpoint=checkpoint)
+        assert "resumed" not in record and record["evaluation"] == whole["evaluation"]
+        assert "moved aside to job.checkpoint.pt.invalid, and the job starts again" in capsys.readouterr().out
+        assert (tmp_path / "job.checkpoint.pt.invalid").read_bytes() == damaged and not checkpoint.exists()
+    with pytest.raises(ValueError, match="checkpoint_every_s must be a finite number >= 0, got -1"):
+        run_job(job, "c0", checkpoint=checkpoint, checkpoint_every_s=-1)
+
+
+def test_the_runner_resumes_a_cut_off_job_and_removes_its_checkpoint_once_recorded(whole_job, tmp_path,
+                                                                                  monkeypatch, capsys):
+    _, whole, _ = whole_job
+    options = {"figures": ("3",), "budget": "smoke", "seeds": 1, "methods": ("mlp-happo",), "progress": False,
+               "checkpoint_every_s": 0}
+    with monkeypatch.context() as patch:
+        _interrupt_before(patch, 1)
+        with pytest.raises(KeyboardInterrupt):
+            reproduce(out_dir=tmp_path, **options)
+    (job,) = all_jobs(("3",), "smoke", 1, ("mlp-happo",))
+    assert checkpoint_path(tmp_path, job.name).is_file() and not list(tmp_path.glob("*.claim"))
+    assert reproduce(out_dir=tmp_path, **options) == [job.name]
+    (record,) = load_results(tmp_path)
+    assert record["resumed"] == {"episodes": 8} and record["evaluation"] == whole["evaluation"]
+    assert not checkpoint_path(tmp_path, job.name).exists()
+    with pytest.raises(ValueError, match="checkpoint_every_s"):
+        reproduce(out_dir=tmp_path, **{**options, "checkpoint_every_s": True})
+    command = ["reproduce", "--budget", "smoke", "--out", str(tmp_path), "--no-progress", "--checkpoint-every"]
+    assert main([*command, "-5"]) == 2
+    assert "checkpoint_every_s must be a finite number >= 0, got -5.0" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- result records

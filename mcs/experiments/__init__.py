@@ -14,7 +14,8 @@ with the trained policy and the training curves beside it (:mod:`mcs.records`). 
 A record has the keys ``job``, ``commit``, ``config``, ``scenario``, ``trainer``, ``trainer_config``,
 ``seed``, ``seeds`` (``training``, ``validation``, ``test``), ``budget``, ``budget_spec``, ``method``,
 ``wall_s`` and ``cpu_s`` (the job's wall and CPU seconds), ``machine``, ``policy``, ``validation`` and
-``evaluation`` (the test episodes), and ``curves_file`` for a method that trains. An analysis job (the
+``evaluation`` (the test episodes), ``curves_file`` for a method that trains, and ``resumed`` for a HAPPO
+job that went on from its checkpoint (:mod:`~mcs.experiments.run`). An analysis job (the
 upper bound of a point's test episodes, the oracles on stored policies' UAV trajectories) has
 ``bound`` or ``oracles`` instead of ``policy``, ``validation`` and ``evaluation``.
 """

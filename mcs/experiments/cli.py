@@ -7,6 +7,7 @@ from pathlib import Path
 from mcs.experiments.jobs import ALL_METHODS, BUDGETS, EXTRA_FIGURES, FIGURES, all_jobs
 from mcs.experiments.reproduction import is_done, reproduce
 from mcs.experiments.results import RUNS_DIR, rerun_check
+from mcs.experiments.run import CHECKPOINT_EVERY_S
 
 
 def add_reproduce_arguments(parser) -> None:
@@ -25,6 +26,9 @@ def add_reproduce_arguments(parser) -> None:
     parser.add_argument("--scheduler", default=None, metavar="local:N|tcp://HOST:PORT",
                         help="run the jobs on a Dask cluster: a LocalCluster of N workers, or a running "
                              "dask scheduler (default: --jobs local processes)")
+    parser.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_EVERY_S, metavar="SECONDS",
+                        help="save a running HAPPO job's training state in the result folder this often, "
+                             "and go on from it when run again (default: %(default)g; 0: every iteration)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="scenario",
                         help="start every job from this ScenarioConfig change (repeatable; use your own --out)")
 
@@ -37,7 +41,8 @@ def cmd_reproduce(args) -> int:
     base = parse_scenario(args.scenario or [])
     total = len(all_jobs(figures, args.budget, args.seeds, methods, base))
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
-                    progress=not args.no_progress, methods=methods, base=base, scheduler=args.scheduler)
+                    progress=not args.no_progress, methods=methods, base=base, scheduler=args.scheduler,
+                    checkpoint_every_s=args.checkpoint_every)
     done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
     print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
     return 0

@@ -17,8 +17,9 @@ from mcs.atomic import write_text_atomic
 from mcs.experiments.jobs import DEPENDENT_METHODS, FIGURES, Job, all_jobs, sources
 from mcs.experiments.provenance import git_commit
 from mcs.experiments.results import RUNS_DIR
-from mcs.experiments.run import run_job
+from mcs.experiments.run import CHECKPOINT_EVERY_S, checkpoint_path, run_job
 from mcs.records import read_record, record_path, write_record
+from mcs.validation import check, number_rule
 
 
 def _indexed(task: tuple[Callable, int, object]) -> tuple[int, object]:
@@ -82,16 +83,20 @@ def jobs_to_run(out_dir: Path, jobs: list[Job]) -> list[Job]:
     return todo
 
 
-def _run_and_write(args: tuple[Job, str, str]) -> str | None:
-    """Claim the job, run it and write its record; None when another runner holds or finished it."""
-    job, out_dir, commit = args
+def _run_and_write(args: tuple[Job, str, str, float]) -> str | None:
+    """Claim the job, run it (a HAPPO job checkpointed in the folder every ``checkpoint_every_s``
+    seconds, resumed from there) and write its record; None when another runner holds or finished it."""
+    job, out_dir, commit, checkpoint_every_s = args
     if not claims.claim(out_dir, job.name):
         return None
     try:
         if is_done(Path(out_dir), job):  # finished by another runner since the list was made
             return None
-        record, curves, policy = run_job(job, commit, out_dir)
+        checkpoint = checkpoint_path(out_dir, job.name)
+        record, curves, policy = run_job(job, commit, out_dir, checkpoint=checkpoint,
+                                         checkpoint_every_s=checkpoint_every_s)
         write_record(out_dir, record, curves, policy)
+        checkpoint.unlink(missing_ok=True)  # only once the record is written
     finally:
         claims.release(out_dir, job.name)
     return job.name
@@ -105,14 +110,15 @@ def _check_counts(jobs, seeds) -> None:
 
 
 def _run_independent(todo: list[Job], out_dir: Path, commit: str, jobs: int, scheduler: str | None,
-                     tick: Callable) -> list[str | None]:
+                     tick: Callable, checkpoint_every_s: float) -> list[str | None]:
     """The jobs of ``todo`` that read no other job's policy, on the cluster or in ``jobs`` processes."""
     work = [job for job in todo if job.method not in DEPENDENT_METHODS]
     if scheduler is not None:
         from mcs.cluster import run_jobs
 
         return run_jobs(work, out_dir, commit, scheduler, lambda name: tick())
-    return run_all(_run_and_write, [(job, str(out_dir), commit) for job in work], jobs, lambda name: tick())
+    return run_all(_run_and_write, [(job, str(out_dir), commit, checkpoint_every_s) for job in work], jobs,
+                   lambda name: tick())
 
 
 def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) -> tuple[list, list[str]]:
@@ -122,7 +128,7 @@ def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) 
     for job in todo:
         if job.method in DEPENDENT_METHODS:
             if all(is_done(out_dir, source) for source in sources(job)):
-                done.append(_run_and_write((job, str(out_dir), commit)))
+                done.append(_run_and_write((job, str(out_dir), commit, CHECKPOINT_EVERY_S)))
             else:
                 waiting.append(job.name)
             tick()
@@ -132,18 +138,21 @@ def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) 
 def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
               jobs: int = 1, out_dir: Path | str = RUNS_DIR, progress: bool = True,
               methods: tuple[str, ...] | None = None, base: dict | None = None,
-              scheduler: str | None = None) -> list[str]:
+              scheduler: str | None = None, checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> list[str]:
     """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
     between machines or to rerun one method after a change to it; ``base`` (ScenarioConfig fields) runs the
     whole pipeline on another scenario (``--set`` on the command line); ``scheduler`` (``"local:N"`` or a
     ``tcp://`` address) runs the jobs on a Dask cluster instead of ``jobs`` local processes
-    (:mod:`mcs.cluster`). The jobs that read other jobs' stored policies (:data:`DEPENDENT_METHODS`)
+    (:mod:`mcs.cluster`). A HAPPO job run here saves its training state in ``out_dir`` at most every
+    ``checkpoint_every_s`` seconds, and a later call goes on from it (:func:`run_job`); on a cluster a
+    job that is cut off starts again. The jobs that read other jobs' stored policies (:data:`DEPENDENT_METHODS`)
     run last, in this process, each once all its sources (:func:`sources`) have records; the others
     wait for a later call. Returns the names of the jobs run now.
     """
     _check_counts(jobs, seeds)
+    check("checkpoint_every_s", checkpoint_every_s, number_rule(0.0))
     if scheduler is not None:  # the cluster's module only when a cluster is asked for
         from mcs.cluster import parse_scheduler
 
@@ -158,7 +167,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
     commit = git_commit()  # the code the workers import now
-    done = _run_independent(todo, out_dir, commit, jobs, scheduler, bar.update)
+    done = _run_independent(todo, out_dir, commit, jobs, scheduler, bar.update, checkpoint_every_s)
     dependent, waiting = _run_dependent(todo, out_dir, commit, bar.update)
     bar.close()
     if waiting:

@@ -4,16 +4,24 @@ one result record out (its keys: :mod:`mcs.experiments`).
 Each job trains on stream ``seed`` (a training seed), and its policy is scored on the budget's
 validation episodes and on its test episodes, the same for every method and seed at a point
 (:mod:`mcs.seeds`).
+
+A HAPPO job given a checkpoint file saves its exact training state there (:class:`mcs.train.TrainingRun`)
+at most every ``checkpoint_every_s`` seconds, and a later call with the same file goes on from it, so an
+interrupted job loses at most that much training and ends with the record an uninterrupted job writes.
+A checkpoint saved by other code (another commit) is not used: the job starts again. SB3 PPO's jobs,
+shorter, are not checkpointed (its ``learn`` cannot be continued exactly).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from mcs.atomic import save_torch_atomic
 from mcs.config import ScenarioConfig
 from mcs.experiments.jobs import (
     ANALYSIS_METHODS,
@@ -28,10 +36,79 @@ from mcs.experiments.jobs import (
 from mcs.experiments.provenance import git_commit, machine_info
 from mcs.records import load_record_policy, read_record, record_path
 from mcs.seeds import TEST_SEED, VALIDATION_SEED, batch_seeds
+from mcs.validation import check, number_rule
 
 # The record's scores of a policy, in the order they are played: its test episodes ("evaluation")
 # and its validation episodes.
 SPLITS = {"evaluation": TEST_SEED, "validation": VALIDATION_SEED}
+CHECKPOINT_EVERY_S = 600.0  # the most training an interrupted HAPPO job loses, in seconds
+CHECKPOINT_SUFFIX = ".checkpoint.pt"
+
+
+def checkpoint_path(out_dir: Path | str, name: str) -> Path:
+    """Where the runner keeps job ``name``'s training state while the job runs."""
+    return Path(out_dir) / f"{name}{CHECKPOINT_SUFFIX}"
+
+
+def _read_checkpoint(path: Path) -> dict | None:
+    """The saved state of a job; None when the file cannot be read as one, which is then moved aside
+    to ``NAME.invalid`` with a printed line that names it (the job starts again)."""
+    import pickle
+
+    import torch
+
+    try:
+        saved = torch.load(path, weights_only=False)
+        problem = None if isinstance(saved, dict) and {"commit", "run", "spent"} <= set(saved) else "not a job checkpoint"
+    except (OSError, EOFError, RuntimeError, pickle.UnpicklingError) as exc:
+        problem = f"cannot be read: {exc}"
+    if problem is None:
+        return saved
+    target = path.with_name(path.name + ".invalid")
+    os.replace(path, target)
+    print(f"{path.name}: {problem}; moved aside to {target.name}, and the job starts again")
+    return None
+
+
+class _Clock:
+    """The wall and CPU seconds a job has spent: this process's, plus its earlier sittings' (``earlier``,
+    as a checkpoint saved them)."""
+
+    def __init__(self):
+        self.start, self.cpu_start = time.perf_counter(), time.process_time()
+        self.earlier = {"wall_s": 0.0, "cpu_s": 0.0}
+
+    def spent(self) -> dict:
+        return {"wall_s": self.earlier["wall_s"] + time.perf_counter() - self.start,
+                "cpu_s": self.earlier["cpu_s"] + time.process_time() - self.cpu_start}
+
+
+def _train_happo(job: Job, cfg: ScenarioConfig, spec: Budget, checkpoint: Path | None = None,
+                 every_s: float = CHECKPOINT_EVERY_S, commit: str = "", clock: _Clock | None = None):
+    """The HAPPO run of ``job``: policy, curves, the trainer's configuration, and the episodes trained
+    in earlier sittings (None when it started afresh). With a ``checkpoint`` it resumes from the file
+    (if ``commit`` saved it) and saves there, with what ``clock`` says the job has spent."""
+    from mcs.train import TrainingRun
+
+    clock = clock or _Clock()
+    run = TrainingRun(job.method, cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
+                      **dict(job.trainer))
+    resumed = None
+    saved = _read_checkpoint(checkpoint) if checkpoint is not None and checkpoint.is_file() else None
+    if saved is not None and saved["commit"] != commit:
+        print(f"{checkpoint.name} was saved by commit {str(saved['commit'])[:10]}, not {commit[:10]}: "
+              "the job starts again")
+    elif saved is not None:
+        run.load_state_dict(saved["run"])
+        resumed, clock.earlier = run.trainer.episodes_done, dict(saved["spent"])
+    last_save = time.monotonic()
+    while not run.finished:
+        run.step()
+        if checkpoint is not None and not run.finished and time.monotonic() - last_save >= every_s:
+            save_torch_atomic(checkpoint, {"commit": commit, "run": run.state_dict(), "spent": clock.spent()})
+            last_save = time.monotonic()
+    result = run.result()
+    return result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict(), resumed
 
 
 def train_policy(job: Job, cfg: ScenarioConfig, spec: Budget):
@@ -40,11 +117,7 @@ def train_policy(job: Job, cfg: ScenarioConfig, spec: Budget):
     from mcs.heuristic import heuristic_policy
 
     if job.method in HAPPO_METHODS:
-        from mcs.train import train
-
-        result = train(job.method, cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
-                       **dict(job.trainer))
-        return result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict()
+        return _train_happo(job, cfg, spec)[:3]
     if job.method == "sb3-ppo":
         from mcs.sb3_baseline import train_sb3_ppo
 
@@ -119,7 +192,8 @@ def _seeds(job: Job, spec: Budget, splits: tuple[str, ...]) -> dict:
 
 
 def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = None,
-            splits: tuple[str, ...] = tuple(SPLITS)) -> tuple[dict, dict, object]:
+            splits: tuple[str, ...] = tuple(SPLITS), checkpoint: Path | str | None = None,
+            checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> tuple[dict, dict, object]:
     """Train (if the method learns) and evaluate one job; returns ``(record, curves, policy)``.
 
     The policy is scored on the test episodes (``evaluation``) and on the validation episodes
@@ -128,32 +202,42 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
     record's ``policy`` entry); an analysis job (:data:`ANALYSIS_METHODS`) evaluates no policy of its
     own and writes ``bound`` or ``oracles`` instead. ``commit`` names the code that runs (default: the
     working tree's commit now); :func:`reproduce` passes the commit of the tree its workers imported.
+    A HAPPO job with a ``checkpoint`` file saves and resumes its training there (module docstring);
+    a resumed job's record has ``resumed`` (the episodes trained before), and its ``wall_s`` and
+    ``cpu_s`` count the earlier sittings up to their last save.
     """
     import torch
 
     if not splits or any(name not in SPLITS for name in splits):
         raise ValueError(f"splits must be a non-empty selection of {tuple(SPLITS)}, got {splits!r}")
+    check("checkpoint_every_s", checkpoint_every_s, number_rule(0.0))
     torch.set_num_threads(1)
-    cfg, spec = job.config(), job.spec
+    cfg, spec, commit = job.config(), job.spec, commit or git_commit()
     out_dir = None if out_dir is None else Path(out_dir)
-    start, cpu_start = time.perf_counter(), time.process_time()
-    curves, trainer_config, stored = {}, None, None
+    clock = _Clock()
+    curves, trainer_config, stored, resumed = {}, None, None, None
     if job.method in ANALYSIS_METHODS:
         results = _analyse(job, cfg, spec, out_dir)
     else:
         if job.method in MIXED_METHODS:
             policy, stored = _mixed(job, out_dir)
+        elif job.method in HAPPO_METHODS:
+            policy, curves, trainer_config, resumed = _train_happo(
+                job, cfg, spec, None if checkpoint is None else Path(checkpoint), checkpoint_every_s, commit, clock)
+            stored = policy
         else:
             policy, curves, trainer_config = train_policy(job, cfg, spec)
             stored = policy
         results = _scores(job, cfg, spec, policy, splits)
     record = {
-        "job": job.name, "commit": commit or git_commit(), "config": cfg.to_dict(),
+        "job": job.name, "commit": commit, "config": cfg.to_dict(),
         "scenario": dict(job.scenario), "trainer": dict(job.trainer), "trainer_config": trainer_config,
         "seed": job.seed, "seeds": _seeds(job, spec, splits), "budget": spec.name,
         "budget_spec": dataclasses.asdict(spec), "method": job.method,
-        "wall_s": round(time.perf_counter() - start, 3),
-        "cpu_s": round(time.process_time() - cpu_start, 3),  # this process only: less affected by other load
+        # this job's processes only (cpu_s is less affected by other load)
+        **{key: round(value, 3) for key, value in clock.spent().items()},
         "machine": machine_info(), **results,
     }
+    if resumed is not None:
+        record["resumed"] = {"episodes": resumed}
     return record, curves, stored
