@@ -3,7 +3,8 @@
 One training iteration (32 environments, one episode each: the rollout, then the update) of every
 learned method, on one torch thread, at the paper's scenario and at the large network
 (:data:`mcs.config.LARGE_NETWORK`), each averaged over ``iterations`` iterations after a first one
-that is not timed (:func:`benchmarks.scale.iteration_seconds`). The report
+that is not timed (:func:`benchmarks.scale.iteration_seconds`), with the critics' part of the update
+and the size of what the critics read (the global state) and hold. The report
 (``book/results/bench_large.json`` and ``.txt``) gives the hours one paper-budget job of each method
 would take at that rate, and the ratio of the two scenarios' times, measured side by side.
 """
@@ -32,10 +33,11 @@ def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None =
     rows = []
     for method in methods:
         for scenario, overrides in SCENARIOS.items():
-            times = iteration_seconds(ScenarioConfig(**overrides), iterations, method=method)
+            cfg = ScenarioConfig(**overrides)
+            times = iteration_seconds(cfg, iterations, method=method)
             seconds = times["rollout_s"] + times["update_s"]
             rows.append({"method": method, "scenario": scenario, **times, "iteration_s": seconds,
-                         "job_training_hours": seconds * job_iterations / 3600})
+                         "job_training_hours": seconds * job_iterations / 3600, **critic_size(cfg)})
             print(_line(rows[-1]), flush=True)
     if out is not None:
         from mcs.experiments import write_report
@@ -48,10 +50,23 @@ def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None =
     return rows
 
 
+def critic_size(cfg: ScenarioConfig) -> dict[str, int]:
+    """The global state's length and the per-agent critics' parameters at ``cfg`` (the trainer's
+    defaults: one critic per agent, each reading the whole state)."""
+    from mcs.happo import HAPPOConfig
+    from mcs.happo.critics import StackedCritics
+    from mcs.layout import ObsLayout
+
+    state_dim = ObsLayout.from_config(cfg).state_dim
+    critics = StackedCritics(cfg.num_users + cfg.num_uavs, state_dim, HAPPOConfig().critic_hidden)
+    return {"state_dim": state_dim, "critic_parameters": critics.num_parameters()}
+
+
 def _line(row: dict) -> str:
     return (f"{row['method']:<11} {row['scenario']:<6} iteration {row['iteration_s']:6.2f} s (rollout "
-            f"{row['rollout_s']:5.2f} s, update {row['update_s']:6.2f} s)  one job's training "
-            f"{row['job_training_hours']:5.2f} h")
+            f"{row['rollout_s']:5.2f} s, update {row['update_s']:6.2f} s, of it the critics "
+            f"{row['critic_s']:6.2f} s)  one job's training {row['job_training_hours']:5.2f} h; state "
+            f"{row['state_dim']}, critics' parameters {row['critic_parameters']:,}")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -56,16 +56,17 @@ def env_steps_per_second(cfg: ScenarioConfig, episodes: int, seed: int = 0) -> f
 
 def iteration_seconds(cfg: ScenarioConfig, iterations: int, seed: int = 0,
                       method: str = "ckan-happo") -> dict[str, float]:
-    """Mean seconds of the rollout and of the update of one iteration of ``method`` (the first untimed)."""
+    """Mean seconds of the rollout, of the update and of the critics' part of the update
+    (``critic_s``) of one iteration of ``method`` (the first untimed)."""
     from mcs.train import TrainingRun
 
     run = TrainingRun(method, cfg, episodes=(iterations + 1) * NUM_ENVS, seed=seed, num_envs=NUM_ENVS)
     run.step()  # warm-up: allocations and first-call costs
-    start = len(run.trainer.timings)
+    timed = []
     while not run.finished:
         run.step()
-    timed = run.trainer.timings[start:]
-    return {key: float(np.mean([t[key] for t in timed])) for key in ("rollout_s", "update_s")}
+        timed.append({**run.trainer.timings[-1], "critic_s": run.trainer.last_update["critic_s"]})
+    return {key: float(np.mean([t[key] for t in timed])) for key in ("rollout_s", "update_s", "critic_s")}
 
 
 def bench_scale(users=USERS, uavs=UAVS, iterations: int = 2, env_episodes: int = 4,

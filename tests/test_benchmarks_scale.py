@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import math
 
-from benchmarks.scale import bench_scale, scaled_scenario
+from benchmarks.large import critic_size
+from benchmarks.scale import bench_scale, iteration_seconds, scaled_scenario
 
 
 def test_scaled_scenarios_keep_the_users_density():
@@ -24,3 +25,16 @@ def test_the_benchmark_writes_its_report_and_figure(tmp_path):
     assert report["rows"] == rows and report["settings"]["num_envs"] == 32
     assert out.with_suffix(".txt").read_text().count("K=") == 2
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_critics_part_and_size_are_those_of_the_trainer():
+    from mcs.train import TrainingRun
+
+    cfg = scaled_scenario(6, 2).replace(num_slots=4)
+    times = iteration_seconds(cfg, iterations=1)
+    assert 0 < times["critic_s"] < times["update_s"]
+    trainer = TrainingRun("ckan-happo", cfg, episodes=32, num_envs=32).trainer
+    size = critic_size(cfg)
+    assert size == {"state_dim": trainer.buffer.states.shape[-1], "critic_parameters": trainer.critic.num_parameters()}
+    # every agent's critic reads the whole state: K + U heads of state_dim inputs, then the hidden layers
+    assert trainer.critic.num_heads == 8 and size["critic_parameters"] > 8 * size["state_dim"] * 32
