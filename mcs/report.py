@@ -81,27 +81,31 @@ def cost_table(records: list[dict], workers: int = 2) -> Table:
 def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...], seeds: int) -> Table:
     """What ``seeds`` jobs of each method cost at the network of a training benchmark (``bench``, the
     report of ``python -m benchmarks.large``): a learned method's training from its measured iteration
-    (its time at the paper's scenario beside it), any other method's from the ``wall_s`` of its
-    committed records there (chapter 10, "A network five times larger")."""
+    (its time at the paper's scenario beside it, and the critics' share of its update at both), any
+    other method's from the ``wall_s`` of its committed records there (chapter 10, "A network five
+    times larger")."""
     network, iterations = bench["settings"]["large"], bench["settings"]["job_iterations"]
-    measured = {(row["method"], row["scenario"]): row["iteration_s"] for row in bench["rows"]}
+    measured = {(row["method"], row["scenario"]): row for row in bench["rows"]}
     rows, total = [], 0.0
     for method in methods:
         if (method, "large") in measured:
             paper, large = measured[(method, "paper")], measured[(method, "large")]
-            hours, source = large * iterations / 3600, f"{iterations} iterations of {large:.1f} s"
-            ratio = f"{large / paper:.1f}"
+            hours = large["iteration_s"] * iterations / 3600
+            source = f"{iterations} iterations of {large['iteration_s']:.1f} s"
+            ratio = f"{large['iteration_s'] / paper['iteration_s']:.1f}"
+            critics = " / ".join(f"{100 * row['critic_s'] / row['update_s']:.0f}%" for row in (paper, large))
         else:
             runs = select_records(records, method, network)
             if not runs:
-                rows.append((label(method), NOT_MEASURED, "", "", ""))
+                rows.append((label(method), NOT_MEASURED, "", "", "", ""))
                 continue
-            hours, ratio = float(np.mean([r["wall_s"] for r in runs])) / 3600, ""
+            hours, ratio, critics = float(np.mean([r["wall_s"] for r in runs])) / 3600, "", ""
             source = f"mean wall time of {len(runs)} committed job(s)"
         total += seeds * hours
-        rows.append((label(method), source, ratio, f"{hours:.2f}", f"{seeds * hours:.1f}"))
-    rows.append(("all", "", "", "", f"{total:.1f}"))
-    return Table(("method", "one job", "x the paper's iteration", "CPU-hours per job", f"CPU-hours, {seeds} seeds"),
+        rows.append((label(method), source, ratio, critics, f"{hours:.2f}", f"{seeds * hours:.1f}"))
+    rows.append(("all", "", "", "", "", f"{total:.1f}"))
+    return Table(("method", "one job", "x the paper's iteration", "critics' share of the update (paper / large)",
+                  "CPU-hours per job", f"CPU-hours, {seeds} seeds"),
                  rows, title="the cost of the large network's jobs, one torch thread per job",
                  notes=("a learned method's hours count its training alone, not its evaluation",))
 

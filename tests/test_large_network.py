@@ -83,3 +83,18 @@ def test_reproduce_runs_the_large_figure_only_when_named(tmp_path):
     records = load_results(tmp_path)
     assert sorted(r["job"] for r in records) == sorted(j.name for j in figure_jobs("large", "smoke"))
     assert all(r["config"]["num_users"] == 30 and r["config"]["area_x_m"] == r["config"]["area_y_m"] for r in records)
+
+
+def test_the_critics_take_most_of_the_update_at_the_large_network():
+    """Chapter 10 says so of every learned method, from the committed benchmark."""
+    from mcs.experiments import LEARNED_METHODS, load_report
+    from mcs.layout import ObsLayout
+
+    rows = load_report("bench_large.json")["rows"]
+    large = [row for row in rows if row["scenario"] == "large"]
+    assert {row["method"] for row in large} == set(LEARNED_METHODS)
+    assert all(row["critic_s"] > 0.5 * row["update_s"] for row in large)
+    K, U = LARGE_NETWORK["num_users"], LARGE_NETWORK["num_uavs"]
+    # every user's observation (5 + 3U) and every UAV's (3U + 1 + 3K), and the time: 6 K U and more
+    assert {row["state_dim"] for row in large} == {ObsLayout.from_config(ScenarioConfig(**LARGE_NETWORK)).state_dim}
+    assert large[0]["state_dim"] == K * (5 + 3 * U) + U * (3 * U + 1 + 3 * K) + 1 == 13_721

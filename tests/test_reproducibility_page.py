@@ -83,6 +83,17 @@ def scale_numbers() -> dict[str, str]:
             "SCALE_ENV_RATIO": f"{base['env_steps_per_s'] / top['env_steps_per_s']:.1f}"}
 
 
+def critic_numbers() -> dict[str, str]:
+    """The critics' part of CKAN-HAPPO's update and their size at both networks, from ``bench_large.json``."""
+    rows = {row["scenario"]: row for row in json.loads((DEFAULT_RESULTS_DIR / "bench_large.json").read_text())["rows"]
+            if row["method"] == "ckan-happo"}
+    return {"CRITIC_SHARE_PAPER": f"{100 * rows['paper']['critic_s'] / rows['paper']['update_s']:.0f}",
+            "CRITIC_SHARE_LARGE": f"{100 * rows['large']['critic_s'] / rows['large']['update_s']:.0f}",
+            "STATE_PAPER": f"{rows['paper']['state_dim']:,}", "STATE_LARGE": f"{rows['large']['state_dim']:,}",
+            "CRITIC_PARAMETERS_PAPER": f"{rows['paper']['critic_parameters'] / 1e6:.2f}",
+            "CRITIC_PARAMETERS_LARGE": f"{rows['large']['critic_parameters'] / 1e6:.1f}"}
+
+
 def runner_numbers() -> dict[str, str]:
     """The two-runners benchmark of the faults table, from ``bench_runners.json`` (the first alone run)."""
     rows = json.loads((DEFAULT_RESULTS_DIR / "bench_runners.json").read_text())["rows"]
@@ -104,7 +115,7 @@ def expected_numbers(records: list[dict]) -> dict[str, str]:
             "WORKER_HOURS": f"{cost['hours_on_workers']:.2f}", "HAPPO_HOURS": f"{happo / 3600:.2f}",
             "RERUN_MBIT": f"{rerun['original']['processed_mbit_mean']:.2f}",
             "RERUN_S": f"{rerun['rerun']['wall_s']:,.0f}", "ORIGINAL_S": f"{rerun['original']['wall_s']:,.0f}",
-            **scale_numbers(), **runner_numbers()}
+            **scale_numbers(), **critic_numbers(), **runner_numbers()}
 
 
 def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records):
@@ -140,6 +151,14 @@ def test_the_cost_growth_paragraph_is_the_committed_benchmark(flat):
     assert (DEFAULT_RESULTS_DIR / "bench_scale.png").is_file()
     rows = json.loads((DEFAULT_RESULTS_DIR / "bench_scale.json").read_text())["rows"]
     assert {(r["users"], r["uavs"]) for r in rows} == {(k, u) for k in (20, 50, 100, 200) for u in (5, 10, 20)}
+
+
+def test_the_critics_part_of_the_cost_is_the_committed_benchmark(flat):
+    n = critic_numbers()
+    assert f"{n['STATE_PAPER']} numbers at the paper's scale and {n['STATE_LARGE']} at K = 100, U = 20" in flat
+    assert (f"for CKAN-HAPPO it is {n['CRITIC_SHARE_PAPER']}% of the update at the paper's scale and "
+            f"{n['CRITIC_SHARE_LARGE']}% at K = 100, U = 20, where the critics hold {n['CRITIC_PARAMETERS_LARGE']} "
+            f"million parameters ({n['CRITIC_PARAMETERS_PAPER']} million at the paper's scale)") in flat
 
 
 def test_the_two_runners_benchmark_is_on_the_page(flat):
