@@ -10,7 +10,10 @@ temporary folder of its own and sends the files back as bytes (:func:`job_files`
 them into the result folder atomically, the JSON record last, exactly as the local pool does, so the
 folder needs no file system shared with the workers and a reproduction stays resumable. A worker lost in
 the middle of a job costs only that job: the scheduler runs it again on another worker, and the client
-writes the files of each job once, when its result arrives.
+writes the files of each job once, when its result arrives. Where the workers see the result folder
+at the same path (a cluster's shared file system, ``--shared-folder``), a HAPPO job also keeps its
+checkpoint there (:func:`mcs.experiments.run_job`), so the worker that runs it again goes on from
+where the lost one was; the client removes the checkpoint once the job's files are written.
 """
 
 from __future__ import annotations
@@ -24,11 +27,12 @@ from mcs.atomic import write_atomic
 from mcs.records import write_record
 
 
-def job_files(job, commit: str) -> dict[str, bytes]:
-    """Run ``job`` and return its files, name -> content, in the order to write them (the record last)."""
+def job_files(job, commit: str, checkpoint: str | None = None, checkpoint_every_s: float = 600.0) -> dict[str, bytes]:
+    """Run ``job`` (checkpointed in ``checkpoint`` if given) and return its files, name -> content, in
+    the order to write them (the record last)."""
     from mcs.experiments import run_job
 
-    record, curves, policy = run_job(job, commit)
+    record, curves, policy = run_job(job, commit, checkpoint=checkpoint, checkpoint_every_s=checkpoint_every_s)
     with tempfile.TemporaryDirectory() as folder:
         json_name = write_record(folder, record, curves, policy).name
         names = sorted(path.name for path in Path(folder).iterdir() if path.name != json_name)
@@ -73,23 +77,31 @@ def dask_client(scheduler: str) -> Iterator:
 
 
 def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
-             done: Callable[[str], None] = lambda name: None) -> list[str | None]:
+             done: Callable[[str], None] = lambda name: None,
+             checkpoint_every_s: float | None = None) -> list[str | None]:
     """Run ``jobs`` on the cluster of ``scheduler`` and write each job's files into ``out_dir`` as its
     result arrives; ``done(name)`` is called after each. The jobs are claimed first (:mod:`mcs.claims`):
-    those another runner holds are skipped. Returns the names of the jobs run, in the order they
-    finished, and None for each job skipped."""
+    those another runner holds are skipped. With ``checkpoint_every_s`` the workers, which must see
+    ``out_dir`` at the same path, checkpoint each HAPPO job there. Returns the names of the jobs run, in
+    the order they finished, and None for each job skipped."""
     from distributed import as_completed
 
     from mcs import claims
+    from mcs.experiments.run import checkpoint_path
 
     names, mine = [], [job for job in jobs if claims.claim(out_dir, job.name)]  # the others: another runner's
+    kept = {job.name: None if checkpoint_every_s is None else checkpoint_path(Path(out_dir).resolve(), job.name)
+            for job in mine}
+    every = {} if checkpoint_every_s is None else {"checkpoint_every_s": checkpoint_every_s}
     try:
         with dask_client(scheduler) as client:
-            futures = {client.submit(job_files, job, commit, key=f"mcs-job-{job.name}", pure=False): job
-                       for job in mine}
+            futures = {client.submit(job_files, job, commit, None if kept[job.name] is None else str(kept[job.name]),
+                                     **every, key=f"mcs-job-{job.name}", pure=False): job for job in mine}
             for future in as_completed(futures):
                 job = futures[future]
                 write_files(out_dir, future.result())
+                if kept[job.name] is not None:
+                    kept[job.name].unlink(missing_ok=True)  # only once the record is written
                 names.append(job.name)
                 done(job.name)
     finally:  # every claim, written or not

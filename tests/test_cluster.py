@@ -1,5 +1,6 @@
 """The reproduction on a Dask cluster (``python -m mcs reproduce --scheduler ...``): the records of the
-local pool, bad addresses refused, and a worker killed in the middle of a sweep costs only its job."""
+local pool, bad addresses refused, a worker killed in the middle of a sweep costs only its job, and
+with a shared folder the next worker goes on from the lost one's checkpoint."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ import numpy as np
 import pytest
 
 from mcs.cluster import parse_scheduler
-from mcs.experiments import all_jobs, is_done, load_results, reproduce
+from mcs.experiments import all_jobs, is_done, load_results, reproduce, run_job
+from mcs.experiments.run import checkpoint_path
 
 DASK = Path(sys.executable).parent / "dask"
 SMOKE = {"figures": ("3",), "budget": "smoke", "progress": False}  # the HAPPO variants, 2 seeds, 16 episodes
@@ -117,3 +119,52 @@ def test_a_cluster_run_and_a_local_run_on_one_folder_run_every_job_once(tmp_path
     assert sum(ran) == len(jobs), outputs
     assert all(is_done(tmp_path, job) for job in jobs)
     assert not list(tmp_path.glob("*.claim"))
+
+
+def _scheduler(tmp_path: Path) -> tuple[subprocess.Popen, Path, str]:
+    scheduler_file = tmp_path / "scheduler.json"
+    process = _start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
+                      str(scheduler_file)], tmp_path / "scheduler.log")
+    deadline = time.monotonic() + 60
+    while not scheduler_file.is_file() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return process, scheduler_file, json.loads(scheduler_file.read_text())["address"]
+
+
+@pytest.mark.slow
+def test_with_a_shared_folder_the_next_worker_goes_on_from_the_lost_ones_checkpoint(tmp_path):
+    """One HAPPO job (slots made long, so that an iteration takes a while) on a real scheduler with one
+    worker, checkpointed after every iteration; that worker is killed once the checkpoint exists and a
+    second one joins. The job ends on the second worker from the checkpoint, with the record of an
+    uninterrupted run, and its checkpoint is gone."""
+    out, base = tmp_path / "out", {"num_slots": 200}
+    (job,) = all_jobs(("3",), "smoke", 1, ("mlp-happo",), base)
+    processes = []
+    try:
+        scheduler, scheduler_file, address = _scheduler(tmp_path)
+        processes.append(scheduler)
+        worker = ["worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1", "--nworkers", "1",
+                  "--no-dashboard"]
+        processes.append(_start(worker, tmp_path / "worker0.log"))
+        sweep = subprocess.Popen([sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "3",
+                                  "--seeds", "1", "--method", "mlp-happo", "--set", "num_slots=200", "--no-progress",
+                                  "--out", str(out), "--scheduler", address, "--shared-folder",
+                                  "--checkpoint-every", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        deadline = time.monotonic() + 300
+        while not checkpoint_path(out, job.name).is_file() and sweep.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        _stop(processes[1])  # the worker, with the job half done
+        assert not is_done(out, job)
+        processes.append(_start(worker, tmp_path / "worker1.log"))
+        output, _ = sweep.communicate(timeout=600)
+        assert sweep.returncode == 0, output[-3000:]
+    finally:
+        for process in processes:
+            _stop(process)
+    (record,) = load_results(out)
+    assert record["resumed"] == {"episodes": 8}, output[-3000:]
+    whole, curves, _ = run_job(job)
+    assert record["evaluation"] == whole["evaluation"] and record["validation"] == whole["validation"]
+    for key, curve in curves.items():
+        np.testing.assert_array_equal(record["curves"][key], curve.astype(np.float32))  # stored as float32
+    assert not checkpoint_path(out, job.name).exists() and not list(out.glob("*.claim"))

@@ -29,6 +29,9 @@ def add_reproduce_arguments(parser) -> None:
     parser.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_EVERY_S, metavar="SECONDS",
                         help="save a running HAPPO job's training state in the result folder this often, "
                              "and go on from it when run again (default: %(default)g; 0: every iteration)")
+    parser.add_argument("--shared-folder", action="store_true",
+                        help="the Dask workers see --out at the same path (a shared file system): a HAPPO job "
+                             "cut off on one worker goes on from its checkpoint on the next")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="scenario",
                         help="start every job from this ScenarioConfig change (repeatable; use your own --out)")
 
@@ -42,7 +45,7 @@ def cmd_reproduce(args) -> int:
     total = len(all_jobs(figures, args.budget, args.seeds, methods, base))
     ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
                     progress=not args.no_progress, methods=methods, base=base, scheduler=args.scheduler,
-                    checkpoint_every_s=args.checkpoint_every)
+                    checkpoint_every_s=args.checkpoint_every, shared_folder=args.shared_folder)
     done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
     print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
     return 0

@@ -110,13 +110,14 @@ def _check_counts(jobs, seeds) -> None:
 
 
 def _run_independent(todo: list[Job], out_dir: Path, commit: str, jobs: int, scheduler: str | None,
-                     tick: Callable, checkpoint_every_s: float) -> list[str | None]:
+                     tick: Callable, checkpoint_every_s: float, shared_folder: bool) -> list[str | None]:
     """The jobs of ``todo`` that read no other job's policy, on the cluster or in ``jobs`` processes."""
     work = [job for job in todo if job.method not in DEPENDENT_METHODS]
     if scheduler is not None:
         from mcs.cluster import run_jobs
 
-        return run_jobs(work, out_dir, commit, scheduler, lambda name: tick())
+        return run_jobs(work, out_dir, commit, scheduler, lambda name: tick(),
+                        checkpoint_every_s if shared_folder else None)
     return run_all(_run_and_write, [(job, str(out_dir), commit, checkpoint_every_s) for job in work], jobs,
                    lambda name: tick())
 
@@ -138,7 +139,8 @@ def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) 
 def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
               jobs: int = 1, out_dir: Path | str = RUNS_DIR, progress: bool = True,
               methods: tuple[str, ...] | None = None, base: dict | None = None,
-              scheduler: str | None = None, checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> list[str]:
+              scheduler: str | None = None, checkpoint_every_s: float = CHECKPOINT_EVERY_S,
+              shared_folder: bool = False) -> list[str]:
     """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
@@ -146,8 +148,9 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     whole pipeline on another scenario (``--set`` on the command line); ``scheduler`` (``"local:N"`` or a
     ``tcp://`` address) runs the jobs on a Dask cluster instead of ``jobs`` local processes
     (:mod:`mcs.cluster`). A HAPPO job run here saves its training state in ``out_dir`` at most every
-    ``checkpoint_every_s`` seconds, and a later call goes on from it (:func:`run_job`); on a cluster a
-    job that is cut off starts again. The jobs that read other jobs' stored policies (:data:`DEPENDENT_METHODS`)
+    ``checkpoint_every_s`` seconds, and a later call goes on from it (:func:`run_job`); on a cluster it
+    does so only with ``shared_folder`` (the workers see ``out_dir`` at the same path), and a job that is
+    cut off otherwise starts again. The jobs that read other jobs' stored policies (:data:`DEPENDENT_METHODS`)
     run last, in this process, each once all its sources (:func:`sources`) have records; the others
     wait for a later call. Returns the names of the jobs run now.
     """
@@ -167,7 +170,8 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
     commit = git_commit()  # the code the workers import now
-    done = _run_independent(todo, out_dir, commit, jobs, scheduler, bar.update, checkpoint_every_s)
+    done = _run_independent(todo, out_dir, commit, jobs, scheduler, bar.update, checkpoint_every_s,
+                            shared_folder)
     dependent, waiting = _run_dependent(todo, out_dir, commit, bar.update)
     bar.close()
     if waiting:
