@@ -2,7 +2,8 @@
 
 One training iteration (32 environments, one episode each: the rollout, then the update) of every
 learned method, on one torch thread, at the paper's scenario and at the large network
-(:data:`mcs.config.LARGE_NETWORK`), each averaged over ``iterations`` iterations after a first one
+(:data:`mcs.config.LARGE_NETWORK`), and there with the compact state (``compact_state``), each
+averaged over ``iterations`` iterations after a first one
 that is not timed (:func:`benchmarks.scale.iteration_seconds`), with the critics' part of the update
 and the size of what the critics read (the global state) and hold. The report
 (``book/results/bench_large.json`` and ``.txt``) gives the hours one paper-budget job of each method
@@ -19,7 +20,8 @@ from mcs.config import LARGE_NETWORK, ScenarioConfig
 from mcs.experiments import BUDGETS, LEARNED_METHODS
 
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_large.json"
-SCENARIOS = {"paper": {}, "large": LARGE_NETWORK}
+# the large network also with the compact state (mcs.layout), which shrinks what every critic reads
+SCENARIOS = {"paper": {}, "large": LARGE_NETWORK, "large-compact": {**LARGE_NETWORK, "compact_state": True}}
 
 
 def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None = DEFAULT_OUT) -> list[dict]:
@@ -63,7 +65,7 @@ def critic_size(cfg: ScenarioConfig) -> dict[str, int]:
 
 
 def _line(row: dict) -> str:
-    return (f"{row['method']:<11} {row['scenario']:<6} iteration {row['iteration_s']:6.2f} s (rollout "
+    return (f"{row['method']:<11} {row['scenario']:<13} iteration {row['iteration_s']:6.2f} s (rollout "
             f"{row['rollout_s']:5.2f} s, update {row['update_s']:6.2f} s, of it the critics "
             f"{row['critic_s']:6.2f} s)  one job's training {row['job_training_hours']:5.2f} h; state "
             f"{row['state_dim']}, critics' parameters {row['critic_parameters']:,}")

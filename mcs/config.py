@@ -127,6 +127,7 @@ class ScenarioConfig:
     user_relative_features: bool = flag(False)  # add (dx, dy, distance) to each UAV in the user observation
     uav_sees_association: bool = flag(False)  # add "user k chose me last slot" to the UAV observation
     state_time_feature: bool = flag(True)  # append slot / N to the global state
+    compact_state: bool = flag(False)  # the global state holds each agent's own quantities once (4K + 4U)
 
     # --- numerics ---
     # budgets are compared with this slack (book: Modelling decisions, 'Numerics')

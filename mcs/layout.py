@@ -36,7 +36,12 @@ entries               quantity                                       name
 ====================  =============================================  ============================
 
 State ``(state_dim,)``: the K user observations (user 0 first), the U UAV observations, then
-``slot / N`` with ``state_time_feature`` (``state_users``, ``state_uavs``, ``state_time``).
+``slot / N`` with ``state_time_feature`` (``state_users``, ``state_uavs``, ``state_time``): about
+``6 K U`` numbers. With ``compact_state`` it holds each agent's own quantities once instead: per user
+``x_k/X, y_k/Y, E_k^max/E_hi, o_k/o_hi`` (:data:`COMPACT_USER`), per UAV ``x_u/X, y_u/Y, z_u/Z_max,
+E_u^max/E_hi`` and, with ``uav_sees_association``, its K association flags: ``4K + 4U`` numbers (and
+``U K`` more), from which every observation can be rebuilt (the relative features are functions of
+the positions).
 
 Actions (raw, book: Modelling decisions, 'From actions to decisions'): a user's ``(2 + U,)`` is
 ``xi_1, xi_2`` (``USER_XI``) then the relaxed association to each UAV (``user_association``); a
@@ -57,6 +62,8 @@ USER_ALTITUDE = 2
 USER_BUDGET = 3
 USER_SENSING_RATE = 4
 USER_BASE_DIM = 5  # the user's own entries, before the UAVs
+# what the compact state keeps of a user's observation: its position, budget and sensing rate
+COMPACT_USER = [*range(USER_POSITION.start, USER_POSITION.stop), USER_BUDGET, USER_SENSING_RATE]
 UAV_POSITION = slice(0, 3)
 RELATIVE_PER_UAV = 3  # dx/X, dy/Y, d_h/X
 USER_XI = slice(0, 2)
@@ -102,11 +109,12 @@ class ObsLayout:
     user_relative_features: bool = False
     uav_sees_association: bool = False
     state_time_feature: bool = False
+    compact_state: bool = False
 
     @classmethod
     def from_config(cls, cfg: ScenarioConfig) -> ObsLayout:
         return cls(cfg.num_users, cfg.num_uavs, cfg.user_relative_features, cfg.uav_sees_association,
-                   cfg.state_time_feature)
+                   cfg.state_time_feature, cfg.compact_state)
 
     # ---------------------------------------------------------------- user observation
     @property
@@ -168,12 +176,25 @@ class ObsLayout:
 
     # ---------------------------------------------------------------- state
     @property
+    def state_user_dim(self) -> int:
+        """The numbers of one user in the state: its observation, or its own 4 with ``compact_state``."""
+        return len(COMPACT_USER) if self.compact_state else self.user_obs_dim
+
+    @property
+    def state_uav_dim(self) -> int:
+        """The numbers of one UAV in the state: its observation, or its own 4 (and its association
+        flags) with ``compact_state``."""
+        if not self.compact_state:
+            return self.uav_obs_dim
+        return 4 + (self.num_users if self.uav_sees_association else 0)
+
+    @property
     def state_users(self) -> slice:
-        return slice(0, self.num_users * self.user_obs_dim)
+        return slice(0, self.num_users * self.state_user_dim)
 
     @property
     def state_uavs(self) -> slice:
-        return slice(self.state_users.stop, self.state_users.stop + self.num_uavs * self.uav_obs_dim)
+        return slice(self.state_users.stop, self.state_users.stop + self.num_uavs * self.state_uav_dim)
 
     @property
     def state_time(self) -> int | None:
@@ -189,6 +210,10 @@ class ObsLayout:
         user_obs = np.asarray(user_obs, dtype=np.float32)
         uav_obs = np.asarray(uav_obs, dtype=np.float32)
         E = user_obs.shape[0]
+        if self.compact_state:
+            user_obs = user_obs[..., COMPACT_USER]
+            uav_obs = np.concatenate([uav_obs[..., UAV_POSITION], uav_obs[..., [self.uav_budget]],
+                                      uav_obs[..., self.uav_association]], axis=-1)
         parts = [user_obs.reshape(E, -1), uav_obs.reshape(E, -1)]
         if self.state_time_feature:
             parts.append(np.full((E, 1), time_fraction, dtype=np.float32))

@@ -47,6 +47,8 @@ def test_the_paper_layout_by_hand():
     wide = ObsLayout(20, 5, user_relative_features=True, uav_sees_association=True)
     assert wide.user_relative == slice(20, 35) and wide.uav_association == slice(76, 96) and wide.state_time is None
     assert ObsLayout(3, 2).uav_bandwidth_weights == slice(3, 6) and ObsLayout(3, 2).uav_cpu_weights == slice(6, 9)
+    compact = ObsLayout(20, 5, state_time_feature=True, compact_state=True)  # the decisions page's 101 and 781
+    assert (compact.state_dim, layout.state_dim) == (4 * 20 + 4 * 5 + 1, 781) == (101, 781)
 
 
 @pytest.mark.parametrize("cfg", VARIANTS)
@@ -86,6 +88,37 @@ def test_state_and_joint_observation_follow_the_layout(cfg):
     if layout.state_time is not None:
         np.testing.assert_array_equal(state[:, layout.state_time], np.float32(1 / cfg.num_slots))
     np.testing.assert_array_equal(joint_observation(user_obs, uav_obs, env.slot, cfg), state)
+
+
+@pytest.mark.parametrize("cfg", [c.replace(compact_state=True) for c in VARIANTS])
+def test_the_compact_state_holds_every_agents_own_quantities_once(cfg):
+    env, user_obs, uav_obs = stepped(cfg)
+    state, layout, K, U = env.state(), env.layout, cfg.num_users, cfg.num_uavs
+    flags = K if cfg.uav_sees_association else 0
+    assert layout.state_dim == 4 * K + (4 + flags) * U + cfg.state_time_feature == state.shape[1]
+    X, Y, Z = cfg.area_x_m, cfg.area_y_m, cfg.altitude_max_m
+    users = state[:, layout.state_users].reshape(2, K, 4)
+    np.testing.assert_array_equal(users[..., :2], (env.user_position / [X, Y]).astype(np.float32))
+    np.testing.assert_array_equal(users[..., 2], user_obs[..., USER_BUDGET])
+    np.testing.assert_array_equal(users[..., 3], user_obs[..., USER_SENSING_RATE])
+    uavs = state[:, layout.state_uavs].reshape(2, U, 4 + flags)
+    np.testing.assert_array_equal(uavs[..., :3], (env.uav_position / [X, Y, Z]).astype(np.float32))
+    np.testing.assert_array_equal(uavs[..., 3], uav_obs[..., layout.uav_budget])
+    np.testing.assert_array_equal(uavs[..., 4:], uav_obs[..., layout.uav_association])
+    # every observation is rebuilt from it: the users' view of the UAVs and the UAVs' view of the users
+    np.testing.assert_array_equal(user_uav_positions(user_obs, U), np.broadcast_to(uavs[:, None, :, :3],
+                                                                                 (2, K, U, 3)))
+    np.testing.assert_array_equal(layout.uav_views(uav_obs)[1][..., :2], np.broadcast_to(users[:, None, :, :2],
+                                                                                       (2, U, K, 2)))
+    np.testing.assert_array_equal(joint_observation(user_obs, uav_obs, env.slot, cfg), state)
+
+
+def test_the_trainer_reads_the_compact_state():
+    cfg = ScenarioConfig(num_users=4, num_uavs=2, num_slots=4, compact_state=True)
+    run = TrainingRun("mlp-happo", cfg, episodes=4, num_envs=2)
+    run.step()
+    assert run.trainer.buffer.states.shape[-1] == 4 * 4 + 4 * 2 + 1 == run.trainer.critic.state_dim
+    assert np.isfinite(run.result().curves["processed_mbit"]).all()
 
 
 @pytest.mark.parametrize("cfg", [c for c in VARIANTS if c.user_relative_features])
