@@ -87,7 +87,11 @@ def critic_numbers() -> dict[str, str]:
     """The critics' part of CKAN-HAPPO's update and their size at both networks, from ``bench_large.json``."""
     rows = {row["scenario"]: row for row in json.loads((DEFAULT_RESULTS_DIR / "bench_large.json").read_text())["rows"]
             if row["method"] == "ckan-happo"}
-    return {"CRITIC_SHARE_PAPER": f"{100 * rows['paper']['critic_s'] / rows['paper']['update_s']:.0f}",
+    compact = rows["large-compact"]
+    return {"COMPACT_STATE": str(compact["state_dim"]), "COMPACT_PARAMETERS": f"{compact['critic_parameters'] / 1e6:.2f}",
+            "LARGE_S": f"{rows['large']['iteration_s']:.1f}", "COMPACT_S": f"{compact['iteration_s']:.1f}",
+            "COMPACT_RATIO": f"{rows['large']['iteration_s'] / compact['iteration_s']:.1f}",
+            "CRITIC_SHARE_PAPER": f"{100 * rows['paper']['critic_s'] / rows['paper']['update_s']:.0f}",
             "CRITIC_SHARE_LARGE": f"{100 * rows['large']['critic_s'] / rows['large']['update_s']:.0f}",
             "STATE_PAPER": f"{rows['paper']['state_dim']:,}", "STATE_LARGE": f"{rows['large']['state_dim']:,}",
             "CRITIC_PARAMETERS_PAPER": f"{rows['paper']['critic_parameters'] / 1e6:.2f}",
@@ -159,6 +163,8 @@ def test_the_critics_part_of_the_cost_is_the_committed_benchmark(flat):
     assert (f"for CKAN-HAPPO it is {n['CRITIC_SHARE_PAPER']}% of the update at the paper's scale and "
             f"{n['CRITIC_SHARE_LARGE']}% at K = 100, U = 20, where the critics hold {n['CRITIC_PARAMETERS_LARGE']} "
             f"million parameters ({n['CRITIC_PARAMETERS_PAPER']} million at the paper's scale)") in flat
+    assert (f"its {n['COMPACT_STATE']} numbers cut the critics to {n['COMPACT_PARAMETERS']} million parameters and "
+            f"CKAN-HAPPO's iteration from {n['LARGE_S']} s to {n['COMPACT_S']} s, {n['COMPACT_RATIO']} times less") in flat
 
 
 def test_the_two_runners_benchmark_is_on_the_page(flat):
