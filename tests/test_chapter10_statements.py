@@ -16,12 +16,13 @@ BUDGET = BUDGETS["paper"]
 FIG5 = BUDGET.fig5_num_uavs
 VARIANTS = ("ckan-happo", "cnn-happo", "mlp-happo")
 PROCESSED, OBJECTIVE = "processed_mbit_mean", "objective_mbit_mean"
+DEFAULT_UAVS = ScenarioConfig().num_uavs  # the default point of Fig. 5 has no scenario override
 
 
 @pytest.fixture(scope="module")
 def records():
     records = load_results(RUNS_DIR, budget=BUDGET.name)
-    runs = [(r["method"], r["scenario"].get("num_uavs", 5), r["seed"]) for r in records
+    runs = [(r["method"], r["scenario"].get("num_uavs", DEFAULT_UAVS), r["seed"]) for r in records
             if r["method"] in METHODS and not r.get("trainer") and set(r["scenario"]) <= {"num_uavs"}]
     assert len(set(runs)) == len(METHODS) * len(FIG5) * BUDGET.point_seeds, "the paper's Fig. 5 is not complete"
     return records
@@ -34,7 +35,7 @@ def claims(records):
 
 def _means(records, metric):
     """method -> the mean over seeds at U = 1..6."""
-    return {m: means for m, (_, means, _, counts) in point_stats(records, "num_uavs", 5, metric).items()
+    return {m: means for m, (_, means, _, counts) in point_stats(records, "num_uavs", DEFAULT_UAVS, metric).items()
             if list(counts) == [BUDGET.point_seeds] * len(FIG5)}
 
 
@@ -82,7 +83,7 @@ def test_ckan_happo_against_the_baselines_depends_on_the_metric(records, claims)
     objective = _means(records, OBJECTIVE)
     for i, u in enumerate(FIG5):
         row = _row(claims["fig5_order"], f"CKAN-HAPPO vs heuristic at U={u}", OBJECTIVE)
-        if u == 5:
+        if u == DEFAULT_UAVS:
             assert row["verdict"] == "no difference shown" and row["low"] < 0 < row["high"]
         else:
             assert row["wins"] == 0 and 53 <= round(-row["mean"]) <= 133
@@ -91,7 +92,7 @@ def test_ckan_happo_against_the_baselines_depends_on_the_metric(records, claims)
 
 def test_the_heuristic_does_more_of_what_only_the_objective_counts(records):
     for u in FIG5:
-        scenario = {} if u == 5 else {"num_uavs": u}
+        scenario = {} if u == DEFAULT_UAVS else {"num_uavs": u}
         rate = {m: {c: np.mean([r["evaluation"][f"violation_rate_{c}"] for r in select_records(records, m, scenario)])
                     for c in ("uav_idle_cpu", "user_energy")} for m in ("heuristic", *VARIANTS)}
         assert rate["heuristic"]["uav_idle_cpu"] >= 0.92
