@@ -160,6 +160,18 @@ def test_the_runner_resumes_a_cut_off_job_and_removes_its_checkpoint_once_record
     assert "checkpoint_every_s must be a finite number >= 0, got -5.0" in capsys.readouterr().err
 
 
+def test_runners_that_start_together_never_remove_each_others_write_probe(tmp_path):
+    """Every reproduce call first writes and removes a probe file; many at once on one folder (threads
+    here, processes in the two-runner tests) must not trip over one another's."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from mcs.experiments.reproduction import check_writable
+
+    with ThreadPoolExecutor(8) as pool:
+        list(pool.map(lambda _: check_writable(tmp_path), range(200)))
+    assert not list(tmp_path.iterdir())
+
+
 # --------------------------------------------------------------------------- result records
 
 

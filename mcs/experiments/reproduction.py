@@ -9,6 +9,8 @@ record exists. Runners that share a folder share its jobs through their claims (
 from __future__ import annotations
 
 import os
+import socket
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 
@@ -50,6 +52,15 @@ def run_all(work: Callable, items: list, processes: int = 1, done: Callable[[obj
             results[index] = result
             done(result)
     return results
+
+
+def check_writable(out_dir: Path) -> None:
+    """Write and remove a probe file, so that a read-only or full folder fails at once, with its name.
+    The probe is this call's own (host, process, random part): runners that start together on one
+    folder never remove each other's."""
+    probe = out_dir / f".mcs-write-probe-{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    write_text_atomic(probe, "a result folder must be writable\n")
+    probe.unlink(missing_ok=True)
 
 
 def is_done(out_dir: Path, job: Job) -> bool:
@@ -162,9 +173,7 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
         parse_scheduler(scheduler)  # a bad address fails before any work
     out_dir = Path(out_dir)
     planned = all_jobs(tuple(figures), budget, seeds, methods, base)
-    probe = out_dir / ".mcs-write-probe"
-    write_text_atomic(probe, "a result folder must be writable\n")  # a read-only or full folder fails here, at once
-    probe.unlink()
+    check_writable(out_dir)
     todo = jobs_to_run(out_dir, planned)
     from tqdm.auto import tqdm
 
