@@ -24,10 +24,12 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from mcs.atomic import write_atomic
+from mcs.experiments.run import CHECKPOINT_EVERY_S, checkpoint_path
 from mcs.records import write_record
 
 
-def job_files(job, commit: str, checkpoint: str | None = None, checkpoint_every_s: float = 600.0) -> dict[str, bytes]:
+def job_files(job, commit: str, checkpoint: str | None = None,
+              checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> dict[str, bytes]:
     """Run ``job`` (checkpointed in ``checkpoint`` if given) and return its files, name -> content, in
     the order to write them (the record last)."""
     from mcs.experiments import run_job
@@ -87,16 +89,15 @@ def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
     from distributed import as_completed
 
     from mcs import claims
-    from mcs.experiments.run import checkpoint_path
 
     names, mine = [], [job for job in jobs if claims.claim(out_dir, job.name)]  # the others: another runner's
     kept = {job.name: None if checkpoint_every_s is None else checkpoint_path(Path(out_dir).resolve(), job.name)
             for job in mine}
-    every = {} if checkpoint_every_s is None else {"checkpoint_every_s": checkpoint_every_s}
+    every_s = CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s  # unused without a file
     try:
         with dask_client(scheduler) as client:
             futures = {client.submit(job_files, job, commit, None if kept[job.name] is None else str(kept[job.name]),
-                                     **every, key=f"mcs-job-{job.name}", pure=False): job for job in mine}
+                                     every_s, key=f"mcs-job-{job.name}", pure=False): job for job in mine}
             for future in as_completed(futures):
                 job = futures[future]
                 write_files(out_dir, future.result())
