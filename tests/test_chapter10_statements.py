@@ -1,22 +1,26 @@
-"""What chapter 10's prose says the committed runs of the paper's Fig. 5 show, recomputed from the
-records: each test is one bullet of "What the committed runs show" and fails when the runs stop
-showing it (the chapter's text must then change with them)."""
+"""What chapter 10's prose says the committed runs of the paper's Fig. 5 and Fig. 6 and the aggregate
+over both show, recomputed from the records: each test is one bullet of "What the committed runs show"
+and fails when the runs stop showing it (the chapter's text must then change with them)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from mcs.comparisons import sweep_claims
+from mcs import report
+from mcs.comparisons import complete_points, relative_scores, sweep_claims
 from mcs.config import ScenarioConfig
 from mcs.experiments import BUDGETS, METHODS, RUNS_DIR, load_results
 from mcs.plotting import point_stats, select_records
+from mcs.stats import iqm, probability_of_improvement_ci, stratified_bootstrap_ci
 
 BUDGET = BUDGETS["paper"]
 FIG5 = BUDGET.fig5_num_uavs
 VARIANTS = ("ckan-happo", "cnn-happo", "mlp-happo")
 PROCESSED, OBJECTIVE = "processed_mbit_mean", "objective_mbit_mean"
+FIG6 = BUDGET.fig6_uav_cpu_hz
 DEFAULT_UAVS = ScenarioConfig().num_uavs  # the default point of Fig. 5 has no scenario override
+DEFAULT_HZ = ScenarioConfig().uav_cpu_hz  # nor that of Fig. 6: the two are the same runs
 
 
 @pytest.fixture(scope="module")
@@ -25,6 +29,9 @@ def records():
     runs = [(r["method"], r["scenario"].get("num_uavs", DEFAULT_UAVS), r["seed"]) for r in records
             if r["method"] in METHODS and not r.get("trainer") and set(r["scenario"]) <= {"num_uavs"}]
     assert len(set(runs)) == len(METHODS) * len(FIG5) * BUDGET.point_seeds, "the paper's Fig. 5 is not complete"
+    runs = [(r["method"], r["scenario"].get("uav_cpu_hz", DEFAULT_HZ), r["seed"]) for r in records
+            if r["method"] in METHODS and not r.get("trainer") and set(r["scenario"]) <= {"uav_cpu_hz"}]
+    assert len(set(runs)) == len(METHODS) * len(FIG6) * BUDGET.point_seeds, "the paper's Fig. 6 is not complete"
     return records
 
 
@@ -37,6 +44,32 @@ def _means(records, metric):
     """method -> the mean over seeds at U = 1..6."""
     return {m: means for m, (_, means, _, counts) in point_stats(records, "num_uavs", DEFAULT_UAVS, metric).items()
             if list(counts) == [BUDGET.point_seeds] * len(FIG5)}
+
+
+def _means6(records, metric):
+    """method -> the mean over seeds at 2, 4, 6, 8, 10 GHz."""
+    return {m: means for m, (_, means, _, counts) in point_stats(records, "uav_cpu_hz", DEFAULT_HZ, metric).items()
+            if list(counts) == [BUDGET.point_seeds] * len(FIG6)}
+
+
+def _habits(records, scenario):
+    """method -> {habit: its mean rate over seeds} at one point."""
+    return {m: {c: np.mean([r["evaluation"][f"violation_rate_{c}"] for r in select_records(records, m, scenario)])
+                for c in ("uav_idle_cpu", "user_energy")} for m in ("heuristic", *VARIANTS)}
+
+
+def _ghz(hz):
+    return f"{hz / 1e9:.0f} GHz"
+
+
+def _spread(means):
+    """The largest minus the smallest of the three variants' means, at each point."""
+    return np.max([means[m] for m in VARIANTS], axis=0) - np.min([means[m] for m in VARIANTS], axis=0)
+
+
+def _ordering(rows):
+    """The rows of the paper's ordering: CKAN-HAPPO vs CNN-HAPPO and CNN-HAPPO vs MLP-HAPPO."""
+    return [r for r in rows if (r["a"], r["b"]) in (("ckan-happo", "cnn-happo"), ("cnn-happo", "mlp-happo"))]
 
 
 def _row(rows, claim, metric):
@@ -62,10 +95,8 @@ def test_more_uavs_help_with_diminishing_returns_under_the_processed_data(record
 
 def test_the_papers_ordering_is_not_shown_at_any_number_of_uavs(records, claims):
     means = _means(records, PROCESSED)
-    spread = np.max([means[m] for m in VARIANTS], axis=0) - np.min([means[m] for m in VARIANTS], axis=0)
-    assert np.all(spread < 6) and np.all(spread / means["ckan-happo"] < 0.006)
-    ordering = [r for r in claims["fig5_order"] if (r["a"], r["b"]) in (("ckan-happo", "cnn-happo"),
-                                                                     ("cnn-happo", "mlp-happo"))]
+    assert np.all(_spread(means) < 6) and np.all(_spread(means) / means["ckan-happo"] < 0.006)
+    ordering = _ordering(claims["fig5_order"])
     assert len(ordering) == 24 and {r["verdict"] for r in ordering} == {"no difference shown"}
     at_3 = _row(ordering, "CKAN-HAPPO vs CNN-HAPPO at U=3", PROCESSED)
     assert at_3["wins"] == 0 and round(at_3["mean"], 1) == -3.4
@@ -92,10 +123,114 @@ def test_ckan_happo_against_the_baselines_depends_on_the_metric(records, claims)
 
 def test_the_heuristic_does_more_of_what_only_the_objective_counts(records):
     for u in FIG5:
-        scenario = {} if u == DEFAULT_UAVS else {"num_uavs": u}
-        rate = {m: {c: np.mean([r["evaluation"][f"violation_rate_{c}"] for r in select_records(records, m, scenario)])
-                    for c in ("uav_idle_cpu", "user_energy")} for m in ("heuristic", *VARIANTS)}
+        rate = _habits(records, {} if u == DEFAULT_UAVS else {"num_uavs": u})
         assert rate["heuristic"]["uav_idle_cpu"] >= 0.92
         assert all(0.78 <= rate[m]["uav_idle_cpu"] <= 0.84 for m in VARIANTS)
         assert 0.0015 <= rate["heuristic"]["user_energy"] <= 0.08
         assert all(rate[m]["user_energy"] < 0.001 for m in VARIANTS)
+
+
+def test_more_uav_cpu_helps_and_saturates_under_the_processed_data(records, claims):
+    means = _means6(records, PROCESSED)
+    for method in VARIANTS:
+        gains = np.diff(means[method])
+        assert 139 <= round(means[method][-1] - means[method][0]) <= 142
+        assert np.all(np.diff(gains) < 0)  # each 2 GHz step adds less than the one before it
+        assert 58 <= round(gains[0]) <= 60 and 19 <= round(gains[-1]) <= 20
+    heuristic = np.diff(means["heuristic"])
+    assert round(heuristic[0]) == 44 and 4 <= np.round(heuristic[1:]).min() and np.round(heuristic[1:]).max() <= 14
+    for row in claims["fig6_trends"]:
+        if row["method"] in VARIANTS and row["metric"] == PROCESSED:
+            assert row["verdict"] == "a > b", row["claim"]
+            assert row["kind"] == "diminishing" or row["wins"] == BUDGET.point_seeds
+
+
+def test_under_the_objective_only_ckan_happo_saturates(records, claims):
+    for row in claims["fig6_trends"]:
+        if row["method"] in VARIANTS and row["metric"] == OBJECTIVE:
+            kept = row["kind"] == "increase" or row["method"] == "ckan-happo"
+            assert row["verdict"] == ("a > b" if kept else "no difference shown"), row["claim"]
+            if row["kind"] == "increase":
+                assert 780 <= round(row["mean"]) <= 831
+    means = _means6(records, OBJECTIVE)
+    assert np.allclose(np.diff(means["random"]), np.diff(means["random"])[0]) and round(np.diff(means["random"])[0]) == 197
+    heuristic = np.round(np.diff(means["heuristic"]))
+    assert heuristic[2] == 96 and sorted(heuristic[[0, 1, 3]]) == [272, 287, 291]
+
+
+def test_the_papers_ordering_is_not_shown_at_any_frequency(records, claims):
+    means = _means6(records, PROCESSED)
+    assert np.all(_spread(means) < 3) and np.all(_spread(means) / means["ckan-happo"] < 0.003)
+    ordering = _ordering(claims["fig6_order"])
+    assert len(ordering) == 16 and {r["verdict"] for r in ordering} == {"no difference shown"}
+    at_4 = _row(ordering, "CKAN-HAPPO vs CNN-HAPPO at 4 GHz", OBJECTIVE)
+    assert at_4["wins"] == BUDGET.point_seeds and round(at_4["mean"]) == 20
+
+
+def test_ckan_happo_against_the_baselines_over_the_frequency(records, claims):
+    rows = {hz: claims["fig6_order"] if hz != DEFAULT_HZ else claims["fig5_order"] for hz in FIG6}
+    name = {hz: _ghz(hz) if hz != DEFAULT_HZ else f"U={DEFAULT_UAVS}" for hz in FIG6}
+    processed = [_row(rows[hz], f"CKAN-HAPPO vs heuristic at {name[hz]}", PROCESSED) for hz in FIG6]
+    assert all(r["wins"] == BUDGET.point_seeds for r in processed)
+    assert [round(r["mean"]) for r in processed] == [7, 22, 48, 58, 74]
+    assert [r["verdict"] for r in processed] == ["no difference shown"] + ["a > b"] * 4
+    heuristic = _means6(records, PROCESSED)["heuristic"]
+    assert [round(100 * r["mean"] / h) for r, h in zip(processed[1:], heuristic[1:], strict=True)] == [2, 5, 6, 7]
+    objective, ckan = ([_row(rows[hz], f"CKAN-HAPPO vs heuristic at {name[hz]}", OBJECTIVE) for hz in FIG6],
+                       _means6(records, OBJECTIVE)["ckan-happo"])
+    for i, row in enumerate(objective):
+        if FIG6[i] in (4e9, 6e9, 10e9):
+            assert row["verdict"] == "a < b" and row["wins"] == 0 and 30 <= round(-row["mean"]) <= 110
+            assert 2 <= round(-100 * row["mean"] / ckan[i]) <= 7
+        else:
+            assert row["verdict"] == "no difference shown"
+    sb3 = [_row(rows[hz], f"CKAN-HAPPO vs SB3 PPO (centralised) at {name[hz]}", m) for hz in FIG6
+           for m in (PROCESSED, OBJECTIVE)]
+    assert all(r["verdict"] == "a > b" and r["wins"] == BUDGET.point_seeds for r in sb3)
+    assert round(min(r["mean"] for r in sb3)) == 310 and round(max(r["mean"] for r in sb3)) == 473
+
+
+def test_the_habits_over_the_frequency(records):
+    rates = [_habits(records, {} if hz == DEFAULT_HZ else {"uav_cpu_hz": hz}) for hz in FIG6]
+    idle = {m: [r[m]["uav_idle_cpu"] for r in rates] for m in ("heuristic", *VARIANTS)}
+    energy = {m: [r[m]["user_energy"] for r in rates] for m in ("heuristic", *VARIANTS)}
+    assert round(100 * min(idle["heuristic"])) == 65 and round(100 * max(idle["heuristic"])) == 98
+    for m in VARIANTS:
+        assert np.all(np.diff(idle[m]) > 0) and np.all(np.array(idle["heuristic"]) > idle[m])
+    assert round(100 * min(idle[m][0] for m in VARIANTS)) == 58 and round(100 * max(idle[m][-1] for m in VARIANTS)) == 82
+    assert round(100 * min(energy["heuristic"]), 1) == 0.9 and round(100 * max(energy["heuristic"]), 1) == 7.9
+    assert max(max(energy[m]) for m in VARIANTS) <= 0.00015
+
+
+@pytest.fixture(scope="module")
+def aggregate(records):
+    """metric -> method -> the (seeds, points) scores relative to the heuristic, over the ten points."""
+    points = [report.sweep_point("num_uavs", u) for u in FIG5]
+    points += [report.sweep_point("uav_cpu_hz", hz) for hz in FIG6 if hz != DEFAULT_HZ]
+    assert len(complete_points(records, METHODS, points)) == len(points) == 10
+    return {metric: relative_scores(records, METHODS, points, metric) for metric in (PROCESSED, OBJECTIVE)}
+
+
+def _improvement(scores, x, y):
+    interval = probability_of_improvement_ci(scores[x], scores[y])
+    return round(interval.estimate, 2), round(interval.low, 2), round(interval.high, 2)
+
+
+def test_the_aggregate_under_the_processed_data(aggregate):
+    scores = aggregate[PROCESSED]
+    intervals = [stratified_bootstrap_ci(scores[m], iqm) for m in VARIANTS]
+    assert {round(i.estimate, 3) for i in intervals} <= {1.063, 1.064}
+    assert max(i.low for i in intervals) <= min(i.high for i in intervals)  # the intervals overlap
+    assert _improvement(scores, "ckan-happo", "cnn-happo") == (0.46, 0.35, 0.58)
+    assert _improvement(scores, "ckan-happo", "mlp-happo") == (0.40, 0.29, 0.50)
+    for baseline in ("heuristic", "sb3-ppo"):  # every run beats every run at its point
+        assert np.all(scores["ckan-happo"].min(axis=0) > scores[baseline].max(axis=0))
+
+
+def test_the_aggregate_under_the_objective(aggregate):
+    scores = aggregate[OBJECTIVE]
+    assert [round(iqm(scores[m]), 3) for m in VARIANTS] == [0.952, 0.946, 0.945]
+    assert (iqm(scores["ckan-happo"]) - iqm(scores["cnn-happo"])) < 0.01
+    assert _improvement(scores, "ckan-happo", "cnn-happo") == (0.75, 0.66, 0.84)
+    assert _improvement(scores, "ckan-happo", "mlp-happo") == (0.84, 0.76, 0.92)
+    assert _improvement(scores, "ckan-happo", "heuristic") == (0.10, 0.04, 0.14)

@@ -65,7 +65,7 @@ def cost_table(records: list[dict]) -> str:
 
 def part_table(records: list[dict]) -> str:
     """The markdown table of the parts of the job list that the page must contain."""
-    lines = ["| part | jobs planned | jobs committed | CPU-hours so far | hours on 2 cores |", "|---|---|---|---|---|"]
+    lines = ["| part | jobs planned | jobs committed | CPU-hours | hours on 2 cores |", "|---|---|---|---|---|"]
     for figure, part in cost_by_part(records).items():
         lines.append(f"| {PARTS[figure]} | {part['planned']} | {part['done']} | {part['seconds'] / 3600:.2f} | "
                      f"{part['seconds'] / 2 / 3600:.2f} |")
@@ -127,11 +127,13 @@ def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records
     assert numbers["COST_TABLE"] in page, "book/reproducibility.md: update the cost table:\n" + numbers["COST_TABLE"]
     assert numbers["PART_TABLE"] in page, "book/reproducibility.md: update the table of parts:\n" + numbers["PART_TABLE"]
     n = numbers
-    assert f"{n['COMMITTED_JOBS']} of the {n['PLANNED_JOBS']} planned jobs are committed so far" in flat
+    complete = n["COMMITTED_JOBS"] == n["PLANNED_JOBS"]
+    assert (f"all {n['PLANNED_JOBS']} planned jobs are committed" if complete else
+            f"{n['COMMITTED_JOBS']} of the {n['PLANNED_JOBS']} planned jobs are committed so far") in flat
     assert f"counts the {n['EXTRA_JOBS']} committed jobs of `--figure large`" in flat
     assert (f"The committed jobs are {n['COMMITTED_HOURS']} CPU-hours of wall time, **{n['WORKER_HOURS']} hours** "
             "when two workers") in flat
-    assert f"({n['HAPPO_HOURS']} CPU-hours of the {n['COMMITTED_HOURS']} so far)" in flat
+    assert f"({n['HAPPO_HOURS']} of the {n['COMMITTED_HOURS']} CPU-hours)" in flat
 
 
 def test_rerun_check_is_bitwise_and_on_the_page(flat, records):
