@@ -78,36 +78,44 @@ def cost_table(records: list[dict], workers: int = 2) -> Table:
                         f"{cost['hours_on_workers']:.2f} hours",))
 
 
-def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...], seeds: int) -> Table:
-    """What ``seeds`` jobs of each method cost at the network of a training benchmark (``bench``, the
-    report of ``python -m benchmarks.large``): a learned method's training from its measured iteration
-    (its time at the paper's scenario beside it, and the critics' share of its update at both), any
-    other method's from the ``wall_s`` of its committed records there (chapter 10, "A network five
-    times larger")."""
-    network, iterations = bench["settings"]["large"], bench["settings"]["job_iterations"]
+def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...], seeds: int,
+                     scenario: dict) -> Table:
+    """What ``seeds`` jobs of each method cost at the large network of the study (``scenario``, its
+    overrides, the compact state among them), from a training benchmark (``bench``, the report of
+    ``python -m benchmarks.large``) and the committed records (chapter 10, "A network five times
+    larger"). A method with committed records there is costed by their mean ``wall_s``; a learned
+    method without, by its measured iteration with the compact state times the iterations of a job.
+    Beside it, for a learned method, what its job would cost with the paper's state, that iteration
+    against the paper's network's, and the critics' share of the update in the three measurements."""
+    iterations = bench["settings"]["job_iterations"]
     measured = {(row["method"], row["scenario"]): row for row in bench["rows"]}
     rows, total = [], 0.0
     for method in methods:
-        if (method, "large") in measured:
-            paper, large = measured[(method, "paper")], measured[(method, "large")]
-            hours = large["iteration_s"] * iterations / 3600
-            source = f"{iterations} iterations of {large['iteration_s']:.1f} s"
-            ratio = f"{large['iteration_s'] / paper['iteration_s']:.1f}"
-            critics = " / ".join(f"{100 * row['critic_s'] / row['update_s']:.0f}%" for row in (paper, large))
-        else:
-            runs = select_records(records, method, network)
-            if not runs:
-                rows.append((label(method), NOT_MEASURED, "", "", "", ""))
-                continue
-            hours, ratio, critics = float(np.mean([r["wall_s"] for r in runs])) / 3600, "", ""
+        runs = select_records(records, method, scenario)
+        learned = (method, "large-compact") in measured
+        if runs:
+            hours = float(np.mean([r["wall_s"] for r in runs])) / 3600
             source = f"mean wall time of {len(runs)} committed job(s)"
+        elif learned:
+            hours = measured[(method, "large-compact")]["iteration_s"] * iterations / 3600
+            source = f"{iterations} iterations of {measured[(method, 'large-compact')]['iteration_s']:.1f} s"
+        else:
+            rows.append((label(method), NOT_MEASURED, "", "", "", "", ""))
+            continue
+        paper_state = ratio = critics = ""
+        if learned:
+            paper, large, compact = (measured[(method, name)] for name in ("paper", "large", "large-compact"))
+            paper_state = f"{large['iteration_s'] * iterations / 3600:.2f}"
+            ratio = f"{large['iteration_s'] / paper['iteration_s']:.1f}"
+            critics = " / ".join(f"{100 * row['critic_s'] / row['update_s']:.0f}%" for row in (paper, large, compact))
         total += seeds * hours
-        rows.append((label(method), source, ratio, critics, f"{hours:.2f}", f"{seeds * hours:.1f}"))
-    rows.append(("all", "", "", "", "", f"{total:.1f}"))
-    return Table(("method", "one job", "x the paper's iteration", "critics' share of the update (paper / large)",
-                  "CPU-hours per job", f"CPU-hours, {seeds} seeds"),
+        rows.append((label(method), source, f"{hours:.2f}", f"{seeds * hours:.1f}", paper_state, ratio, critics))
+    rows.append(("all", "", "", f"{total:.1f}", "", "", ""))
+    return Table(("method", "one job (compact state)", "CPU-hours per job", f"CPU-hours, {seeds} seeds",
+                  "CPU-hours per job, paper's state", "x the paper's network's iteration, paper's state",
+                  "critics' share of the update (paper's network / large / large, compact)"),
                  rows, title="the cost of the large network's jobs, one torch thread per job",
-                 notes=("a learned method's hours count its training alone, not its evaluation",))
+                 notes=("a learned method's hours from the benchmark count its training alone, not its evaluation",))
 
 
 # --------------------------------------------------------------------------- chapter 9: curves

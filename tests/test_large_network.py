@@ -17,9 +17,14 @@ from mcs.experiments import (
     FIGURES,
     LARGE_METHODS,
     LARGE_NETWORKS,
+    LARGE_STUDY_STATE,
+    LEARNED_METHODS,
     all_jobs,
     figure_jobs,
+    large_study_points,
     load_results,
+    make_job,
+    run_job,
 )
 
 REPO = Path(__file__).resolve().parent.parent
@@ -51,24 +56,38 @@ def test_the_users_density_rule_is_the_scale_benchmarks():
             at_paper_density(**bad)
 
 
-def test_the_large_figure_has_five_methods_at_the_preset_and_stays_out_of_the_default_list():
+def test_the_large_figure_has_five_methods_at_both_networks_and_stays_out_of_the_default_list():
     assert "large" in EXTRA_FIGURES and "large" not in FIGURES
     assert FIGURES == ("3", "4", "ablations", "5", "6", "optimality") and len(all_jobs(FIGURES, "paper")) == 355
+    points = large_study_points("paper")
+    assert points == {"K=20, U=5": {"compact_state": True}, "K=100, U=20": {**LARGE_NETWORK, "compact_state": True}}
+    assert LARGE_STUDY_STATE == {"compact_state": True}
     jobs = figure_jobs("large", "paper")
     seeds = BUDGETS["paper"].point_seeds
-    assert len(jobs) == len(LARGE_METHODS) * seeds == 25
-    assert [(j.method, j.seed) for j in jobs] == [(m, s) for m in LARGE_METHODS for s in range(seeds)]
+    assert len(jobs) == len(points) * len(LARGE_METHODS) * seeds == 50
+    quick_first = [m for m in LARGE_METHODS if m not in LEARNED_METHODS] + list(LEARNED_METHODS)
+    assert [(dict(j.scenario), j.method, j.seed) for j in jobs] == [
+        (point, m, s) for point in points.values() for m in quick_first for s in range(seeds)]
     assert set(LARGE_METHODS) == {"ckan-happo", "cnn-happo", "mlp-happo", "heuristic", "random"}
-    assert all(dict(j.scenario) == LARGE_NETWORK and j.trainer == () for j in jobs)
-    assert jobs[0].name == ("paper__ckan-happo__area_x_m=2000.0-area_y_m=2000.0-num_uavs=20-num_users=100__"
-                            f"{jobs[0].name.split('__')[3]}__seed0")
+    assert all(j.trainer == () for j in jobs)
+    assert jobs[-1].name == ("paper__mlp-happo__area_x_m=2000.0-area_y_m=2000.0-compact_state=True-num_uavs=20-"
+                             f"num_users=100__{jobs[-1].name.split('__')[3]}__seed4")
     assert not {j.name for j in jobs} & {j.name for j in all_jobs(FIGURES, "paper")}
-    assert [j.method for j in all_jobs(("large",), "paper", methods=("heuristic",))] == ["heuristic"] * seeds
+    assert [j.method for j in all_jobs(("large",), "paper", methods=("heuristic",))] == ["heuristic"] * 2 * seeds
+
+
+def test_a_method_that_reads_no_state_is_the_same_with_the_compact_state():
+    """The decisions page says the heuristic's and the random policy's runs do not change with it."""
+    for method in ("heuristic", "random"):
+        plain, compact = (run_job(make_job(method, 0, "smoke", **scenario))[0]
+                          for scenario in ({}, LARGE_STUDY_STATE))
+        assert compact["config"]["compact_state"] and not plain["config"]["compact_state"]
+        assert compact["evaluation"] == plain["evaluation"] and compact["validation"] == plain["validation"]
 
 
 def test_the_smoke_budgets_large_network_is_small_with_five_users_per_uav():
     jobs = figure_jobs("large", "smoke")
-    assert len(jobs) == len(LARGE_METHODS) and {j.seed for j in jobs} == {0}
+    assert len(jobs) == 2 * len(LARGE_METHODS) and {j.seed for j in jobs} == {0}
     cfg = ScenarioConfig(**LARGE_NETWORKS["smoke"])
     assert (cfg.num_users, cfg.num_uavs) == (30, 6)
     assert math.isclose(_per_square_metre(cfg, cfg.num_uavs), _per_square_metre(ScenarioConfig(), 5))
@@ -79,10 +98,11 @@ def test_reproduce_runs_the_large_figure_only_when_named(tmp_path):
     command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "large", "--jobs", "1",
                "--no-progress", "--out", str(tmp_path)]
     done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, check=True)
-    assert "5 job(s) run, 0 already done, 0 still to run" in done.stdout
+    assert "10 job(s) run, 0 already done, 0 still to run" in done.stdout
     records = load_results(tmp_path)
     assert sorted(r["job"] for r in records) == sorted(j.name for j in figure_jobs("large", "smoke"))
-    assert all(r["config"]["num_users"] == 30 and r["config"]["area_x_m"] == r["config"]["area_y_m"] for r in records)
+    assert sorted(r["config"]["num_users"] for r in records) == [20] * 5 + [30] * 5
+    assert all(r["config"]["compact_state"] and r["config"]["area_x_m"] == r["config"]["area_y_m"] for r in records)
 
 
 def test_the_critics_take_most_of_the_update_at_the_large_network():

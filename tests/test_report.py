@@ -358,14 +358,22 @@ def test_network_table_divides_by_each_runs_users_and_marks_missing_networks():
 
 
 def test_study_cost_table_from_a_benchmark_and_the_records():
-    large = {"num_users": 100, "num_uavs": 20}
+    large = {"num_users": 100, "num_uavs": 20, "compact_state": True}
     bench = {"settings": {"large": large, "job_iterations": 250},
-             "rows": [{"method": "ckan-happo", "scenario": "paper", "iteration_s": 2.0, "update_s": 1.6, "critic_s": 0.4},
-                      {"method": "ckan-happo", "scenario": "large", "iteration_s": 36.0, "update_s": 34.0,
-                       "critic_s": 22.1}]}
+             "rows": [{"method": m, "scenario": "paper", "iteration_s": 2.0, "update_s": 1.6, "critic_s": 0.4}
+                      for m in ("ckan-happo", "mlp-happo")]
+             + [{"method": m, "scenario": "large", "iteration_s": 36.0, "update_s": 34.0, "critic_s": 22.1}
+                for m in ("ckan-happo", "mlp-happo")]
+             + [{"method": m, "scenario": "large-compact", "iteration_s": 14.4, "update_s": 12.5, "critic_s": 1.0}
+                for m in ("ckan-happo", "mlp-happo")]}
     records = [_record("heuristic", 1.0, seed=s, scenario=large, wall_s=w) for s, w in ((0, 3000.0), (1, 4200.0))]
-    table = report.study_cost_table(bench, records, ("ckan-happo", "heuristic", "random"), seeds=5)
-    assert table.rows[0] == ("CKAN-HAPPO", "250 iterations of 36.0 s", "18.0", "25% / 65%", "2.50", "12.5")
-    assert table.rows[1] == ("heuristic", "mean wall time of 2 committed job(s)", "", "", "1.00", "5.0")
-    assert table.rows[2] == ("random", report.NOT_MEASURED, "", "", "", "")
-    assert table.rows[3] == ("all", "", "", "", "", "17.5")
+    records += [_record("mlp-happo", 1.0, seed=0, scenario=large, wall_s=5400.0),
+                _record("heuristic", 1.0, seed=2, scenario={"num_users": 100, "num_uavs": 20}, wall_s=9e9)]
+    methods = ("ckan-happo", "mlp-happo", "heuristic", "random")
+    table = report.study_cost_table(bench, records, methods, seeds=5, scenario=large)
+    assert table.rows[0] == ("CKAN-HAPPO", "250 iterations of 14.4 s", "1.00", "5.0", "2.50", "18.0", "25% / 65% / 8%")
+    assert table.rows[1] == ("MLP-HAPPO", "mean wall time of 1 committed job(s)", "1.50", "7.5", "2.50", "18.0",
+                             "25% / 65% / 8%")
+    assert table.rows[2] == ("heuristic", "mean wall time of 2 committed job(s)", "1.00", "5.0", "", "", "")
+    assert table.rows[3] == ("random", report.NOT_MEASURED, "", "", "", "", "")
+    assert table.rows[4] == ("all", "", "", "17.5", "", "", "")

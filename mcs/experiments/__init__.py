@@ -37,6 +37,7 @@ from mcs.experiments.jobs import (
     HAPPO_METHODS,
     LARGE_METHODS,
     LARGE_NETWORKS,
+    LARGE_STUDY_STATE,
     LEARNED_METHODS,
     METHODS,
     MIXED_METHODS,
@@ -48,6 +49,7 @@ from mcs.experiments.jobs import (
     all_jobs,
     figure_jobs,
     job_from_record,
+    large_study_points,
     make_job,
     mixed_sources,
     scenario_overrides,
@@ -72,10 +74,10 @@ from mcs.experiments.run import SPLITS, run_job, train_policy
 __all__ = [
     "ABLATIONS", "ALL_METHODS", "ANALYSIS_METHODS", "BASELINE_METHODS", "BUDGETS", "CONTROL_METHODS",
     "DEFAULT_RESULTS_DIR", "DEPENDENT_METHODS", "EXTRA_FIGURES", "FIG5_NUM_UAVS", "FIG6_UAV_CPU_HZ", "FIGURES", "HAPPO_METHODS",
-    "LARGE_METHODS", "LARGE_NETWORKS", "LEARNED_METHODS", "METHODS", "MIXED_METHODS", "ORACLE_SOURCES", "PARTS", "RERUN_KEYS", "RUNS_DIR", "SPLITS",
+    "LARGE_METHODS", "LARGE_NETWORKS", "LARGE_STUDY_STATE", "LEARNED_METHODS", "METHODS", "MIXED_METHODS", "ORACLE_SOURCES", "PARTS", "RERUN_KEYS", "RUNS_DIR", "SPLITS",
     "TRAINED_METHODS", "TRAINING_SEEDED_METHODS", "Budget", "Job", "add_reproduce_arguments",
     "add_rerun_arguments", "all_jobs", "cmd_reproduce", "cmd_rerun", "compute_time", "cost_by_part",
-    "figure_jobs", "git_commit", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
+    "figure_jobs", "git_commit", "large_study_points", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
     "machine_info", "make_job", "mixed_sources", "reproduce", "rerun_check", "run_all", "run_job",
     "scenario_overrides", "sources", "sweep_points", "train_policy", "write_json_atomic", "write_report",
 ]

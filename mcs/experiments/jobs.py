@@ -42,9 +42,13 @@ TRAINING_SEEDED_METHODS = TRAINED_METHODS + DEPENDENT_METHODS
 FIGURES = ("3", "4", "ablations", "5", "6", "optimality")
 # Figures that run only when asked for by name (`--figure large`), never in the default list.
 EXTRA_FIGURES = ("large",)
-# The large network's methods: the three HAPPO variants, the heuristic and random, at the network
-# of LARGE_NETWORKS (their default-scenario jobs, the comparison point, are Fig. 5's and Fig. 6's).
+# The large-network study's methods: the three HAPPO variants, the heuristic and random, each at the
+# paper's network and at the one of LARGE_NETWORKS, both with LARGE_STUDY_STATE.
 LARGE_METHODS = LEARNED_METHODS + ("heuristic", "random")
+# The compact state (ScenarioConfig.compact_state) cuts a learned job's training at the large network
+# about 3x; the study uses it at both networks so that only the network differs between its two points
+# (book: Modelling decisions, "A network five times larger").
+LARGE_STUDY_STATE = {"compact_state": True}
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
 # overrides (HAPPOConfig fields) per study, beside the unchanged default.
 ABLATIONS = {
@@ -172,10 +176,11 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
         raise ValueError(f"figure must be one of {FIGURES + EXTRA_FIGURES}, got {figure!r}")
     spec = BUDGETS[budget]
     start = scenario_overrides(base or {})
-    if figure == "large":  # the large network, every method of LARGE_METHODS asked for
-        point = scenario_overrides({**(base or {}), **LARGE_NETWORKS[budget]})
+    if figure == "large":  # every method of LARGE_METHODS asked for, at both networks of the study
         n = seeds or spec.point_seeds
-        return [make_job(m, s, budget, **point) for m in LARGE_METHODS if m in methods for s in range(n)]
+        first = sorted(LARGE_METHODS, key=lambda m: m in LEARNED_METHODS)  # the quick ones (no training) first
+        return [make_job(m, s, budget, **point) for point in large_study_points(budget, base).values()
+                for m in first if m in methods for s in range(n)]
     if figure in ("3", "4"):  # reward curves of the three HAPPO variants at the default scenario
         n = seeds or spec.curve_seeds
         return [make_job(m, s, budget, **start) for m in LEARNED_METHODS if m in methods for s in range(n)]
@@ -195,6 +200,18 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
     for point in sweep_points(spec, figure, base):
         jobs += [make_job(m, s, budget, **point) for m in methods for s in range(n)]
     return jobs
+
+
+def large_study_points(budget: str, base: dict | None = None) -> dict[str, dict]:
+    """The two points of the large-network study, ``{"K=20, U=5": overrides, "K=100, U=20": overrides}``:
+    the paper's network and the budget's large one, both with :data:`LARGE_STUDY_STATE`, starting
+    from ``base`` (:func:`scenario_overrides`)."""
+    points = {}
+    for network in ({}, LARGE_NETWORKS[budget]):
+        overrides = scenario_overrides({**(base or {}), **network, **LARGE_STUDY_STATE})
+        cfg = ScenarioConfig(**overrides)
+        points[f"K={cfg.num_users}, U={cfg.num_uavs}"] = overrides
+    return points
 
 
 def scenario_overrides(values: dict) -> dict:
