@@ -33,10 +33,16 @@ TRAINED = HAPPOConfig().actor_config()  # the actors' sizes of the figures' runs
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_seed_batching.json"
 
 
-def _mean_log_prob(actor, params, buffers, obs, actions):
-    mean = functional_call(actor, (params, buffers), (obs,))
-    std = actor.config.std_scale * torch.sigmoid(params["std_logit"])
-    return torch.distributions.Normal(mean, std.expand_as(mean)).log_prob(actions).sum(-1).mean()
+class _MeanLogProb(torch.nn.Module):
+    """``actor.log_prob(obs, actions).mean()`` as a module's forward, so that ``functional_call`` runs
+    the actor's own log-probability with stacked parameters."""
+
+    def __init__(self, actor: torch.nn.Module):
+        super().__init__()
+        self.actor = actor
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return self.actor.log_prob(obs, actions).mean()
 
 
 def measure(kind: str, obs_dim: int, act_dim: int, batch: int, rounds: int = 3) -> dict:
@@ -50,14 +56,14 @@ def measure(kind: str, obs_dim: int, act_dim: int, batch: int, rounds: int = 3) 
             actor.zero_grad()
             actor.log_prob(o, a).mean().backward()
 
-    params, buffers = stack_module_state(actors)
-    template = copy.deepcopy(actors[0]).to("meta")
-    batched_grad = vmap(grad(lambda p, b, o, a: _mean_log_prob(template, p, b, o, a)))
+    params, buffers = stack_module_state([_MeanLogProb(actor) for actor in actors])
+    template = copy.deepcopy(_MeanLogProb(actors[0])).to("meta")
+    batched_grad = vmap(grad(lambda p, b, o, a: functional_call(template, (p, b), (o, a))))
     times = time_interleaved({"loop": loop, "vmap": lambda: batched_grad(params, buffers, obs, actions)},
                              steps=1, rounds=rounds, warmup=1, clock=time.process_time)
     loop()
     stacked = batched_grad(params, buffers, obs, actions)
-    gap = max((stacked[name][i] - p.grad).abs().max().item()
+    gap = max((stacked[f"actor.{name}"][i] - p.grad).abs().max().item()
               for i, actor in enumerate(actors) for name, p in actor.named_parameters())
     return {"kind": kind, "obs_dim": obs_dim, "act_dim": act_dim, "batch": batch,
             "loop_ms": times["loop"] / 1e3, "vmap_ms": times["vmap"] / 1e3,

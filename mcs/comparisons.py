@@ -23,6 +23,7 @@ from mcs.contrasts import (
     metric_label,
     paired_claim,
     parameter_table,
+    scenario_pairs,
 )
 from mcs.optimality import bound_check, optimality_table, oracle_table
 from mcs.report import UAV_SLOT, USER_SLOT, violation_type_table
@@ -49,6 +50,6 @@ __all__ = [
     "SWEEP_PAIRS", "UAV_SLOT", "USER_SLOT", "Arm", "ablation_pairs", "aggregate_table", "bound_check", "claims",
     "comparison_table", "complete_points", "conclusions_table", "contrast_claim", "holm", "holm_verdicts",
     "improvement_table", "kept_claims", "metric_label", "optimality_table", "oracle_table", "ordering_claims",
-    "overall_verdict", "paired_claim", "paired_contrast", "parameter_table", "relative_scores", "sweep_arm",
+    "overall_verdict", "paired_claim", "paired_contrast", "parameter_table", "relative_scores", "scenario_pairs", "sweep_arm",
     "sweep_claims", "trend_claims", "violation_type_table",
 ]

@@ -17,7 +17,7 @@ import numpy as np
 from mcs.plotting import METRIC_NAMES, NOT_MEASURED, select_records
 from mcs.report import final_mean
 from mcs.stats import holm, paired_contrast
-from mcs.table import PM, Table
+from mcs.table import PM, Table, label
 
 # the two metrics of every comparison, by their names in the tables (the book's capped processed data
 # and the paper's objective)
@@ -150,6 +150,12 @@ def claims(records: list[dict], pairs: list[tuple[str, Arm, Arm]], split: str = 
 def ablation_pairs(ablations: dict[str, dict], reference: str = "ckan-happo") -> list[tuple[str, Arm, Arm]]:
     """Each trainer override of ``ablations`` (name -> HAPPOConfig overrides) against the default trainer."""
     return [(f"{name} vs default", Arm(reference, trainer=overrides), Arm(reference)) for name, overrides in ablations.items()]
+
+
+def scenario_pairs(methods: tuple[str, ...], scenario: dict, name: str) -> list[tuple[str, Arm, Arm]]:
+    """Each method at the scenario overrides ``scenario`` (called ``name``) against itself at the paper's
+    scenario, same seeds (chapter 10: the compact state against the paper's state)."""
+    return [(f"{label(m)}: {name} vs default", Arm(m, scenario=scenario), Arm(m)) for m in methods]
 
 
 def parameter_table(records: list[dict], arms: dict[str, Arm]) -> Table:

@@ -244,6 +244,20 @@ def test_claims_cover_both_metrics_and_the_validation_split():
         claims(records, pairs, split="test")
 
 
+def test_scenario_pairs_contrast_a_scenario_change_with_the_default_seed_by_seed():
+    from mcs.comparisons import claims, scenario_pairs
+
+    compact = {"compact_state": True}
+    records = [_record("mlp-happo", s, 100.0 * s + 5.0) for s in range(5)]
+    records += [_record("mlp-happo", s, 100.0 * s + 3.0 + 0.1 * s, scenario=compact) for s in range(5)]
+    records += [_record("mlp-happo", 9, 0.0, scenario={"compact_state": True, "num_uavs": 4})]  # another point
+    pairs = scenario_pairs(("mlp-happo",), compact, "compact state")
+    assert [(text, a.scenario, b.scenario) for text, a, b in pairs] == [
+        ("MLP-HAPPO: compact state vs default", compact, None)]
+    row = claims(records, pairs)[0]
+    assert row["n"] == 5 and row["mean"] == pytest.approx(-1.8) and row["wins"] == 0
+
+
 def test_bound_check_oracle_and_parameter_tables():
     from mcs.comparisons import Arm, bound_check, oracle_table, parameter_table
 

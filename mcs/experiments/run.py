@@ -18,6 +18,7 @@ import dataclasses
 import os
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -83,11 +84,19 @@ class _Clock:
                 "cpu_s": self.earlier["cpu_s"] + time.process_time() - self.cpu_start}
 
 
+class HappoRun(NamedTuple):
+    """What :func:`_train_happo` returns."""
+
+    policy: object
+    curves: dict  # name -> per-episode array
+    trainer_config: dict  # the HAPPOConfig the run trained with
+    resumed: int | None  # the episodes trained in earlier sittings, None when it started afresh
+
+
 def _train_happo(job: Job, cfg: ScenarioConfig, spec: Budget, checkpoint: Path | None = None,
-                 every_s: float = CHECKPOINT_EVERY_S, commit: str = "", clock: _Clock | None = None):
-    """The HAPPO run of ``job``: policy, curves, the trainer's configuration, and the episodes trained
-    in earlier sittings (None when it started afresh). With a ``checkpoint`` it resumes from the file
-    (if ``commit`` saved it) and saves there, with what ``clock`` says the job has spent."""
+                 every_s: float = CHECKPOINT_EVERY_S, commit: str = "", clock: _Clock | None = None) -> HappoRun:
+    """The HAPPO run of ``job``. With a ``checkpoint`` it resumes from the file (if ``commit`` saved it)
+    and saves there, with what ``clock`` says the job has spent."""
     from mcs.train import TrainingRun
 
     clock = clock or _Clock()
@@ -108,7 +117,8 @@ def _train_happo(job: Job, cfg: ScenarioConfig, spec: Budget, checkpoint: Path |
             save_torch_atomic(checkpoint, {"commit": commit, "run": run.state_dict(), "spent": clock.spent()})
             last_save = time.monotonic()
     result = run.result()
-    return result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict(), resumed
+    return HappoRun(result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict(),
+                    resumed)
 
 
 def train_policy(job: Job, cfg: ScenarioConfig, spec: Budget):
@@ -117,7 +127,8 @@ def train_policy(job: Job, cfg: ScenarioConfig, spec: Budget):
     from mcs.heuristic import heuristic_policy
 
     if job.method in HAPPO_METHODS:
-        return _train_happo(job, cfg, spec)[:3]
+        run = _train_happo(job, cfg, spec)
+        return run.policy, run.curves, run.trainer_config
     if job.method == "sb3-ppo":
         from mcs.sb3_baseline import train_sb3_ppo
 
