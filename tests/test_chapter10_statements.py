@@ -7,10 +7,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcs import report
-from mcs.comparisons import complete_points, relative_scores, sweep_claims
+from mcs import comparisons, report
+from mcs.comparisons import (
+    complete_points,
+    holm_verdicts,
+    relative_scores,
+    scenario_pairs,
+    sweep_claims,
+)
 from mcs.config import ScenarioConfig
-from mcs.experiments import BUDGETS, METHODS, RUNS_DIR, load_results
+from mcs.experiments import (
+    BUDGETS,
+    LARGE_METHODS,
+    LEARNED_METHODS,
+    METHODS,
+    RUNS_DIR,
+    large_study_points,
+    load_results,
+)
 from mcs.plotting import point_stats, select_records
 from mcs.stats import iqm, probability_of_improvement_ci, stratified_bootstrap_ci
 
@@ -234,3 +248,57 @@ def test_the_aggregate_under_the_objective(aggregate):
     assert _improvement(scores, "ckan-happo", "cnn-happo") == (0.75, 0.66, 0.84)
     assert _improvement(scores, "ckan-happo", "mlp-happo") == (0.84, 0.76, 0.92)
     assert _improvement(scores, "ckan-happo", "heuristic") == (0.10, 0.04, 0.14)
+
+
+@pytest.fixture(scope="module")
+def study_records(records):
+    study = large_study_points(BUDGET.name)
+    at_paper = [r for m in LARGE_METHODS for r in select_records(records, m, study["K=20, U=5"])]
+    assert len(at_paper) == len(LARGE_METHODS) * BUDGET.point_seeds, "the study's runs at the paper's network are missing"
+    return records, study
+
+
+def test_the_compact_state_changes_nothing_the_runs_can_show(study_records):
+    records, study = study_records
+    pairs = scenario_pairs(LEARNED_METHODS, study["K=20, U=5"], "compact state")
+    family = holm_verdicts(comparisons.claims(records, pairs))
+    assert len(family) == 6 and {r["verdict"] for r in family} == {"no difference shown"}
+    assert all(0 < r["wins"] < BUDGET.point_seeds for r in family)  # no sign on every seed
+    processed = [r for r in family if r["metric"] == PROCESSED]
+    assert max(max(-r["low"], r["high"]) for r in processed) <= 6
+    level = min(_means(records, PROCESSED)[m][DEFAULT_UAVS - 1] for m in VARIANTS)
+    assert max(max(-r["low"], r["high"]) for r in processed) / level < 0.006
+    objective = [r for r in family if r["metric"] == OBJECTIVE]
+    bound = max(max(-r["low"], r["high"]) for r in objective)
+    assert bound <= 53 and round(100 * bound / min(_means(records, OBJECTIVE)[m][DEFAULT_UAVS - 1] for m in VARIANTS)) == 3
+
+
+def test_the_methods_that_read_no_state_do_not_change_with_it(study_records):
+    records, study = study_records
+    for method in ("heuristic", "random"):
+        default = {r["seed"]: r["evaluation"] for r in select_records(records, method, None)}
+        compact = {r["seed"]: r["evaluation"] for r in select_records(records, method, study["K=20, U=5"])}
+        assert len(compact) == BUDGET.point_seeds and all(compact[s] == default[s] for s in compact)
+
+
+def test_the_heuristic_and_random_at_the_large_network(study_records):
+    records, study = study_records
+    per_user = {}
+    for method in ("heuristic", "random"):
+        for name, point in study.items():
+            runs = select_records(records, method, point)
+            assert len(runs) == BUDGET.point_seeds, (method, name)
+            per_user[method, name] = {key: [r["evaluation"][key] / (r["config"]["num_users"] if "mbit" in key else 1)
+                                            for r in runs]
+                                      for key in (PROCESSED, OBJECTIVE, "violation_rate", "violation_rate_data",
+                                                  "violation_rate_area", "violation_rate_separation")}
+    small, large = study
+    for method in ("heuristic", "random"):
+        for key in (PROCESSED, OBJECTIVE, "violation_rate"):
+            assert np.mean(per_user[method, large][key]) < np.mean(per_user[method, small][key]), (method, key)
+    for name in study:
+        for key in (PROCESSED, OBJECTIVE):
+            assert np.mean(per_user["heuristic", name][key]) > np.mean(per_user["random", name][key])
+        assert np.ptp(per_user["heuristic", name][PROCESSED]) == 0 == np.ptp(per_user["heuristic", name][OBJECTIVE])
+    for key, rarer in (("violation_rate_data", True), ("violation_rate_area", True), ("violation_rate_separation", False)):
+        assert (np.mean(per_user["random", large][key]) < np.mean(per_user["random", small][key])) == rarer, key
