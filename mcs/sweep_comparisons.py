@@ -1,5 +1,6 @@
 """Chapter 10's comparisons over the points of the paper's sweeps: the trend and ordering claims at
-the points, the verdict on each of the paper's conclusions, and aggregate scores over the points.
+the points, the verdict on each of the paper's conclusions, and aggregate scores over the points; and
+the claims of its study of a larger network.
 
 The claims are paired contrasts (:mod:`mcs.contrasts`); the aggregates are in the style of Agarwal et
 al. (2021): the interquartile mean of scores relative to a reference method, and the probability of
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcs.config import ScenarioConfig
 from mcs.contrasts import METRICS, MIN_PAIRS, Arm, contrast_claim, holm_verdicts, paired_claim
 from mcs.experiments import LEARNED_METHODS, METHODS
 from mcs.plotting import NOT_MEASURED, select_records
@@ -71,6 +73,38 @@ def sweep_claims(records: list[dict], fig5_num_uavs: tuple, fig6_uav_cpu_hz: tup
               "fig6_order": ordering_claims(records, "uav_cpu_hz", fig6_uav_cpu_hz, skip=(default_cpu_hz,))}
     judged = iter(holm_verdicts([row for rows in groups.values() for row in rows]))
     return {name: [next(judged) for _ in rows] for name, rows in groups.items()}
+
+
+def network_claims(records: list[dict], points: dict[str, dict], methods: tuple[str, ...] = LEARNED_METHODS,
+                   reference: str = "heuristic") -> list[dict]:
+    """The claims of chapter 10's study of a larger network, per user (a run's score divided by its K),
+    per metric, each a paired contrast over the training seeds; ``points``: ``{name: scenario overrides}``
+    of the smaller and the larger network, in that order (:func:`mcs.experiments.large_study_points`).
+    Rows have ``kind``: ``"lead"``, each method against ``reference`` at the larger network;
+    ``"growth"``, that lead minus the same lead at the smaller network (does the advantage grow with
+    the network?); ``"order"``, the paper's ordering at the larger network."""
+    if len(points) != 2:
+        raise ValueError(f"points must name the smaller and the larger network, got {list(points)}")
+    (small, at_small), (large, at_large) = points.items()
+    per_user = {name: 1.0 / ScenarioConfig(**point).num_users for name, point in points.items()}
+
+    def lead(method, name, point, sign=1.0):
+        w = sign * per_user[name]
+        return [(w, Arm(method, scenario=point)), (-w, Arm(reference, scenario=point))]
+
+    groups = []
+    for method in methods:
+        groups.append(("lead", f"{label(method)} vs {label(reference)} at {large}, per user",
+                       lead(method, large, at_large)))
+        groups.append(("growth", f"{label(method)}'s lead over {label(reference)} per user, {large} minus {small}",
+                       lead(method, large, at_large) + lead(method, small, at_small, sign=-1.0)))
+    for a, b in SWEEP_PAIRS[:2]:  # the paper's CKAN > CNN > MLP
+        if a in methods and b in methods:
+            w = per_user[large]
+            groups.append(("order", f"{label(a)} vs {label(b)} at {large}, per user",
+                           [(w, Arm(a, scenario=at_large)), (-w, Arm(b, scenario=at_large))]))
+    return [{**contrast_claim(text, terms, records, metric), "kind": kind}
+            for kind, text, terms in groups for metric in METRICS]
 
 
 def overall_verdict(rows: list[dict]) -> tuple[str, str]:

@@ -1,8 +1,11 @@
-"""What chapter 10's prose says the committed runs of the paper's Fig. 5 and Fig. 6 and the aggregate
-over both show, recomputed from the records: each test is one bullet of "What the committed runs show"
-and fails when the runs stop showing it (the chapter's text must then change with them)."""
+"""What chapter 10's prose says the committed runs show (the paper's Fig. 5 and Fig. 6, the aggregate
+over both, and the study of a larger network), recomputed from the records: each test is one statement
+of the text and fails when the runs stop showing it (the chapter's text must then change with them)."""
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +14,7 @@ from mcs import comparisons, report
 from mcs.comparisons import (
     complete_points,
     holm_verdicts,
+    network_claims,
     relative_scores,
     scenario_pairs,
     sweep_claims,
@@ -32,6 +36,7 @@ BUDGET = BUDGETS["paper"]
 FIG5 = BUDGET.fig5_num_uavs
 VARIANTS = ("ckan-happo", "cnn-happo", "mlp-happo")
 PROCESSED, OBJECTIVE = "processed_mbit_mean", "objective_mbit_mean"
+CHAPTER = Path(__file__).resolve().parent.parent / "notebooks" / "10_uavs_and_cpu_frequency.ipynb"
 FIG6 = BUDGET.fig6_uav_cpu_hz
 DEFAULT_UAVS = ScenarioConfig().num_uavs  # the default point of Fig. 5 has no scenario override
 DEFAULT_HZ = ScenarioConfig().uav_cpu_hz  # nor that of Fig. 6: the two are the same runs
@@ -58,6 +63,10 @@ def _means(records, metric):
     """method -> the mean over seeds at U = 1..6."""
     return {m: means for m, (_, means, _, counts) in point_stats(records, "num_uavs", DEFAULT_UAVS, metric).items()
             if list(counts) == [BUDGET.point_seeds] * len(FIG5)}
+
+
+def _chapter_cells():
+    return json.loads(CHAPTER.read_text())["cells"]
 
 
 def _means6(records, metric):
@@ -302,3 +311,14 @@ def test_the_heuristic_and_random_at_the_large_network(study_records):
         assert np.ptp(per_user["heuristic", name][PROCESSED]) == 0 == np.ptp(per_user["heuristic", name][OBJECTIVE])
     for key, rarer in (("violation_rate_data", True), ("violation_rate_area", True), ("violation_rate_separation", False)):
         assert (np.mean(per_user["random", large][key]) < np.mean(per_user["random", small][key])) == rarer, key
+
+
+def test_the_learned_methods_at_the_large_network_are_read_only_once_committed(study_records):
+    records, study = study_records
+    text = " ".join("".join(c["source"]) for c in _chapter_cells() if c["cell_type"] == "markdown").split()
+    pending = "The learned methods' runs at the large network are not committed yet" in " ".join(text)
+    complete = all(len(select_records(records, m, study["K=100, U=20"])) == BUDGET.point_seeds for m in LEARNED_METHODS)
+    assert pending != complete, "chapter 10: read the learned methods' large-network runs (or say they are missing)"
+    if pending:
+        family = holm_verdicts(network_claims(records, study))
+        assert {r["verdict"] for r in family} == {"not yet measured"}

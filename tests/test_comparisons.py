@@ -258,6 +258,34 @@ def test_scenario_pairs_contrast_a_scenario_change_with_the_default_seed_by_seed
     assert row["n"] == 5 and row["mean"] == pytest.approx(-1.8) and row["wins"] == 0
 
 
+def test_network_claims_compare_per_user_and_pair_by_seed():
+    from mcs.comparisons import network_claims
+
+    small, large = {"compact_state": True}, {"num_users": 100, "num_uavs": 20, "compact_state": True}
+    points = {"K=20, U=5": small, "K=100, U=20": large}
+    records = []
+    for s in range(5):
+        shared = 10.0 * s  # a seed effect that every method of the seed shares, cancelled by the pairing
+        records += [_record("heuristic", s, 20 * 50.0 + shared, scenario=small),
+                    _record("heuristic", s, 100 * 48.0 + shared, scenario=large),
+                    _record("ckan-happo", s, 20 * 53.0 + shared + 0.1 * s, scenario=small),  # +3 per user
+                    _record("ckan-happo", s, 100 * 52.0 + shared + 0.1 * s, scenario=large),  # +4 per user
+                    _record("cnn-happo", s, 100 * 51.0 + shared + 0.2 * s, scenario=large)]
+    rows = network_claims(records, points, methods=("ckan-happo", "cnn-happo"))
+    assert [r["kind"] for r in rows] == ["lead"] * 2 + ["growth"] * 2 + ["lead"] * 2 + ["growth"] * 2 + ["order"] * 2
+    by_claim = {(r["claim"], r["metric"]): r for r in rows}
+    lead = by_claim["CKAN-HAPPO vs heuristic at K=100, U=20, per user", "processed_mbit_mean"]
+    assert lead["n"] == 5 and lead["mean"] == pytest.approx(4.0 + 0.1 * 2 / 100) and lead["wins"] == 5
+    growth = by_claim["CKAN-HAPPO's lead over heuristic per user, K=100, U=20 minus K=20, U=5", "processed_mbit_mean"]
+    assert growth["mean"] == pytest.approx(1.0 + 0.2 * (1 / 100 - 1 / 20)) and growth["wins"] == 5
+    order = by_claim["CKAN-HAPPO vs CNN-HAPPO at K=100, U=20, per user", "processed_mbit_mean"]
+    assert order["mean"] == pytest.approx(1.0 - 0.2 / 100) and order["wins"] == 5
+    assert by_claim["CNN-HAPPO's lead over heuristic per user, K=100, U=20 minus K=20, U=5",
+                    "processed_mbit_mean"]["n"] == 0  # no CNN-HAPPO run at the smaller network
+    with pytest.raises(ValueError, match="points must name"):
+        network_claims(records, {"K=20, U=5": small})
+
+
 def test_bound_check_oracle_and_parameter_tables():
     from mcs.comparisons import Arm, bound_check, oracle_table, parameter_table
 
