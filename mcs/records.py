@@ -9,8 +9,10 @@ The files of job ``<name>`` in a results folder:
   (the record's ``curves_file``);
 - ``<name>.policy.pt`` (a HAPPO policy, :func:`mcs.load_policy`) or ``<name>.sb3.zip`` (an SB3 model,
   :meth:`mcs.sb3_baseline.SB3Policy.load`): the policy the record evaluated (its ``policy`` entry
-  names the file). The heuristic and the random policy need no file: the entry holds the heuristic's
-  partition and the random policy's seed; a mixed policy's entry names the two records it combines.
+  names the file; the repository leaves out the large network's learned policies,
+  :func:`mcs.experiments.policy_committed`). The heuristic and the random policy need no file: the
+  entry holds the heuristic's partition and the random policy's seed; a mixed policy's entry names
+  the two records it combines.
 
 Every file is written atomically, so a run killed at any point leaves complete files only, and
 :func:`load_record_policy` rebuilds the exact policy of any record, so an evaluation can be redone
@@ -137,10 +139,17 @@ def record_problem(record, path: Path | str) -> str | None:
     entry = record.get("policy")
     if not isinstance(entry, dict) or "kind" not in entry:
         return "it names no stored policy"
-    named = [entry["file"]] if entry["kind"] in POLICY_SUFFIXES else []
+    named = [entry["file"]] if entry["kind"] in POLICY_SUFFIXES and _policy_committed(record) else []
     named += [record["curves_file"]] if "curves_file" in record else []
     missing = [name for name in named if not (path.parent / str(name)).is_file()]
     return f"the file {missing[0]} it names is missing" if missing else None
+
+
+def _policy_committed(record: dict) -> bool:
+    """Whether the record's policy file belongs beside it (:func:`mcs.experiments.policy_committed`)."""
+    from mcs.experiments.jobs import job_from_record, policy_committed
+
+    return policy_committed(job_from_record(record))
 
 
 def read_record(path: Path | str) -> dict:
@@ -190,6 +199,11 @@ def load_record_policy(record: dict, out_dir: Path | str):
         raise ValueError(f"record {record.get('job')!r} has no stored policy")
     cfg = ScenarioConfig.from_dict(record["config"])
     kind = entry["kind"]
+    if kind in POLICY_SUFFIXES and not (Path(out_dir) / entry["file"]).is_file() and not _policy_committed(record):
+        raise FileNotFoundError(
+            f"{entry['file']} is not in {out_dir}: the repository does not commit the policies of the large "
+            f"network's learned jobs; `python -m mcs reproduce --budget {record['budget']} --figure large "
+            f"--method {record['method']} --out DIR` trains them again and writes them into DIR")
     if kind == "happo":
         from mcs.policy import load_policy
 

@@ -11,7 +11,14 @@ import torch
 
 from mcs.config import ScenarioConfig
 from mcs.evaluate import evaluate
-from mcs.experiments import ANALYSIS_METHODS, DEFAULT_RESULTS_DIR, RUNS_DIR, load_results
+from mcs.experiments import (
+    ANALYSIS_METHODS,
+    DEFAULT_RESULTS_DIR,
+    RUNS_DIR,
+    job_from_record,
+    load_results,
+    policy_committed,
+)
 from mcs.records import load_record_policy
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 
@@ -51,8 +58,8 @@ def test_every_trained_job_stores_its_policy(records):
         if record["method"] in ANALYSIS_METHODS:
             continue
         entry = record["policy"]
-        if entry["kind"] in ("happo", "sb3"):
-            assert (RUNS_DIR / entry["file"]).is_file(), record["job"]
+        if entry["kind"] in ("happo", "sb3"):  # all but the large network's learned policies
+            assert (RUNS_DIR / entry["file"]).is_file() == policy_committed(job_from_record(record)), record["job"]
         if record["method"].endswith("-happo"):
             assert (RUNS_DIR / record["curves_file"]).is_file(), record["job"]
 

@@ -3,6 +3,7 @@ its jobs (the figure key ``large``, never in the default list) and a smoke run o
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -24,6 +25,7 @@ from mcs.experiments import (
     large_study_points,
     load_results,
     make_job,
+    policy_committed,
     run_job,
 )
 
@@ -118,3 +120,30 @@ def test_the_critics_take_most_of_the_update_at_the_large_network():
     # every user's observation (5 + 3U) and every UAV's (3U + 1 + 3K), and the time: 6 K U and more
     assert {row["state_dim"] for row in large} == {ObsLayout.from_config(ScenarioConfig(**LARGE_NETWORK)).state_dim}
     assert large[0]["state_dim"] == K * (5 + 3 * U) + U * (3 * U + 1 + 3 * K) + 1 == 13_721
+
+
+def test_only_the_learned_policies_of_the_large_network_stay_out_of_the_repository():
+    jobs = figure_jobs("large", "paper")
+    left_out = [j for j in jobs if not policy_committed(j)]
+    large = large_study_points("paper")["K=100, U=20"]
+    assert sorted((j.method, j.seed) for j in left_out) == sorted((m, s) for m in LEARNED_METHODS for s in range(5))
+    assert all(dict(j.scenario) == large for j in left_out)
+    assert all(policy_committed(j) for j in all_jobs(FIGURES, "paper"))
+
+
+def test_a_large_network_record_without_its_policy_loads_and_says_how_to_get_it(tmp_path):
+    from mcs.records import load_record_policy, write_record
+
+    small, large = large_study_points("smoke").values()
+    for scenario in (small, large):
+        record = json.loads(write_record(tmp_path, *run_job(make_job("mlp-happo", 0, "smoke", **scenario))).read_text())
+        (tmp_path / record["policy"]["file"]).unlink()
+        if scenario == large:
+            [loaded] = load_results(tmp_path)
+            assert loaded["job"] == record["job"]
+            with pytest.raises(FileNotFoundError, match="--figure large --method mlp-happo --out DIR"):
+                load_record_policy(loaded, tmp_path)
+        else:
+            with pytest.raises(ValueError, match="policy.pt it names is missing"):
+                load_results(tmp_path)
+            (tmp_path / f"{record['job']}.json").unlink()

@@ -210,3 +210,20 @@ def test_the_seed_batching_paragraph_is_the_committed_benchmark(flat):
     assert max(r["max_gradient_gap"] for r in rows) < 1e-6 and "(below 1e-6)" in flat
     parts = [f"{100 * row['share']:.0f}% in {PROFILED_OPS[row['op']]}" for row in report["profile"][:4]]
     assert f"puts {', '.join(parts[:-1])} and {parts[-1]} of its own CPU time" in flat
+
+
+def test_the_policies_left_out_are_the_large_networks_and_would_overflow_the_budget(flat):
+    from mcs.config import ScenarioConfig
+    from mcs.experiments import LEARNED_METHODS, figure_jobs, large_study_points, policy_committed
+    from mcs.train import TrainingRun
+
+    cfg = ScenarioConfig(**large_study_points("paper")["K=100, U=20"])
+    parameters = {m: sum(TrainingRun(m, cfg, episodes=32, seed=0, num_envs=1).result().policy.num_parameters().values())
+                  for m in LEARNED_METHODS}
+    millions = ", ".join(f"{parameters[m] / 1e6:.1f}" for m in LEARNED_METHODS[:2]) + f" and {parameters[LEARNED_METHODS[2]] / 1e6:.1f}"
+    left_out = [j for j in figure_jobs("large", "paper") if not policy_committed(j)]
+    size = 4 * sum(parameters[j.method] for j in left_out)  # float32
+    assert f"their actors hold {millions} million parameters (CKAN-, CNN- and MLP-HAPPO)" in flat
+    assert f"about {size / 1e6:.0f} MB for the fifteen policies" in flat and len(left_out) == 15
+    committed = sum(p.stat().st_size for p in Path(DEFAULT_RESULTS_DIR).rglob("*") if p.is_file())
+    assert committed + size > 150e6, "the large network's policies would fit: commit them"

@@ -52,6 +52,7 @@ from mcs.experiments.jobs import (
     large_study_points,
     make_job,
     mixed_sources,
+    policy_committed,
     scenario_overrides,
     sources,
     sweep_points,
@@ -78,6 +79,6 @@ __all__ = [
     "TRAINED_METHODS", "TRAINING_SEEDED_METHODS", "Budget", "Job", "add_reproduce_arguments",
     "add_rerun_arguments", "all_jobs", "cmd_reproduce", "cmd_rerun", "compute_time", "cost_by_part",
     "figure_jobs", "git_commit", "large_study_points", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
-    "machine_info", "make_job", "mixed_sources", "reproduce", "rerun_check", "run_all", "run_job",
+    "machine_info", "make_job", "mixed_sources", "policy_committed", "reproduce", "rerun_check", "run_all", "run_job",
     "scenario_overrides", "sources", "sweep_points", "train_policy", "write_json_atomic", "write_report",
 ]

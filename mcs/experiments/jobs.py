@@ -214,6 +214,16 @@ def large_study_points(budget: str, base: dict | None = None) -> dict[str, dict]
     return points
 
 
+def policy_committed(job: Job) -> bool:
+    """Whether the repository commits the stored policy of ``job``'s record: every job's but the learned
+    methods' at the large network of :func:`large_study_points`, whose fifteen policies would nearly
+    double ``book/results`` (book: Reproducing the book, "The result files"). Their records and curves
+    are committed; ``reproduce --figure large`` writes the policies into its ``--out``."""
+    if job.method not in LEARNED_METHODS or job.spec.name not in LARGE_NETWORKS:
+        return True
+    return dict(job.scenario) != list(large_study_points(job.spec.name).values())[-1]
+
+
 def scenario_overrides(values: dict) -> dict:
     """``values`` without the entries equal to the paper's scenario: a job at the default scenario is
     written with no overrides, so the jobs it shares with other figures have one name. Unknown fields
