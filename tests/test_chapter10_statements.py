@@ -31,6 +31,7 @@ from mcs.experiments import (
 )
 from mcs.plotting import point_stats, select_records
 from mcs.stats import iqm, probability_of_improvement_ci, stratified_bootstrap_ci
+from mcs.table import label
 
 BUDGET = BUDGETS["paper"]
 FIG5 = BUDGET.fig5_num_uavs
@@ -316,9 +317,9 @@ def test_the_heuristic_and_random_at_the_large_network(study_records):
 def test_the_learned_methods_at_the_large_network_are_read_only_once_committed(study_records):
     records, study = study_records
     text = " ".join("".join(c["source"]) for c in _chapter_cells() if c["cell_type"] == "markdown").split()
-    pending = "The learned methods' runs at the large network are not committed yet" in " ".join(text)
-    complete = all(len(select_records(records, m, study["K=100, U=20"])) == BUDGET.point_seeds for m in LEARNED_METHODS)
-    assert pending != complete, "chapter 10: read the learned methods' large-network runs (or say they are missing)"
-    if pending:
-        family = holm_verdicts(network_claims(records, study))
-        assert {r["verdict"] for r in family} == {"not yet measured"}
+    pending = "The learned methods' runs at the large network are not all committed yet" in " ".join(text)
+    seeds = {m: len(select_records(records, m, study["K=100, U=20"])) for m in LEARNED_METHODS}
+    assert pending != (set(seeds.values()) == {BUDGET.point_seeds}), "chapter 10: read the large network's runs"
+    for row in holm_verdicts(network_claims(records, study)):  # a row is judged once its method has every seed
+        measured = all(seeds[m] == BUDGET.point_seeds for m in LEARNED_METHODS if label(m) in row["claim"])
+        assert (row["verdict"] != "not yet measured") == measured, row["claim"]
