@@ -120,6 +120,25 @@ def test_the_critics_take_most_of_the_update_at_the_large_network():
     # every user's observation (5 + 3U) and every UAV's (3U + 1 + 3K), and the time: 6 K U and more
     assert {row["state_dim"] for row in large} == {ObsLayout.from_config(ScenarioConfig(**LARGE_NETWORK)).state_dim}
     assert large[0]["state_dim"] == K * (5 + 3 * U) + U * (3 * U + 1 + 3 * K) + 1 == 13_721
+    paper = {row["method"]: row["iteration_s"] for row in rows if row["scenario"] == "paper"}
+    ratios = sorted(row["iteration_s"] / paper[row["method"]] for row in large)
+    assert (round(ratios[0]), round(ratios[-1])) == (36, 53)  # "36 to 53 times the paper's"
+
+
+def test_what_the_compact_state_saves_at_the_large_network_is_the_committed_benchmark():
+    """Chapter 10 and the decisions page: the critics' share with the paper's state, and the saving."""
+    from mcs.experiments import LEARNED_METHODS, load_report
+
+    rows = {(row["method"], row["scenario"]): row for row in load_report("bench_large.json")["rows"]}
+    share = sorted(round(100 * rows[m, "large"]["critic_s"] / rows[m, "large"]["update_s"]) for m in LEARNED_METHODS)
+    saving = [round(rows[m, "large"]["iteration_s"] / rows[m, "large-compact"]["iteration_s"]) for m in LEARNED_METHODS]
+    assert (share[0], share[-1]) == (65, 86) and saving == [3, 3, 8]
+    chapter = " ".join("".join(c["source"]) for c in json.loads((REPO / "notebooks" / "10_uavs_and_cpu_frequency.ipynb")
+                                                                .read_text())["cells"]).split()
+    assert "a learned job would take 3 (CKAN-HAPPO, CNN-HAPPO) to 8 (MLP-HAPPO) times as long" in " ".join(chapter)
+    decisions = " ".join((REPO / "book" / "decisions.md").read_text().split())
+    assert ("critics take 65 to 86% of a learned method's update at the large network, and one learned job costs "
+            "3 (CKAN-HAPPO, CNN-HAPPO) to 8 (MLP-HAPPO) times as much") in decisions
 
 
 def test_only_the_learned_policies_of_the_large_network_stay_out_of_the_repository():

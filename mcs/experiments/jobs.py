@@ -46,7 +46,7 @@ EXTRA_FIGURES = ("large",)
 # paper's network and at the one of LARGE_NETWORKS, both with LARGE_STUDY_STATE.
 LARGE_METHODS = LEARNED_METHODS + ("heuristic", "random")
 # The compact state (ScenarioConfig.compact_state) cuts a learned job's training at the large network
-# about 3x; the study uses it at both networks so that only the network differs between its two points
+# 3 to 8 times; the study uses it at both networks so that only the network differs between its two points
 # (book: Modelling decisions, "A network five times larger").
 LARGE_STUDY_STATE = {"compact_state": True}
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
