@@ -27,7 +27,8 @@ __all__ = [
     "mean_ci95", "mean_interval", "point_label", "scenario_summary", "sweep_point", "sweep_table",
     # this module's
     "UAV_SLOT", "USER_SLOT", "budget_summary", "by_label", "convergence_table", "cost_table", "curve_runs",
-    "evaluation_table", "final_mean", "job_status_table", "live_run_summary", "method_table", "network_table",
+    "evaluation_table", "final_mean", "job_status_table", "live_run_summary", "method_table", "network_groups",
+    "network_table",
     "reward_table", "run_convergence", "sb3_tuning_table", "seed_spread_table",
     "seed_table", "start_mean", "study_cost_table", "study_groups", "trainer_label", "violation_type_table",
 ]
@@ -213,6 +214,13 @@ def study_groups(records: list[dict], spec: list[tuple[str, str, dict | None]]) 
     """``{label: runs}`` for ``(label, method, trainer overrides)`` triples at the default scenario
     (chapter 9, "Sensitivity to the learning rate and to the seed"; ``mcs.plotting.select_records``)."""
     return {name: select_records(records, method, trainer=trainer) for name, method, trainer in spec}
+
+
+def network_groups(records: list[dict], methods: tuple[str, ...], points: dict[str, dict]) -> dict[str, list[dict]]:
+    """``{"METHOD, POINT": runs}`` for every method at every named point (``{name: scenario overrides}``;
+    chapter 10, "A network five times larger")."""
+    return {f"{label(method)}, {name}": select_records(records, method, point)
+            for method in methods for name, point in points.items()}
 
 
 def evaluation_table(groups: dict[str, list[dict]], title: str = "") -> Table:

@@ -377,3 +377,13 @@ def test_study_cost_table_from_a_benchmark_and_the_records():
     assert table.rows[2] == ("heuristic", "mean wall time of 2 committed job(s)", "1.00", "5.0", "", "", "")
     assert table.rows[3] == ("random", report.NOT_MEASURED, "", "", "", "", "")
     assert table.rows[4] == ("all", "", "", "17.5", "", "", "")
+
+
+def test_network_groups_names_every_method_at_every_point():
+    small, large = {"compact_state": True}, {"num_users": 100, "compact_state": True}
+    records = [_record("ckan-happo", 1.0, seed=s, scenario=point) for s in range(2) for point in (small, large)]
+    records.append(_record("ckan-happo", 1.0, seed=0))  # the paper's state: in no group
+    groups = report.network_groups(records, ("ckan-happo", "mlp-happo"), {"K=20": small, "K=100": large})
+    assert list(groups) == ["CKAN-HAPPO, K=20", "CKAN-HAPPO, K=100", "MLP-HAPPO, K=20", "MLP-HAPPO, K=100"]
+    assert [len(runs) for runs in groups.values()] == [2, 2, 0, 0]
+    assert all(r["scenario"] == large for r in groups["CKAN-HAPPO, K=100"])
