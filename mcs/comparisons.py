@@ -50,7 +50,7 @@ __all__ = [
     "ALPHA", "METRICS", "MIN_PAIRS", "NOT_REPRODUCED", "REFUTED", "REPRODUCED", "REWARD_METRICS", "SPLITS",
     "SWEEP_PAIRS", "UAV_SLOT", "USER_SLOT", "Arm", "ablation_pairs", "aggregate_table", "bound_check", "claims",
     "comparison_table", "complete_points", "conclusions_table", "contrast_claim", "holm", "holm_verdicts",
-    "improvement_table", "kept_claims", "metric_label", "network_claims", "optimality_table", "oracle_table", "ordering_claims",
-    "overall_verdict", "paired_claim", "paired_contrast", "parameter_table", "relative_scores", "scenario_pairs", "sweep_arm",
-    "sweep_claims", "trend_claims", "violation_type_table",
+    "improvement_table", "kept_claims", "metric_label", "network_claims", "optimality_table", "oracle_table",
+    "ordering_claims", "overall_verdict", "paired_claim", "paired_contrast", "parameter_table", "relative_scores",
+    "scenario_pairs", "sweep_arm", "sweep_claims", "trend_claims", "violation_type_table",
 ]

@@ -139,17 +139,23 @@ def record_problem(record, path: Path | str) -> str | None:
     entry = record.get("policy")
     if not isinstance(entry, dict) or "kind" not in entry:
         return "it names no stored policy"
-    named = [entry["file"]] if entry["kind"] in POLICY_SUFFIXES and _policy_committed(record) else []
+    named = [entry["file"]] if entry["kind"] in POLICY_SUFFIXES else []
     named += [record["curves_file"]] if "curves_file" in record else []
     missing = [name for name in named if not (path.parent / str(name)).is_file()]
+    if missing and missing[0] == entry.get("file") and not _policy_committed(record):
+        missing.pop(0)  # a policy the repository leaves out
     return f"the file {missing[0]} it names is missing" if missing else None
 
 
 def _policy_committed(record: dict) -> bool:
-    """Whether the record's policy file belongs beside it (:func:`mcs.experiments.policy_committed`)."""
+    """Whether the record's policy file belongs beside it (:func:`mcs.experiments.policy_committed`); a
+    record whose fields make no job is held to every file it names."""
     from mcs.experiments.jobs import job_from_record, policy_committed
 
-    return policy_committed(job_from_record(record))
+    try:
+        return policy_committed(job_from_record(record))
+    except ValueError:
+        return True
 
 
 def read_record(path: Path | str) -> dict:

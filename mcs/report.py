@@ -93,19 +93,19 @@ def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...],
     rows, total = [], 0.0
     for method in methods:
         runs = select_records(records, method, scenario)
-        learned = (method, "large-compact") in measured
+        compact = measured.get((method, "large-compact"))  # benchmarked: a learned method
         if runs:
             hours = float(np.mean([r["wall_s"] for r in runs])) / 3600
             source = f"mean wall time of {len(runs)} committed job(s)"
-        elif learned:
-            hours = measured[(method, "large-compact")]["iteration_s"] * iterations / 3600
-            source = f"{iterations} iterations of {measured[(method, 'large-compact')]['iteration_s']:.1f} s"
+        elif compact:
+            hours = compact["iteration_s"] * iterations / 3600
+            source = f"{iterations} iterations of {compact['iteration_s']:.1f} s"
         else:
             rows.append((label(method), NOT_MEASURED, "", "", "", "", ""))
             continue
         paper_state = ratio = critics = ""
-        if learned:
-            paper, large, compact = (measured[(method, name)] for name in ("paper", "large", "large-compact"))
+        if compact:
+            paper, large = measured[(method, "paper")], measured[(method, "large")]
             paper_state = f"{large['iteration_s'] * iterations / 3600:.2f}"
             ratio = f"{large['iteration_s'] / paper['iteration_s']:.1f}"
             critics = " / ".join(f"{100 * row['critic_s'] / row['update_s']:.0f}%" for row in (paper, large, compact))

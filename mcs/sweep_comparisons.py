@@ -85,24 +85,22 @@ def network_claims(records: list[dict], points: dict[str, dict], methods: tuple[
     the network?); ``"order"``, the paper's ordering at the larger network."""
     if len(points) != 2:
         raise ValueError(f"points must name the smaller and the larger network, got {list(points)}")
-    (small, at_small), (large, at_large) = points.items()
-    per_user = {name: 1.0 / ScenarioConfig(**point).num_users for name, point in points.items()}
+    small, large = points
 
-    def lead(method, name, point, sign=1.0):
-        w = sign * per_user[name]
-        return [(w, Arm(method, scenario=point)), (-w, Arm(reference, scenario=point))]
+    def per_user(a, b, name, sign=1.0):
+        """The terms of ``sign * (a - b) / K`` at the point ``name``."""
+        w = sign / ScenarioConfig(**points[name]).num_users
+        return [(w, Arm(a, scenario=points[name])), (-w, Arm(b, scenario=points[name]))]
 
     groups = []
     for method in methods:
         groups.append(("lead", f"{label(method)} vs {label(reference)} at {large}, per user",
-                       lead(method, large, at_large)))
+                       per_user(method, reference, large)))
         groups.append(("growth", f"{label(method)}'s lead over {label(reference)} per user, {large} minus {small}",
-                       lead(method, large, at_large) + lead(method, small, at_small, sign=-1.0)))
+                       per_user(method, reference, large) + per_user(method, reference, small, sign=-1.0)))
     for a, b in SWEEP_PAIRS[:2]:  # the paper's CKAN > CNN > MLP
         if a in methods and b in methods:
-            w = per_user[large]
-            groups.append(("order", f"{label(a)} vs {label(b)} at {large}, per user",
-                           [(w, Arm(a, scenario=at_large)), (-w, Arm(b, scenario=at_large))]))
+            groups.append(("order", f"{label(a)} vs {label(b)} at {large}, per user", per_user(a, b, large)))
     return [{**contrast_claim(text, terms, records, metric), "kind": kind}
             for kind, text, terms in groups for metric in METRICS]
 

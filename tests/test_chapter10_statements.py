@@ -60,20 +60,16 @@ def claims(records):
     return sweep_claims(records, FIG5, BUDGET.fig6_uav_cpu_hz, ScenarioConfig().uav_cpu_hz)
 
 
-def _means(records, metric):
-    """method -> the mean over seeds at U = 1..6."""
-    return {m: means for m, (_, means, _, counts) in point_stats(records, "num_uavs", DEFAULT_UAVS, metric).items()
-            if list(counts) == [BUDGET.point_seeds] * len(FIG5)}
+def _means(records, metric, parameter="num_uavs"):
+    """method -> the mean over seeds at every point of the paper's Fig. 5 (``num_uavs``: U = 1..6) or
+    Fig. 6 (``uav_cpu_hz``: 2..10 GHz), for the methods with every seed at every point."""
+    default, values = {"num_uavs": (DEFAULT_UAVS, FIG5), "uav_cpu_hz": (DEFAULT_HZ, FIG6)}[parameter]
+    return {m: means for m, (_, means, _, counts) in point_stats(records, parameter, default, metric).items()
+            if list(counts) == [BUDGET.point_seeds] * len(values)}
 
 
 def _chapter_cells():
     return json.loads(CHAPTER.read_text())["cells"]
-
-
-def _means6(records, metric):
-    """method -> the mean over seeds at 2, 4, 6, 8, 10 GHz."""
-    return {m: means for m, (_, means, _, counts) in point_stats(records, "uav_cpu_hz", DEFAULT_HZ, metric).items()
-            if list(counts) == [BUDGET.point_seeds] * len(FIG6)}
 
 
 def _habits(records, scenario):
@@ -155,7 +151,7 @@ def test_the_heuristic_does_more_of_what_only_the_objective_counts(records):
 
 
 def test_more_uav_cpu_helps_and_saturates_under_the_processed_data(records, claims):
-    means = _means6(records, PROCESSED)
+    means = _means(records, PROCESSED, "uav_cpu_hz")
     for method in VARIANTS:
         gains = np.diff(means[method])
         assert 139 <= round(means[method][-1] - means[method][0]) <= 142
@@ -176,14 +172,14 @@ def test_under_the_objective_only_ckan_happo_saturates(records, claims):
             assert row["verdict"] == ("a > b" if kept else "no difference shown"), row["claim"]
             if row["kind"] == "increase":
                 assert 780 <= round(row["mean"]) <= 831
-    means = _means6(records, OBJECTIVE)
+    means = _means(records, OBJECTIVE, "uav_cpu_hz")
     assert np.allclose(np.diff(means["random"]), np.diff(means["random"])[0]) and round(np.diff(means["random"])[0]) == 197
     heuristic = np.round(np.diff(means["heuristic"]))
     assert heuristic[2] == 96 and sorted(heuristic[[0, 1, 3]]) == [272, 287, 291]
 
 
 def test_the_papers_ordering_is_not_shown_at_any_frequency(records, claims):
-    means = _means6(records, PROCESSED)
+    means = _means(records, PROCESSED, "uav_cpu_hz")
     assert np.all(_spread(means) < 3) and np.all(_spread(means) / means["ckan-happo"] < 0.003)
     ordering = _ordering(claims["fig6_order"])
     assert len(ordering) == 16 and {r["verdict"] for r in ordering} == {"no difference shown"}
@@ -198,10 +194,10 @@ def test_ckan_happo_against_the_baselines_over_the_frequency(records, claims):
     assert all(r["wins"] == BUDGET.point_seeds for r in processed)
     assert [round(r["mean"]) for r in processed] == [7, 22, 48, 58, 74]
     assert [r["verdict"] for r in processed] == ["no difference shown"] + ["a > b"] * 4
-    heuristic = _means6(records, PROCESSED)["heuristic"]
+    heuristic = _means(records, PROCESSED, "uav_cpu_hz")["heuristic"]
     assert [round(100 * r["mean"] / h) for r, h in zip(processed[1:], heuristic[1:], strict=True)] == [2, 5, 6, 7]
     objective, ckan = ([_row(rows[hz], f"CKAN-HAPPO vs heuristic at {name[hz]}", OBJECTIVE) for hz in FIG6],
-                       _means6(records, OBJECTIVE)["ckan-happo"])
+                       _means(records, OBJECTIVE, "uav_cpu_hz")["ckan-happo"])
     for i, row in enumerate(objective):
         if FIG6[i] in (4e9, 6e9, 10e9):
             assert row["verdict"] == "a < b" and row["wins"] == 0 and 30 <= round(-row["mean"]) <= 110
