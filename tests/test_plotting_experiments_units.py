@@ -302,7 +302,8 @@ def test_cost_by_part_counts_a_shared_job_in_its_first_part():
     assert list(parts) == list(PARTS)
     assert parts["3"]["done"] == 1 and parts["3"]["seconds"] == 30.0
     assert parts["5"]["done"] == 1 and parts["5"]["seconds"] == 2.0 and parts["6"]["done"] == 0
-    assert sum(part["planned"] for part in parts.values()) == len(all_jobs(FIGURES, "smoke"))
+    assert sum(part["planned"] for name, part in parts.items() if name != "large") == len(all_jobs(FIGURES, "smoke"))
+    assert parts["large"]["planned"] == len(figure_jobs("large", "smoke"))  # its jobs are none of the list's
 
 
 def test_a_job_that_reads_other_jobs_waits_for_them(tmp_path, capsys):

@@ -57,14 +57,15 @@ def compute_time(records: list[dict], workers: int = 2) -> dict:
 
 PARTS = {"3": "Fig. 3 and Fig. 4 (the curve runs)", "ablations": "the studies of chapters 9 and 11",
          "5": "Fig. 5 (the number of UAVs)", "6": "Fig. 6 (the UAV CPU frequency)",
-         "optimality": "the bounds and the oracles"}  # the parts of the job list, in FIGURES order
+         "optimality": "the bounds and the oracles",
+         "large": "chapter 10's study of a larger network"}  # the job list's parts (FIGURES order), then the extra figures
 
 
 def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
-    """What each part of the job list (:data:`PARTS`) has cost so far, from the records' ``wall_s``:
-    per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and their
+    """What each part of the job list and each extra figure (:data:`PARTS`) has cost so far, from the
+    records' ``wall_s``: per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and their
     ``seconds``. A job that several parts need (the default scenario is a point of Fig. 5 and of
-    Fig. 6) counts in the first part that needs it, so the parts add up to the whole job list."""
+    Fig. 6) counts in the first part that needs it, so the parts add up to every job they name."""
     wall = {r["job"]: float(r["wall_s"]) for r in records}
     claimed: set[str] = set()
     parts = {}
