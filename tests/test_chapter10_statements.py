@@ -319,3 +319,111 @@ def test_the_learned_methods_at_the_large_network_are_read_only_once_committed(s
     for row in holm_verdicts(network_claims(records, study)):  # a row is judged once its method has every seed
         measured = all(seeds[m] == BUDGET.point_seeds for m in LEARNED_METHODS if label(m) in row["claim"])
         assert (row["verdict"] != "not yet measured") == measured, row["claim"]
+
+
+def _per_user(records, method, point, key=PROCESSED):
+    """A method's score divided by its K, seed by seed (sorted by seed), at one of the study's points."""
+    runs = sorted(select_records(records, method, point), key=lambda r: r["seed"])
+    assert len(runs) == BUDGET.point_seeds, (method, point)
+    return np.array([r["evaluation"][key] / r["config"]["num_users"] for r in runs])
+
+
+@pytest.fixture(scope="module")
+def network_family(study_records):
+    """kind -> metric -> {claim's first method: its Holm-judged row} of the study's family."""
+    records, study = study_records
+    rows = holm_verdicts(network_claims(records, study))
+    assert len(rows) == 16 and "not yet measured" not in {r["verdict"] for r in rows}
+    family: dict = {}
+    for row in rows:
+        first = row["claim"].split(" vs ")[0].split("'s lead")[0]
+        family.setdefault(row["kind"], {}).setdefault(row["metric"], {})[first] = row
+    return family
+
+
+def test_the_learned_lead_over_the_heuristic_shrinks_with_the_network(study_records, network_family):
+    records, study = study_records
+    small, large = (study[name] for name in study)
+    heuristic = {p: _per_user(records, "heuristic", study[p]) for p in study}
+    at_small = [np.mean(_per_user(records, m, small)) - np.mean(heuristic["K=20, U=5"]) for m in LEARNED_METHODS]
+    assert (round(min(at_small), 1), round(max(at_small), 1)) == (3.0, 3.0)
+    assert all(np.all(_per_user(records, m, small) > heuristic["K=20, U=5"]) for m in LEARNED_METHODS)  # every seed
+    lead = network_family["lead"][PROCESSED]
+    assert all(r["verdict"] == "a < b" and r["wins"] == 0 for r in lead.values())
+    assert (round(-max(r["mean"] for r in lead.values()), 1), round(-min(r["mean"] for r in lead.values()), 1)) == (2.8, 3.4)
+    level = np.mean(heuristic["K=100, U=20"])
+    assert round(level, 1) == 47.8
+    assert (round(-100 * max(r["mean"] for r in lead.values()) / level), round(-100 * min(r["mean"] for r in lead.values()) / level)) == (6, 7)
+    growth = network_family["growth"][PROCESSED]
+    assert all(r["verdict"] == "a < b" and r["wins"] == 0 for r in growth.values())
+    assert (round(-max(r["mean"] for r in growth.values()), 1), round(-min(r["mean"] for r in growth.values()), 1)) == (5.8, 6.3)
+    drop = np.mean(heuristic["K=20, U=5"]) - level
+    assert (round(drop, 1), round(100 * drop / np.mean(heuristic["K=20, U=5"]), 1)) == (2.8, 5.5)
+    before = {m: np.mean(_per_user(records, m, small)) for m in LEARNED_METHODS}
+    learned = [before[m] - np.mean(_per_user(records, m, large)) for m in LEARNED_METHODS]
+    shares = [(before[m] - np.mean(_per_user(records, m, large))) / before[m] for m in LEARNED_METHODS]
+    assert (round(min(learned), 1), round(max(learned), 1)) == (8.6, 9.1)
+    assert (round(100 * min(shares)), round(100 * max(shares))) == (16, 17)
+
+
+def test_under_the_objective_the_heuristic_stays_ahead_at_both_networks(study_records, network_family):
+    records, study = study_records
+    small = study["K=20, U=5"]
+    heuristic = np.mean(_per_user(records, "heuristic", small, OBJECTIVE))
+    behind = [heuristic - np.mean(_per_user(records, m, small, OBJECTIVE)) for m in LEARNED_METHODS]
+    assert (round(min(behind), 1), round(max(behind), 1)) == (0.8, 2.0)
+    lead = network_family["lead"][OBJECTIVE]
+    assert all(r["wins"] == 0 for r in lead.values())
+    assert (round(-max(r["mean"] for r in lead.values()), 1), round(-min(r["mean"] for r in lead.values()), 1)) == (5.0, 10.7)
+    assert {label(m): lead[label(m)]["verdict"] for m in LEARNED_METHODS} == {"CKAN-HAPPO": "a < b", "CNN-HAPPO": "a < b", "MLP-HAPPO": "a < b"}
+    growth = network_family["growth"][OBJECTIVE]
+    assert {label(m): growth[label(m)]["verdict"] for m in LEARNED_METHODS} == {"CKAN-HAPPO": "no difference shown", "CNN-HAPPO": "a < b", "MLP-HAPPO": "a < b"}
+
+
+def test_the_actor_at_the_large_network(study_records, network_family):
+    order = network_family["order"]
+    ckan_cnn = [order[m]["CKAN-HAPPO"] for m in (PROCESSED, OBJECTIVE)]
+    cnn_mlp = [order[m]["CNN-HAPPO"] for m in (PROCESSED, OBJECTIVE)]
+    assert [(r["verdict"], r["wins"], round(r["mean"], 1)) for r in ckan_cnn] == [("a < b", 0, -0.6), ("no difference shown", 5, 3.3)]
+    assert [(r["verdict"], r["wins"], round(r["mean"], 1)) for r in cnn_mlp] == [("no difference shown", 3, 0.4), ("no difference shown", 5, 2.4)]
+    records, study = study_records
+    means = [np.mean(_per_user(records, m, study["K=100, U=20"])) for m in LEARNED_METHODS]
+    assert round(max(means) - min(means), 1) == 0.6 and round(100 * (max(means) - min(means)) / min(means)) == 1
+
+
+def test_the_large_networks_runs_were_still_improving(study_records):
+    records, study = study_records
+    changes = {name: [report.run_convergence(r) for r in runs]
+               for name, runs in report.network_groups(records, LEARNED_METHODS, study).items()}
+    large = {name: c for name, c in changes.items() if name.endswith("K=100, U=20")}
+    assert all(c > 0 for cs in large.values() for c in cs)
+    failing = {(name, round(100 * c, 1)) for name, cs in large.items() for c in cs if c >= 0.02}
+    assert failing == {("CNN-HAPPO, K=100, U=20", 2.3)}
+    for m in LEARNED_METHODS:
+        assert np.mean(changes[f"{label(m)}, K=100, U=20"]) > np.mean(changes[f"{label(m)}, K=20, U=5"])
+    means = {name: round(100 * np.mean(c), 1) for name, c in changes.items()}
+    assert (min(v for n, v in means.items() if "K=100" in n), max(v for n, v in means.items() if "K=100" in n)) == (0.8, 1.0)
+    assert (min(v for n, v in means.items() if "K=20," in n), max(v for n, v in means.items() if "K=20," in n)) == (0.5, 0.6)
+
+
+def test_the_violations_at_the_large_network(study_records):
+    records, study = study_records
+
+    def rates(method, name):
+        runs = select_records(records, method, study[name])
+        return {c: 100 * np.mean([r["evaluation"][f"violation_rate_{c}"] for r in runs])
+                for c in ("user_energy", "data", "area", "separation", "uav_idle_cpu")}
+
+    large = {m: rates(m, "K=100, U=20") for m in (*LEARNED_METHODS, "heuristic")}
+    small = {m: rates(m, "K=20, U=5") for m in LEARNED_METHODS}
+    learned = [large[m] for m in LEARNED_METHODS]
+    assert max(r["user_energy"] for r in learned) <= 0.01 and round(max(r["data"] for r in learned), 1) == 0.3
+    assert (round(large["heuristic"]["user_energy"], 1), round(large["heuristic"]["data"], 1)) == (7.5, 1.1)
+    assert (round(min(r["area"] for r in learned), 1), round(max(r["area"] for r in learned), 1)) == (0.4, 0.7)
+    assert (round(min(r["separation"] for r in learned), 1), round(max(r["separation"] for r in learned), 1)) == (0.8, 1.0)
+    assert (round(large["heuristic"]["area"], 2), round(large["heuristic"]["separation"], 2)) == (0.02, 0.08)
+    assert all(large[m]["separation"] > small[m]["separation"] for m in LEARNED_METHODS)
+    assert all(large[m]["area"] < small[m]["area"] for m in LEARNED_METHODS)
+    assert (round(min(r["uav_idle_cpu"] for r in learned)), round(max(r["uav_idle_cpu"] for r in learned))) == (84, 89)
+    assert all(large[m]["uav_idle_cpu"] > small[m]["uav_idle_cpu"] for m in LEARNED_METHODS)
+    assert (round(min(r["uav_idle_cpu"] for r in small.values())), round(max(r["uav_idle_cpu"] for r in small.values()))) == (78, 79)
