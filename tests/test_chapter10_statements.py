@@ -72,10 +72,11 @@ def _chapter_cells():
     return json.loads(CHAPTER.read_text())["cells"]
 
 
-def _habits(records, scenario):
-    """method -> {habit: its mean rate over seeds} at one point."""
+def _habits(records, scenario, methods=("heuristic", *VARIANTS), constraints=("uav_idle_cpu", "user_energy")):
+    """method -> {constraint: its mean violation rate over seeds} at one point (by default the two
+    habits that only the objective counts)."""
     return {m: {c: np.mean([r["evaluation"][f"violation_rate_{c}"] for r in select_records(records, m, scenario)])
-                for c in ("uav_idle_cpu", "user_energy")} for m in ("heuristic", *VARIANTS)}
+                for c in constraints} for m in methods}
 
 
 def _ghz(hz):
@@ -343,25 +344,25 @@ def network_family(study_records):
 
 def test_the_learned_lead_over_the_heuristic_shrinks_with_the_network(study_records, network_family):
     records, study = study_records
-    small, large = (study[name] for name in study)
-    heuristic = {p: _per_user(records, "heuristic", study[p]) for p in study}
-    at_small = [np.mean(_per_user(records, m, small)) - np.mean(heuristic["K=20, U=5"]) for m in LEARNED_METHODS]
+    small, large = study
+    runs = {(m, name): _per_user(records, m, point) for m in (*LEARNED_METHODS, "heuristic") for name, point in study.items()}
+    mean = {key: np.mean(values) for key, values in runs.items()}
+    at_small = [mean[m, small] - mean["heuristic", small] for m in LEARNED_METHODS]
     assert (round(min(at_small), 1), round(max(at_small), 1)) == (3.0, 3.0)
-    assert all(np.all(_per_user(records, m, small) > heuristic["K=20, U=5"]) for m in LEARNED_METHODS)  # every seed
+    assert all(np.all(runs[m, small] > runs["heuristic", small]) for m in LEARNED_METHODS)  # every seed
     lead = network_family["lead"][PROCESSED]
     assert all(r["verdict"] == "a < b" and r["wins"] == 0 for r in lead.values())
     assert (round(-max(r["mean"] for r in lead.values()), 1), round(-min(r["mean"] for r in lead.values()), 1)) == (2.8, 3.4)
-    level = np.mean(heuristic["K=100, U=20"])
+    level = mean["heuristic", large]
     assert round(level, 1) == 47.8
     assert (round(-100 * max(r["mean"] for r in lead.values()) / level), round(-100 * min(r["mean"] for r in lead.values()) / level)) == (6, 7)
     growth = network_family["growth"][PROCESSED]
     assert all(r["verdict"] == "a < b" and r["wins"] == 0 for r in growth.values())
     assert (round(-max(r["mean"] for r in growth.values()), 1), round(-min(r["mean"] for r in growth.values()), 1)) == (5.8, 6.3)
-    drop = np.mean(heuristic["K=20, U=5"]) - level
-    assert (round(drop, 1), round(100 * drop / np.mean(heuristic["K=20, U=5"]), 1)) == (2.8, 5.5)
-    before = {m: np.mean(_per_user(records, m, small)) for m in LEARNED_METHODS}
-    learned = [before[m] - np.mean(_per_user(records, m, large)) for m in LEARNED_METHODS]
-    shares = [(before[m] - np.mean(_per_user(records, m, large))) / before[m] for m in LEARNED_METHODS]
+    drop = mean["heuristic", small] - level
+    assert (round(drop, 1), round(100 * drop / mean["heuristic", small], 1)) == (2.8, 5.5)
+    learned = [mean[m, small] - mean[m, large] for m in LEARNED_METHODS]
+    shares = [(mean[m, small] - mean[m, large]) / mean[m, small] for m in LEARNED_METHODS]
     assert (round(min(learned), 1), round(max(learned), 1)) == (8.6, 9.1)
     assert (round(100 * min(shares)), round(100 * max(shares))) == (16, 17)
 
@@ -409,13 +410,11 @@ def test_the_large_networks_runs_were_still_improving(study_records):
 def test_the_violations_at_the_large_network(study_records):
     records, study = study_records
 
-    def rates(method, name):
-        runs = select_records(records, method, study[name])
-        return {c: 100 * np.mean([r["evaluation"][f"violation_rate_{c}"] for r in runs])
-                for c in ("user_energy", "data", "area", "separation", "uav_idle_cpu")}
+    def rates(name, methods):  # in percent
+        habits = _habits(records, study[name], methods, ("user_energy", "data", "area", "separation", "uav_idle_cpu"))
+        return {m: {c: 100 * rate for c, rate in per_method.items()} for m, per_method in habits.items()}
 
-    large = {m: rates(m, "K=100, U=20") for m in (*LEARNED_METHODS, "heuristic")}
-    small = {m: rates(m, "K=20, U=5") for m in LEARNED_METHODS}
+    large, small = rates("K=100, U=20", (*LEARNED_METHODS, "heuristic")), rates("K=20, U=5", LEARNED_METHODS)
     learned = [large[m] for m in LEARNED_METHODS]
     assert max(r["user_energy"] for r in learned) <= 0.01 and round(max(r["data"] for r in learned), 1) == 0.3
     assert (round(large["heuristic"]["user_energy"], 1), round(large["heuristic"]["data"], 1)) == (7.5, 1.1)
