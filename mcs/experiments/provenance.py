@@ -9,8 +9,10 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from mcs.atomic import write_json_atomic, write_text_atomic
+from mcs.kernels import kernel_info
 from mcs.machine import cpu_model
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # mcs/experiments/ -> the repository
@@ -29,15 +31,17 @@ def git_commit() -> str:
 
 
 def machine_info() -> dict:
-    import torch
-
+    """The CPU, the system, the versions and what decides the kernels (:func:`mcs.kernels.kernel_info`)."""
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__}
+            "python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__,
+            "kernels": kernel_info()}
 
 
 def write_report(out: Path | str, data: dict, lines: list[str]) -> None:
     """A benchmark report, atomically: ``data`` after the commit and the machine (one torch thread) as
     JSON at ``out``, and the printed ``lines`` as the ``.txt`` file beside it."""
     out = Path(out)
-    write_json_atomic(out, {"commit": git_commit(), "machine": {**machine_info(), "threads": 1}, **data})
+    machine = machine_info()
+    machine["kernels"]["threads"] = machine["threads"] = 1
+    write_json_atomic(out, {"commit": git_commit(), "machine": machine, **data})
     write_text_atomic(out.with_suffix(".txt"), "\n".join(lines) + "\n")

@@ -1,0 +1,166 @@
+"""Which kernels computed a number, and how a number computed here is held against a committed one.
+
+PyTorch (with MKL and oneDNN inside it) and NumPy choose their kernels at run time by the instruction
+sets the CPU offers, so the same code with the same library builds takes its sums in another order on
+another CPU, and the last bits of a result differ. The reproducibility page, "What reproduces
+bitwise, and where", sets out what follows from that; this module is where it is decided, and every
+comparison with a committed number goes through it:
+
+- :func:`kernel_info`: what decides the kernels here, as every record states it in ``machine["kernels"]``;
+- :func:`kernel_difference`: what differs between the kernels of a record and these (``""``: nothing);
+- :func:`compare_evaluation`: a stored policy evaluated again against its record: bitwise where the
+  kernels are the same, within :data:`REEVALUATION_RTOL` where they differ or the record does not say;
+- :func:`compare_retraining`: a job trained again against its record: bitwise where the kernels are
+  the same, within the seed-to-seed spread where they differ (a training run carries the first bit that
+  differs through every later update, so no tolerance on the digits would be honest).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy import stats
+
+from mcs.machine import cpu_flags, forced_kernels
+
+# The largest relative difference accepted between a re-evaluation on other kernels and its record. A
+# policy's float32 forward pass rounds at about 6e-8 relative per operation; across the network and the
+# 20 slots of the float64 environment the committed records moved by at most 2e-9 on other kernels
+# (book/results/kernel_drift.json), so 1e-6 leaves a margin of 500 and is still a thousand times below
+# the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
+REEVALUATION_RTOL = 1e-6
+UNKNOWN = "the record does not name its kernels (it was made before records did)"
+_PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as rerun says it
+    "torch_cpu_capability": "another CPU capability", "numpy_dispatch": "other NumPy loops",
+    "cpu_flags": "other CPU flags", "mkl": "another MKL", "onednn": "another oneDNN",
+    "threads": "another number of threads", "forced": "other forced kernels",
+    "torch": "another PyTorch", "numpy": "another NumPy",
+}
+
+
+def _config_version(pattern: str) -> str | None:
+    found = re.search(pattern, torch.__config__.show())
+    return found.group(1) if found else None
+
+
+def numpy_dispatch() -> list[str]:
+    """The feature groups whose loops NumPy dispatches to here (``[]``: its baseline loops only)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    return [group for group in __cpu_dispatch__ if __cpu_features__.get(group)]
+
+
+def kernel_info() -> dict:
+    """What decides the kernels of this process: PyTorch's CPU capability, NumPy's dispatched loops, the
+    CPU flags that matter (:data:`mcs.machine.KERNEL_CPU_FLAGS`), the MKL and oneDNN versions inside
+    torch, torch's thread count and the forcing variables set (:data:`mcs.machine.FORCING_VARIABLES`)."""
+    return {"torch_cpu_capability": torch.backends.cpu.get_cpu_capability(), "numpy_dispatch": numpy_dispatch(),
+            "cpu_flags": cpu_flags(), "mkl": _config_version(r"Math Kernel Library Version (\d[\w.]*)"),
+            "onednn": _config_version(r"MKL-DNN v(\d[\w.]*)"), "threads": torch.get_num_threads(),
+            "forced": forced_kernels()}
+
+
+def _shown(value) -> str:
+    if isinstance(value, list):
+        return "+".join(value) or "none"
+    if isinstance(value, dict):
+        return ", ".join(f"{k}={v}" for k, v in value.items()) or "none"
+    return str(value)
+
+
+def kernel_difference(recorded: dict, here: dict) -> str:
+    """What differs between the kernels of the machine ``recorded`` (a record's ``machine``) and
+    ``here`` (:func:`mcs.experiments.machine_info`), as one phrase per difference (``"another CPU
+    capability (AVX2 here, AVX512 in the record)"``), joined by ``"; "``; ``""`` when nothing does.
+    A record made before records named their kernels reads as :data:`UNKNOWN`."""
+    if "kernels" not in recorded:
+        return UNKNOWN
+    pairs = [(key, recorded.get(key), here.get(key)) for key in ("torch", "numpy")]
+    pairs += [(key, recorded["kernels"].get(key), here["kernels"].get(key)) for key in here["kernels"]]
+    return "; ".join(f"{_PHRASES[key]} ({_shown(now)} here, {_shown(then)} in the record)"
+                     for key, then, now in pairs if then != now)
+
+
+def _relative_difference(a, b) -> float:
+    """The largest relative difference between two JSON-like values; ``inf`` where their shapes differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return math.inf
+        return max((_relative_difference(a[k], b[k]) for k in a), default=0.0)
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return math.inf
+        return max((_relative_difference(x, y) for x, y in zip(a, b, strict=True)), default=0.0)
+    if isinstance(a, float) or isinstance(b, float):
+        if not isinstance(a, int | float) or not isinstance(b, int | float):
+            return math.inf
+        if a == b or (math.isnan(a) and math.isnan(b)):
+            return 0.0
+        return abs(a - b) / max(abs(a), abs(b))
+    return 0.0 if a == b else math.inf
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """What a comparison with a committed number found: its ``kind`` (``"bitwise"``, ``"tolerance"``
+    or ``"seed spread"``), whether the numbers ``agree`` under it, and the ``statement`` that says so."""
+
+    kind: str
+    agrees: bool
+    statement: str
+
+
+def compare_evaluation(again: dict, recorded: dict, recorded_machine: dict, here: dict) -> Comparison:
+    """An evaluation made ``here`` again (``again``) against the ``recorded`` one of a record made on
+    ``recorded_machine``: bitwise where the kernels are the same, within :data:`REEVALUATION_RTOL`
+    (every number; counts and keys exactly) where they differ or the record does not name them."""
+    difference = kernel_difference(recorded_machine, here)
+    if again == recorded:
+        return Comparison("bitwise", True, "bitwise identical" + (f", though {difference}" if difference else ""))
+    if not difference:
+        return Comparison("bitwise", False, "NOT bitwise identical, though the kernels are the same")
+    worst = _relative_difference(again, recorded)
+    agrees = worst <= REEVALUATION_RTOL
+    return Comparison("tolerance", agrees, f"{'within' if agrees else 'NOT within'} {REEVALUATION_RTOL:g} of the "
+                      f"record (largest relative difference {worst:.1e}): {difference}")
+
+
+def prediction_interval(seed_means: list[float], level: float = 0.95) -> tuple[float, float]:
+    """The ``level`` prediction interval of one more seed's mean from ``seed_means`` (at least two):
+    ``mean +- t_{n-1} * s * sqrt(1 + 1/n)``, with ``s`` the sample standard deviation over seeds."""
+    if len(seed_means) < 2:
+        raise ValueError(f"seed_means must hold at least two seeds' means, got {seed_means!r}")
+    values = np.asarray(seed_means, dtype=float)
+    n = len(values)
+    half = stats.t.ppf(0.5 + level / 2, n - 1) * values.std(ddof=1) * math.sqrt(1 + 1 / n)
+    return float(values.mean() - half), float(values.mean() + half)
+
+
+def compare_retraining(again: dict, record: dict, identical_curves: bool, seed_means: list[float],
+                       here: dict) -> Comparison:
+    """A job trained and evaluated again ``here`` (``again``, its evaluation) against its ``record``:
+    bitwise where the kernels are the same; where they differ, its processed Mbit within the 95%
+    prediction interval of a new seed from ``seed_means``, the means of every seed of the record's job
+    (:func:`prediction_interval`), or with one seed only within the record's 95% interval over its
+    test episodes."""
+    difference = kernel_difference(record["machine"], here)
+    identical = identical_curves and again == record["evaluation"]
+    if identical or not difference:
+        return Comparison("bitwise", identical, ("bitwise identical" if identical else
+                          "NOT bitwise identical, though the kernels are the same") +
+                          (f", though {difference}" if identical and difference else ""))
+    mean = again["processed_mbit_mean"]
+    if len(seed_means) >= 2:
+        low, high = prediction_interval(seed_means)
+        where = f"the 95% prediction interval of a new seed from the job's {len(seed_means)} seeds"
+    else:
+        centre, half = record["evaluation"]["processed_mbit_mean"], record["evaluation"]["processed_mbit_ci95"]
+        low, high = centre - half, centre + half
+        where = "the record's 95% interval over its test episodes (one seed: no spread over seeds)"
+    agrees = low <= mean <= high
+    return Comparison("seed spread", agrees, f"{'within' if agrees else 'OUTSIDE'} the seed-to-seed spread: "
+                      f"{mean:.1f} Mbit, {where} [{low:.1f}, {high:.1f}]: {difference}")
