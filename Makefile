@@ -2,8 +2,9 @@
 # installed into .venv from requirements.txt on first use.
 #
 #   make book       build the book into _build/html (fails on any Sphinx warning)
-#   make test       the whole suite: ruff, unit tests, nbval, the book build, the browser checks
-#                   (installs Debian's chromium first when /usr/bin/chromium is missing)
+#   make test       the whole suite: ruff, unit tests, nbval, the same kernel-sensitive tests and
+#                   notebooks under forced lower kernels (make kernels), the book build, the browser
+#                   checks (installs Debian's chromium first when /usr/bin/chromium is missing)
 #   make notebooks  re-execute every notebook in notebooks/ in place (fresh kernel, no timing data in
 #                   the notebooks) and rewrite the execution-status page book/execution_status.md
 #                   (+ .json); NOTEBOOKS="notebooks/02_channel.ipynb ..." runs only those
@@ -35,11 +36,11 @@ XDIST_FLAGS := -n $(PYTEST_WORKERS) --dist loadfile
 NBVAL_FLAGS := --nbval --nbval-current-env --nbval-cell-timeout=1800 \
 	--nbval-sanitize-with notebooks/nbval_sanitize.cfg -p no:cacheprovider
 
-.PHONY: help venv browser book test lint unit nbval book-check lab lab-check notebooks clean
+.PHONY: help venv browser book test lint unit nbval kernels book-check lab lab-check notebooks clean
 
 help:
 	@echo "make book       build the book into $(BOOK_HTML) (warnings are errors)"
-	@echo "make test       ruff + unit tests + nbval + book build + browser checks"
+	@echo "make test       ruff + unit tests + nbval + forced kernels + book build + browser checks"
 	@echo "make notebooks  re-execute every notebook in notebooks/ in place and rewrite the"
 	@echo "                execution-status page (NOTEBOOKS=\"notebooks/NN_x.ipynb ...\": only those)"
 	@echo "make lab        JupyterLab on notebooks/ with the project's kernel (LAB_PORT=8888 LAB_IP=localhost)"
@@ -93,6 +94,22 @@ unit: $(INSTALLED)
 nbval: $(INSTALLED)
 	$(BIN)/pytest $(XDIST_FLAGS) $(NBVAL_FLAGS) notebooks
 
+# The kernel-sensitive tests and every notebook again with torch, MKL, oneDNN and NumPy forced to each lower
+# kernel level (mcs.machine.FORCED_ENVIRONMENTS; `python -m mcs kernels --force LEVEL` prints the variables),
+# so that a run on any CPU checks the comparisons of mcs.kernels on kernels other than its own. A level
+# that runs the same kernels as this machine unforced (avx2 on a CPU without AVX-512) is left to make unit
+# and make nbval.
+KERNEL_LEVELS ?= avx2 default
+KERNEL_TESTS := tests/test_kernels.py tests/test_committed_results.py tests/test_reproduce.py
+kernels: $(INSTALLED)
+	@for level in $(KERNEL_LEVELS); do \
+		forced="$$($(PYTHON) -m mcs kernels --force $$level --only-if-other)"; \
+		if [ -z "$$forced" ]; then echo "--- $$level: the kernels this machine runs unforced (make unit, make nbval)"; continue; fi; \
+		echo "--- kernels forced to $$level: $$forced"; \
+		env $$forced $(BIN)/pytest $(XDIST_FLAGS) $(KERNEL_TESTS) -p no:cacheprovider; \
+		env $$forced $(BIN)/pytest $(XDIST_FLAGS) $(NBVAL_FLAGS) notebooks; \
+	done
+
 # The browser check of the built HTML; it needs `make book` first (make test runs them in order).
 book-check: $(INSTALLED) browser
 	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest -n $(PYTEST_WORKERS) tests/test_book.py -p no:cacheprovider
@@ -114,7 +131,7 @@ lab-check: $(INSTALLED) browser
 
 test: $(INSTALLED)
 	@start=$$(date +%s); \
-	for step in browser lint unit nbval book book-check lab-check; do \
+	for step in browser lint unit nbval kernels book book-check lab-check; do \
 		echo "=== make $$step ==="; \
 		step_start=$$(date +%s); \
 		$(MAKE) --no-print-directory $$step; \

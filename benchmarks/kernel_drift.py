@@ -30,11 +30,8 @@ def _measure(limit: int | None) -> dict:
     """This process's kernels and, per kind of policy, what re-evaluating its records gave."""
     import torch
 
-    from mcs.config import ScenarioConfig
-    from mcs.evaluate import evaluate
-    from mcs.experiments import RUNS_DIR, job_from_record, load_results, policy_committed
-    from mcs.kernels import _relative_difference, kernel_info
-    from mcs.records import load_record_policy
+    from mcs.experiments import RUNS_DIR, job_from_record, load_results, policy_committed, reevaluate
+    from mcs.kernels import kernel_info, relative_difference
 
     torch.set_num_threads(1)
     kinds: dict[str, dict] = {}
@@ -45,9 +42,8 @@ def _measure(limit: int | None) -> dict:
         row = kinds.setdefault(kind, {"records": 0, "bitwise": 0, "largest_relative": 0.0, "largest_job": None})
         if limit is not None and row["records"] >= limit:
             continue
-        again = evaluate(load_record_policy(record, RUNS_DIR), ScenarioConfig.from_dict(record["config"]),
-                         episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
-        difference = _relative_difference(again, record["evaluation"])
+        again = reevaluate(record, RUNS_DIR)
+        difference = relative_difference(again, record["evaluation"])
         row["records"] += 1
         row["bitwise"] += again == record["evaluation"]
         if difference > row["largest_relative"]:

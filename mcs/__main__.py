@@ -38,6 +38,8 @@ import torch
 from mcs.atomic import save_torch_atomic, write_json_atomic
 from mcs.config import ScenarioConfig
 from mcs.happo import HAPPOConfig
+from mcs.kernels import describe, kernel_difference, level_changes_kernels
+from mcs.machine import FORCED_ENVIRONMENTS
 
 PRESETS = {"default": HAPPOConfig, "harl": HAPPOConfig.harl, "paper": HAPPOConfig.paper}
 
@@ -262,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.set_defaults(func=cmd_render)
     _add_reproduce_parser(commands)
     _add_rerun_parser(commands)
+    _add_kernels_parser(commands)
     return parser
 
 
@@ -281,6 +284,40 @@ def _add_rerun_parser(commands) -> None:
     parser = commands.add_parser("rerun", help="rerun the job of one result file and compare its evaluation")
     add_rerun_arguments(parser)
     parser.set_defaults(func=cmd_rerun)
+
+
+def _add_kernels_parser(commands) -> None:
+    """``kernels``: what decides the kernels here, what differs from a record's, how to force lower ones."""
+    parser = commands.add_parser("kernels", help="which kernels torch and NumPy run here (book: Reproducing the book)")
+    parser.add_argument("--record", type=Path, default=None,
+                        help="a result file or benchmark report: say what differs between its kernels and these")
+    parser.add_argument("--force", choices=sorted(FORCED_ENVIRONMENTS), default=None,
+                        help="print the variables that force this lower level, as NAME=value words for env")
+    parser.add_argument("--only-if-other", action="store_true",
+                        help="with --force: print nothing when the level runs the kernels this process runs")
+    parser.set_defaults(func=cmd_kernels)
+
+
+def cmd_kernels(args) -> int:
+    """Print this process's kernels, the difference from a record's, or a level's forcing variables."""
+    if args.force is not None:
+        if not args.only_if_other or level_changes_kernels(args.force):
+            print(" ".join(f"{name}={value}" for name, value in FORCED_ENVIRONMENTS[args.force].items()))
+        return 0
+    from mcs.experiments import machine_info  # the experiments load on demand, as for the other commands
+
+    torch.set_num_threads(1)  # as the records were made
+    here = machine_info()
+    print("\n".join(describe(here["kernels"])))
+    if args.record is not None:
+        try:
+            recorded = json.loads(args.record.read_text())["machine"]
+        except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise ValueError(f"record must be a result file or report with a machine entry: {args.record} "
+                             f"({type(exc).__name__}: {exc})") from exc
+        difference = kernel_difference(recorded, here)
+        print(f"against {args.record.name}: {difference or 'the same kernels: its numbers reproduce bitwise here'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

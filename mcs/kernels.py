@@ -25,13 +25,14 @@ import numpy as np
 import torch
 from scipy import stats
 
-from mcs.machine import cpu_flags, forced_kernels
+from mcs.machine import FORCED_ENVIRONMENTS, cpu_flags, forced_kernels
 
 # The largest relative difference accepted between a re-evaluation on other kernels and its record. A
-# policy's float32 forward pass rounds at about 6e-8 relative per operation; across the network and the
-# 20 slots of the float64 environment the committed records moved by at most 2e-9 on other kernels
-# (book/results/kernel_drift.json), so 1e-6 leaves a margin of 500 and is still a thousand times below
-# the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
+# policy's float32 forward pass rounds at about 6e-8 relative per operation, and an evaluation carries
+# that through its 20 slots of the float64 environment: the 375 committed evaluations with a stored
+# policy moved by at most 5.1e-8 on this project's AVX2 and baseline kernels, no count among them
+# (book/results/kernel_drift.json). 1e-6 leaves a margin of 20 over that and is still a hundred times
+# below the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
 REEVALUATION_RTOL = 1e-6
 UNKNOWN = "the record does not name its kernels (it was made before records did)"
 _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as rerun says it
@@ -85,16 +86,16 @@ def kernel_difference(recorded: dict, here: dict) -> str:
                      for key, then, now in pairs if then != now)
 
 
-def _relative_difference(a, b) -> float:
+def relative_difference(a, b) -> float:
     """The largest relative difference between two JSON-like values; ``inf`` where their shapes differ."""
     if isinstance(a, dict) and isinstance(b, dict):
         if a.keys() != b.keys():
             return math.inf
-        return max((_relative_difference(a[k], b[k]) for k in a), default=0.0)
+        return max((relative_difference(a[k], b[k]) for k in a), default=0.0)
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return math.inf
-        return max((_relative_difference(x, y) for x, y in zip(a, b, strict=True)), default=0.0)
+        return max((relative_difference(x, y) for x, y in zip(a, b, strict=True)), default=0.0)
     if isinstance(a, float) or isinstance(b, float):
         if not isinstance(a, int | float) or not isinstance(b, int | float):
             return math.inf
@@ -123,7 +124,7 @@ def compare_evaluation(again: dict, recorded: dict, recorded_machine: dict, here
         return Comparison("bitwise", True, "bitwise identical" + (f", though {difference}" if difference else ""))
     if not difference:
         return Comparison("bitwise", False, "NOT bitwise identical, though the kernels are the same")
-    worst = _relative_difference(again, recorded)
+    worst = relative_difference(again, recorded)
     agrees = worst <= REEVALUATION_RTOL
     return Comparison("tolerance", agrees, f"{'within' if agrees else 'NOT within'} {REEVALUATION_RTOL:g} of the "
                       f"record (largest relative difference {worst:.1e}): {difference}")
@@ -164,3 +165,23 @@ def compare_retraining(again: dict, record: dict, identical_curves: bool, seed_m
     agrees = low <= mean <= high
     return Comparison("seed spread", agrees, f"{'within' if agrees else 'OUTSIDE'} the seed-to-seed spread: "
                       f"{mean:.1f} Mbit, {where} [{low:.1f}, {high:.1f}]: {difference}")
+
+
+def describe(info: dict) -> list[str]:
+    """:func:`kernel_info` as the lines ``python -m mcs kernels`` prints."""
+    return [f"torch CPU capability  {info['torch_cpu_capability']}",
+            f"NumPy loops           {_shown(info['numpy_dispatch'])} (beyond its baseline)",
+            f"CPU flags             {_shown(info['cpu_flags'] or [])}",
+            f"MKL / oneDNN          {info['mkl']} / {info['onednn']}",
+            f"torch threads         {info['threads']}",
+            f"forced                {_shown(info['forced'])}"]
+
+
+def level_changes_kernels(level: str) -> bool:
+    """Whether forcing ``level`` (:data:`mcs.machine.FORCED_ENVIRONMENTS`) would run other torch or NumPy
+    kernels than this process runs: not so for ``"avx2"`` on a CPU without AVX-512."""
+    if level not in FORCED_ENVIRONMENTS:
+        raise ValueError(f"level must be one of {sorted(FORCED_ENVIRONMENTS)}, got {level!r}")
+    info = kernel_info()
+    disabled = set(FORCED_ENVIRONMENTS[level]["NPY_DISABLE_CPU_FEATURES"].split(","))
+    return info["torch_cpu_capability"] != level.upper() or bool(disabled & set(info["numpy_dispatch"]))

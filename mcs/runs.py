@@ -20,7 +20,7 @@ import numpy as np
 
 from mcs.evaluate import EVAL_SEED, RandomPolicy, evaluate, scenario_for
 from mcs.stats import mean_ci95, paired_contrast
-from mcs.table import Table, interval
+from mcs.table import Table, interval_to_its_precision
 
 DETERMINISTIC_NOTE = ("the trained policy acts with its mean action (no exploration noise) on held-out "
                       "episodes; the training curve is the exploring policy on its training episodes, so "
@@ -60,7 +60,8 @@ def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: 
     """Every run of ``paths`` (folders or policy files) and the chosen baselines on the same episodes of
     the first run's scenario (with ``overrides``): processed data and paper objective per episode with
     95% intervals over the episodes, the violation rate, and each run's paired difference from the
-    heuristic (when it is shown)."""
+    heuristic (when it is shown), each interval to its own precision
+    (:func:`mcs.table.interval_to_its_precision`)."""
     if not paths:
         raise ValueError("compare needs at least one run")
     policies = {}
@@ -83,10 +84,11 @@ def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: 
         difference = "-"
         if heuristic and name != "heuristic":
             pair = paired_contrast(processed, scores["heuristic"]["processed_mbit_episodes"])
-            difference = interval(pair.mean, pair.half_width)
+            difference = interval_to_its_precision(pair.mean, pair.half_width)
         mean, half = mean_ci95(processed)
         objective, objective_half = mean_ci95(score["objective_mbit_episodes"])
-        rows.append((name, interval(float(mean), float(half)), interval(float(objective), float(objective_half)),
+        rows.append((name, interval_to_its_precision(float(mean), float(half)),
+                     interval_to_its_precision(float(objective), float(objective_half)),
                      f"{score['violation_rate']:.3f}", difference))
     return Table(("policy", "processed (Mbit)", "objective (Mbit)", "violations", "- heuristic (Mbit)"), rows,
                  title=f"{episodes} episodes from seed {seed}, K={cfg.num_users}, U={cfg.num_uavs}",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html
 import inspect
+import math
 import textwrap
 from dataclasses import dataclass
 
@@ -153,6 +154,28 @@ def interval(mean: float, half: float, digits: int = 1) -> str:
     if digits < 0:
         raise ValueError(f"digits must be >= 0, got {digits}")
     return f"{mean:.{digits}f} {PM} {half:.{digits}f}"
+
+
+def interval_to_its_precision(mean: float, half: float) -> str:
+    """``"mean ± half"`` with no more digits than the interval supports: the half-width to one significant
+    digit (two where that digit is a 1), the mean to the same place, ``"950 ± 40"`` for 950.2 and 35.2.
+
+    :func:`mcs.runs.compare` prints the runs a reader trains this way: a training run carries the last-bit
+    differences of another CPU's kernels through every update, so its tenths differ from machine to
+    machine, while digits the interval supports stay put (book: Reproducing the book, "What reproduces
+    bitwise, and where"). A NaN half-width (one episode) leaves the mean at one decimal.
+    """
+    if not math.isfinite(half):
+        return interval(mean, half)
+    if half <= 0:
+        return interval(mean, half, 0)
+    exponent = math.floor(math.log10(half))
+    digits = 2 if f"{half:e}".startswith("1") else 1
+    place = exponent - digits + 1  # the power of ten of the last digit kept
+    scale = 10.0**place
+    mean_r, half_r = round(mean / scale) * scale, round(half / scale) * scale
+    decimals = max(0, -place)
+    return f"{mean_r:.{decimals}f} {PM} {half_r:.{decimals}f}"
 
 
 def mean_interval(values, digits: int = 1) -> str:

@@ -1,5 +1,5 @@
 """The committed result records of ``python -m mcs reproduce``: their seeds, their common test
-episodes, their stored policies (a sample re-evaluates exactly) and the upper bound."""
+episodes, their stored policies (a sample re-evaluates to its record) and the upper bound."""
 
 from __future__ import annotations
 
@@ -7,10 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-import torch
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import evaluate
 from mcs.experiments import (
     ANALYSIS_METHODS,
     DEFAULT_RESULTS_DIR,
@@ -18,8 +15,8 @@ from mcs.experiments import (
     job_from_record,
     load_results,
     policy_committed,
+    reevaluation_check,
 )
-from mcs.records import load_record_policy
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 
 
@@ -64,23 +61,19 @@ def test_every_trained_job_stores_its_policy(records):
             assert (RUNS_DIR / record["curves_file"]).is_file(), record["job"]
 
 
-def test_a_sample_of_stored_policies_reevaluates_to_its_record_exactly(records):
-    """The first record (by job name) of every kind of policy, on its own test episodes."""
+def test_a_sample_of_stored_policies_reevaluates_to_its_record(records):
+    """The first record (by job name) of every kind of policy, on its own test episodes: bitwise on the
+    kernels that made it, within the tolerance of :mod:`mcs.kernels` on others (or where the record does
+    not name its kernels)."""
     sample: dict[str, dict] = {}
     for record in records:
         kind = record.get("policy", {}).get("kind")
         if kind is not None:
             sample.setdefault(kind, record)
-    assert "happo" in sample
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # as the runs evaluated: the same reductions in the same order
-    try:
-        for record in sample.values():
-            again = evaluate(load_record_policy(record, RUNS_DIR), ScenarioConfig.from_dict(record["config"]),
-                             episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
-            assert again == record["evaluation"], record["job"]
-    finally:
-        torch.set_num_threads(threads)
+    assert set(sample) == {"happo", "sb3", "heuristic", "random", "mixed"}
+    for record in sample.values():
+        comparison = reevaluation_check(record, RUNS_DIR)
+        assert comparison.agrees, (record["job"], comparison.statement)
 
 
 def test_no_method_exceeds_the_upper_bound_on_any_test_episode(records):

@@ -15,6 +15,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from test_kernels import kernel_sensitive_tests
+
+from mcs.machine import FORCED_ENVIRONMENTS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -95,3 +98,15 @@ def test_ci_only_calls_make_test():
     ]
     assert commands[-1] == "make test"
     assert not any("apt-get" in c for c in commands), "the set-up belongs in make test, not in .ci/run"
+
+
+def test_make_test_runs_the_kernel_sensitive_tests_and_notebooks_under_every_forced_level():
+    text = (REPO_ROOT / "Makefile").read_text()
+    steps = re.search(r"^\tfor step in ([a-z -]+); do", text, flags=re.MULTILINE).group(1).split()
+    assert steps.index("nbval") < steps.index("kernels")
+    levels = re.search(r"^KERNEL_LEVELS \?= (.+)$", text, flags=re.MULTILINE).group(1).split()
+    assert levels == list(FORCED_ENVIRONMENTS)
+    files = set(re.search(r"^KERNEL_TESTS := (.+)$", text, flags=re.MULTILINE).group(1).split())
+    assert {f"tests/{name.split('::')[0]}" for name in kernel_sensitive_tests()} | {"tests/test_kernels.py"} <= files
+    recipe = text.split("\nkernels:", 1)[1].split("\n\n", 1)[0]
+    assert "$(NBVAL_FLAGS) notebooks" in recipe and "mcs kernels --force $$level" in recipe

@@ -14,6 +14,7 @@ from scipy import stats  # noqa: E402
 
 from mcs import plotting, report  # noqa: E402
 from mcs.experiments import ABLATIONS, BUDGETS, figure_jobs, load_report  # noqa: E402
+from mcs.table import interval_to_its_precision  # noqa: E402
 
 PM = report.PM
 
@@ -78,6 +79,15 @@ def test_interval_helpers():
     assert report.mean_interval([]) == report.NOT_MEASURED
     with pytest.raises(ValueError, match="digits"):
         report.interval(1.0, 1.0, digits=-1)
+
+
+@pytest.mark.parametrize("mean, half, shown", [
+    (950.2, 35.2, "950 ± 40"), (1549.8, 136.2, "1550 ± 140"), (-43.2, 21.9, "-40 ± 20"),
+    (403.4, 15.7, "403 ± 16"), (0.5, 0.0123, "0.500 ± 0.012"), (0.5, 0.0456, "0.50 ± 0.05"),
+    (3.0, 0.0, "3 ± 0"), (1.04, float("nan"), "1.0 ± nan"), (2.4e4, 340.0, "24000 ± 300"),
+])
+def test_an_interval_to_its_precision(mean, half, shown):
+    assert interval_to_its_precision(mean, half) == shown.replace("±", PM)
 
 
 # --------------------------------------------------------------------------- chapter 9

@@ -11,8 +11,6 @@ from pathlib import Path
 import pytest
 
 from mcs.comparisons import violation_type_table
-from mcs.config import ScenarioConfig
-from mcs.evaluate import evaluate
 from mcs.experiments import (
     ANALYSIS_METHODS,
     BUDGETS,
@@ -22,9 +20,13 @@ from mcs.experiments import (
     ORACLE_SOURCES,
     all_jobs,
     load_results,
+    reevaluation_check,
+    seed_means,
 )
+from mcs.kernels import REEVALUATION_RTOL, prediction_interval
+from mcs.machine import FORCED_ENVIRONMENTS, FORCING_VARIABLES
 from mcs.plotting import plot_processed_vs, plot_reward_curves
-from mcs.records import load_record_policy, record_path
+from mcs.records import record_path
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -118,16 +120,15 @@ def test_records_name_disjoint_seeds_and_share_test_episodes(smoke_results):
 
 
 def test_every_stored_policy_reevaluates_to_its_record_exactly(smoke_results):
+    """Made and evaluated again on the same kernels: bitwise, whatever the CPU."""
     out, _, _, _ = smoke_results
     records = [r for r in load_results(out, budget="smoke")
                if not r["scenario"] and r["seed"] == 0 and r["method"] not in ANALYSIS_METHODS]
     kinds = set()
     for record in records:
-        policy = load_record_policy(record, out)
         kinds.add(record["policy"]["kind"])
-        again = evaluate(policy, ScenarioConfig.from_dict(record["config"]),
-                         episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
-        assert again == record["evaluation"], record["job"]
+        comparison = reevaluation_check(record, out)
+        assert (comparison.kind, comparison.agrees) == ("bitwise", True), (record["job"], comparison.statement)
     assert kinds == {"happo", "sb3", "heuristic", "random", "mixed"}
 
 
@@ -178,8 +179,37 @@ def test_a_record_rerun_from_its_fields_is_bitwise_identical(smoke_results, tmp_
     report = json.loads(report_path.read_text())
     assert report["job"] == record["job"] and report["difference_mbit"] == 0.0
     assert report["within_noise"] and report["identical_evaluation"] and report["identical_curves"]
+    assert report["comparison"] == {"kind": "bitwise", "agrees": True, "statement": "bitwise identical"}
+    assert report["reevaluation"] == report["comparison"]  # the stored policy, evaluated again
     assert report["original"]["processed_mbit_mean"] == record["evaluation"]["processed_mbit_mean"]
-    assert "bitwise identical" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "retrained: difference +0.000 Mbit, bitwise identical" in printed
+    assert "stored policy evaluated again: bitwise identical" in printed
+
+
+def test_a_rerun_on_other_kernels_is_held_to_the_seed_spread_and_the_tolerance(smoke_results, tmp_path):
+    """The same record rerun in a process forced to another kernel level than the one that made it: the
+    retraining is judged against the spread over the job's seeds, the re-evaluation within the tolerance,
+    and both say which kernels differ."""
+    out, _, _, _ = smoke_results
+    record = next(r for r in load_results(out, budget="smoke")
+                  if r["method"] == "ckan-happo" and not r["scenario"] and not r["trainer"] and r["seed"] == 1)
+    made = record["machine"]["kernels"]["torch_cpu_capability"]
+    level = "avx2" if made == "DEFAULT" else "default"  # a level below this CPU's, other than the record's
+    env = {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES} | FORCED_ENVIRONMENTS[level]
+    report_path = tmp_path / "rerun.json"
+    done = subprocess.run([sys.executable, "-m", "mcs", "rerun", str(record_path(out, record["job"])),
+                           "--out", str(report_path)], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    report = json.loads(report_path.read_text())
+    other = f"another CPU capability ({level.upper()} here, {made} in the record)"
+    assert report["comparison"]["kind"] == "seed spread" and report["comparison"]["agrees"]
+    low, high = prediction_interval(seed_means(record_path(out, record["job"])))
+    assert low <= report["rerun"]["processed_mbit_mean"] <= high
+    assert other in report["comparison"]["statement"] and "the job's 2 seeds" in report["comparison"]["statement"]
+    assert report["reevaluation"]["kind"] == "tolerance" and report["reevaluation"]["agrees"]
+    assert report["reevaluation"]["statement"].startswith(f"within {REEVALUATION_RTOL:g} of the record")
+    assert other in report["reevaluation"]["statement"] and other in done.stdout
 
 
 def test_rerun_refuses_a_record_that_does_not_make_its_job_and_a_missing_file(smoke_results, tmp_path):

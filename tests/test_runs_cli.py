@@ -12,6 +12,7 @@ import pytest
 from mcs.config import ScenarioConfig
 from mcs.evaluate import evaluate
 from mcs.runs import compare, load_run, run_label
+from mcs.table import interval_to_its_precision
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--set", "num_users=3", "--set", "num_uavs=2", "--set", "num_slots=5"]
@@ -46,10 +47,11 @@ def test_evaluate_prints_the_runs_numbers_in_its_own_scenario(trained):
     result = mcs("evaluate", str(out), "--episodes", "3")
     assert result.returncode == 0, result.stderr
     policy = load_run(out)
-    expected = evaluate(policy, episodes=3)["processed_mbit_mean"]  # its own scenario: K=3, U=2
-    assert f"{expected:.1f}" in result.stdout and "K=3, U=2" in result.stdout
+    score = evaluate(policy, episodes=3)  # its own scenario: K=3, U=2
+    expected = interval_to_its_precision(score["processed_mbit_mean"], score["processed_mbit_ci95"])
+    assert expected in result.stdout and "K=3, U=2" in result.stdout
     wide = mcs("evaluate", str(out / "policy.pt"), "--episodes", "3", "--scenario", "area_x_m=3000")
-    assert "K=3, U=2" in wide.stdout and f"{expected:.1f}" not in wide.stdout
+    assert "K=3, U=2" in wide.stdout and expected not in wide.stdout
     missing = mcs("evaluate", str(out.parent / "nothing"))
     assert missing.returncode == 2 and "no trained policy at" in missing.stderr
 

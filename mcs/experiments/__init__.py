@@ -7,7 +7,7 @@ with the trained policy and the training curves beside it (:mod:`mcs.records`). 
 - :mod:`~mcs.experiments.run`: one job, trained and evaluated (:func:`run_job`);
 - :mod:`~mcs.experiments.reproduction`: lists of jobs, here or in worker processes (:func:`run_all`),
   and the resumable reproduction (:func:`reproduce`);
-- :mod:`~mcs.experiments.results`: the records read back, their cost, :func:`rerun_check`;
+- :mod:`~mcs.experiments.results`: the records read back, their cost, :func:`rerun_check`, :func:`reevaluation_check`;
 - :mod:`~mcs.experiments.provenance`: the commit and the machine, and the benchmark reports' writer;
 - :mod:`~mcs.experiments.cli`: ``python -m mcs reproduce`` and ``python -m mcs rerun``.
 
@@ -68,7 +68,10 @@ from mcs.experiments.results import (
     cost_by_part,
     load_report,
     load_results,
+    reevaluate,
+    reevaluation_check,
     rerun_check,
+    seed_means,
 )
 from mcs.experiments.run import SPLITS, run_job, train_policy
 
@@ -79,6 +82,6 @@ __all__ = [
     "TRAINED_METHODS", "TRAINING_SEEDED_METHODS", "Budget", "Job", "add_reproduce_arguments",
     "add_rerun_arguments", "all_jobs", "cmd_reproduce", "cmd_rerun", "compute_time", "cost_by_part",
     "figure_jobs", "git_commit", "large_study_points", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
-    "machine_info", "make_job", "mixed_sources", "policy_committed", "reproduce", "rerun_check", "run_all", "run_job",
-    "scenario_overrides", "sources", "sweep_points", "train_policy", "write_json_atomic", "write_report",
+    "machine_info", "make_job", "mixed_sources", "policy_committed", "reevaluate", "reevaluation_check", "reproduce", "rerun_check", "run_all", "run_job",
+    "scenario_overrides", "seed_means", "sources", "sweep_points", "train_policy", "write_json_atomic", "write_report",
 ]

@@ -58,15 +58,18 @@ def add_rerun_arguments(parser) -> None:
 
 
 def cmd_rerun(args) -> int:
-    """Exit status 0 when the rerun's processed Mbit lies within the original's 95% interval, else 1."""
+    """Exit status 0 when the rerun, and the stored policy evaluated again, agree with the record under
+    the comparisons its kernels allow (:mod:`mcs.kernels`: bitwise on the same kernels, else within the
+    spread over the job's seeds, and within :data:`~mcs.kernels.REEVALUATION_RTOL`), else 1."""
     report = rerun_check(args.result, args.out)
     original, rerun = report["original"], report["rerun"]
     print(f"job {report['job']}")
     for label, run in (("original", original), ("rerun", rerun)):
         print(f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation rate "
               f"{run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}")
-    print(f"  difference {report['difference_mbit']:+.3f} Mbit: "
-          f"{'within' if report['within_noise'] else 'OUTSIDE'} the original's 95% interval; evaluation "
-          f"{'bitwise identical' if report['identical_evaluation'] else 'not identical'}, curves "
-          f"{'identical' if report['identical_curves'] else 'not identical'}")
-    return 0 if report["within_noise"] else 1
+    print(f"  retrained: difference {report['difference_mbit']:+.3f} Mbit, {report['comparison']['statement']}")
+    checks = [report["comparison"]]
+    if report["reevaluation"] is not None:
+        print(f"  stored policy evaluated again: {report['reevaluation']['statement']}")
+        checks.append(report["reevaluation"])
+    return 0 if all(check["agrees"] for check in checks) else 1

@@ -3,17 +3,22 @@ comes out the same when its job runs again, and the benchmark reports beside the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from mcs import records
 from mcs.atomic import write_json_atomic
-from mcs.experiments.jobs import figure_jobs, job_from_record
-from mcs.experiments.provenance import REPO_ROOT
+from mcs.config import ScenarioConfig
+from mcs.evaluate import evaluate
+from mcs.experiments.jobs import figure_jobs, job_from_record, policy_committed
+from mcs.experiments.provenance import REPO_ROOT, machine_info
 from mcs.experiments.run import run_job
-from mcs.records import read_record
+from mcs.kernels import Comparison, compare_evaluation, compare_retraining
+from mcs.records import load_record_policy, read_record
 
 DEFAULT_RESULTS_DIR = REPO_ROOT / "book" / "results"
 RUNS_DIR = DEFAULT_RESULTS_DIR / "runs"  # the records of `python -m mcs reproduce`, with their policies
@@ -81,13 +86,55 @@ def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
 RERUN_KEYS = ("processed_mbit_mean", "processed_mbit_ci95", "violation_rate")
 
 
+def seed_means(path: Path | str) -> list[float]:
+    """The test-episode processed Mbit of every seed of the job of record ``path`` in its folder (the
+    records whose job names differ from its own in the seed only), in seed order."""
+    path = Path(path)
+    family = path.stem.rsplit("__seed", 1)[0]
+    found = {}
+    for other in path.parent.glob("*.json"):
+        stem, _, seed = other.stem.rpartition("__seed")
+        if stem == family and seed.isdigit():
+            found[int(seed)] = read_record(other)["evaluation"]["processed_mbit_mean"]
+    return [found[seed] for seed in sorted(found)]
+
+
+def reevaluate(record: dict, out_dir: Path | str) -> dict:
+    """The evaluation of ``record``'s stored policy (in ``out_dir``) made again on its own test episodes,
+    on one torch thread, as :func:`~mcs.experiments.run_job` made it."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return evaluate(load_record_policy(record, out_dir), ScenarioConfig.from_dict(record["config"]),
+                        episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
+    finally:
+        torch.set_num_threads(threads)
+
+
+def reevaluation_check(record: dict, out_dir: Path | str) -> Comparison:
+    """:func:`reevaluate` held against the record's evaluation (:func:`mcs.kernels.compare_evaluation`:
+    bitwise on the record's kernels, else within :data:`mcs.kernels.REEVALUATION_RTOL`)."""
+    again = reevaluate(record, out_dir)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the kernels as they evaluated
+    try:
+        here = machine_info()
+    finally:
+        torch.set_num_threads(threads)
+    return compare_evaluation(again, record["evaluation"], record["machine"], here)
+
+
 def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
     """Rerun the job of one result file from its recorded configuration and seed, and compare.
 
     Returns (and writes atomically to ``out``, if given) a report with both runs' commit, machine,
     wall time and headline evaluation, ``difference_mbit`` (rerun minus original processed Mbit per
     episode), ``within_noise`` (the difference is inside the original's 95% interval over its
-    evaluation episodes) and whether the evaluation and the curves are bitwise identical.
+    evaluation episodes), whether the evaluation and the curves are bitwise identical, and
+    ``comparison``, the one that decides (:func:`mcs.kernels.compare_retraining`: bitwise on the
+    record's kernels, else within the spread over the job's seeds), as ``kind``, ``agrees`` and
+    ``statement``; ``reevaluation``, the same for the record's stored policy evaluated again
+    (:func:`reevaluation_check`; None where the repository leaves the policy out).
     """
     path = Path(path)
     try:
@@ -102,6 +149,11 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
                 **{key: r["evaluation"][key] for key in RERUN_KEYS}}
 
     difference = again["evaluation"]["processed_mbit_mean"] - record["evaluation"]["processed_mbit_mean"]
+    identical_curves = curves.keys() == stored_curves.keys() and all(  # stored as float32
+        np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves)
+    comparison = compare_retraining(again["evaluation"], record, identical_curves, seed_means(path), again["machine"])
+    stored = "policy" in record and policy_committed(job_from_record(record))
+    reevaluation = reevaluation_check(record, path.parent) if stored else None
     report = {
         "job": record["job"],
         "original": summary(record),
@@ -109,10 +161,10 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
         "difference_mbit": difference,
         "within_noise": abs(difference) <= record["evaluation"]["processed_mbit_ci95"],
         "identical_evaluation": again["evaluation"] == record["evaluation"],
-        "identical_curves": curves.keys() == stored_curves.keys() and all(  # stored as float32
-            np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves),
+        "identical_curves": identical_curves,
+        "comparison": dataclasses.asdict(comparison),
+        "reevaluation": None if reevaluation is None else dataclasses.asdict(reevaluation),
     }
     if out is not None:
         write_json_atomic(Path(out), report)
     return report
-
