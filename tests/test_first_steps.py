@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 import mcs
+from mcs.table import interval_to_its_precision
 
 pytestmark = pytest.mark.slow  # runs the README's script: a training run and its evaluation
 
@@ -50,5 +51,6 @@ def test_the_readme_first_steps_script_runs_and_its_numbers_are_the_apis(tmp_pat
         policy = mcs.load_policy(out / folder / "policy.pt")
         score = mcs.evaluate_policy(policy, episodes=16)  # the policy's own scenario
         row = next(line for line in table.splitlines() if line.startswith(folder + " "))
-        assert f"{score['processed_mbit_mean']:.1f} ±" in row, (row, score["processed_mbit_mean"])
+        shown = interval_to_its_precision(score["processed_mbit_mean"], score["processed_mbit_ci95"])
+        assert shown in row, (row, shown)
         assert "heuristic" in table and "random" in table

@@ -26,11 +26,15 @@ from mcs.experiments import (
     cost_by_part,
     load_results,
 )
+from mcs.experiments.cli import rerun_lines
+from mcs.kernels import REEVALUATION_RTOL
+from mcs.machine import FORCED_ENVIRONMENTS
 from mcs.plotting import METHOD_LABELS
 
 PAGE = Path(__file__).resolve().parent.parent / "book" / "reproducibility.md"
 CHECKS = DEFAULT_RESULTS_DIR / "checks"
 RERUN_JOB = "paper__mlp-happo__default__f9065f__seed0"
+RERUN_OTHER_FILE = f"rerun_{RERUN_JOB}.avx2.json"  # the same job rerun on other kernels
 LABELS = {**METHOD_LABELS, "cnnmatched-happo": "CNN + matched MLP head", "sb3-ppo": "SB3 PPO",
           "ckan-users+heuristic-uavs": "CKAN users + heuristic UAVs",
           "heuristic-users+ckan-uavs": "heuristic users + CKAN UAVs", "upper-bound": "upper bound",
@@ -136,6 +140,45 @@ def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records
     assert f"({n['HAPPO_HOURS']} of the {n['COMMITTED_HOURS']} CPU-hours)" in flat
 
 
+def kernel_numbers() -> dict[str, str]:
+    """What the section "What reproduces bitwise, and where" states, from the committed drift report, the
+    rerun check from other kernels and the forcing variables."""
+    drift = json.loads((DEFAULT_RESULTS_DIR / "kernel_drift.json").read_text())
+    levels = list(drift["levels"].values())
+    records = {sum(row["records"] for row in level["kinds"].values()) for level in levels}
+    bitwise = {sum(row["bitwise"] for row in level["kinds"].values()) for level in levels}
+    assert len(records) == len(bitwise) == 1, "every level re-evaluates the same records"
+    numpy = max(level["kinds"][kind]["largest_relative"] for level in levels for kind in ("heuristic", "random", "sb3"))
+    other = json.loads((CHECKS / RERUN_OTHER_FILE).read_text())
+    rows = [f"| `{level}` | " + " | ".join(f"`{value}`" for value in env.values()) + " |"
+            for level, env in FORCED_ENVIRONMENTS.items()]
+    return {"RE_RECORDS": str(records.pop()), "RE_WORST": f"{drift['largest_relative']:.1e}",
+            "RE_NUMPY": f"{numpy:.1e}", "RE_BITWISE": str(bitwise.pop()),
+            "RE_MARGIN": str(round(REEVALUATION_RTOL / drift["largest_relative"])),
+            "RERUN_OTHER_FILE": RERUN_OTHER_FILE, "RERUN_OTHER_LINES": "\n".join(rerun_lines(other)),
+            "FORCING_ROWS": "\n".join(rows)}
+
+
+def test_the_bitwise_section_states_the_committed_measurements(page, flat):
+    n = kernel_numbers()
+    assert (f"{n['RE_RECORDS']} committed evaluations with a stored policy moved by at most {n['RE_WORST']} "
+            f"relative") in flat
+    assert f"SB3's evaluations by at most {n['RE_NUMPY']}), and {n['RE_BITWISE']} of them (a random policy's) came out bitwise" in flat
+    assert f"1e-6 on every number of an evaluation, {n['RE_MARGIN']} times the largest measured" in flat
+    assert f"`book/results/checks/{n['RERUN_OTHER_FILE']}`" in flat
+    assert f"```\n{n['RERUN_OTHER_LINES']}\n```" in page and n["FORCING_ROWS"] in page
+    # the tolerance stays well above what was measured, and the check from other kernels holds
+    drift = json.loads((DEFAULT_RESULTS_DIR / "kernel_drift.json").read_text())
+    assert drift["largest_relative"] * 10 < REEVALUATION_RTOL
+    assert all(row["bitwise"] == (kind == "random") for level in drift["levels"].values()
+               for kind, row in level["kinds"].items())
+    assert {level["kernels"]["torch_cpu_capability"] for level in drift["levels"].values()} >= {"AVX2", "DEFAULT"}
+    other = json.loads((CHECKS / RERUN_OTHER_FILE).read_text())
+    assert other["job"] == RERUN_JOB and other["rerun"]["machine"]["kernels"]["torch_cpu_capability"] == "AVX2"
+    assert (other["comparison"]["kind"], other["reevaluation"]["kind"]) == ("seed spread", "tolerance")
+    assert other["comparison"]["agrees"] and other["reevaluation"]["agrees"]
+
+
 def test_rerun_check_is_bitwise_and_on_the_page(flat, records):
     report = json.loads((CHECKS / f"rerun_{RERUN_JOB}.json").read_text())
     assert report["job"] in {r["job"] for r in records}
@@ -145,7 +188,7 @@ def test_rerun_check_is_bitwise_and_on_the_page(flat, records):
     assert (f"evaluated it at {n['RERUN_MBIT']} Mbit per episode on the test episodes, against {n['RERUN_MBIT']} "
             f"Mbit in the record: the evaluation and the curves were bitwise identical, in {n['RERUN_S']} s of "
             f"wall time against the record's {n['ORIGINAL_S']} s") in flat
-    assert sorted(path.name for path in CHECKS.iterdir()) == [f"rerun_{RERUN_JOB}.json"]
+    assert sorted(path.name for path in CHECKS.iterdir()) == sorted([f"rerun_{RERUN_JOB}.json", RERUN_OTHER_FILE])
 
 
 def test_the_cost_growth_paragraph_is_the_committed_benchmark(flat):

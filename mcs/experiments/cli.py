@@ -57,19 +57,24 @@ def add_rerun_arguments(parser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="write the comparison report (JSON) here")
 
 
+def rerun_lines(report: dict) -> list[str]:
+    """What ``python -m mcs rerun`` prints of a :func:`~mcs.experiments.rerun_check` report."""
+    lines = [f"job {report['job']}"]
+    for label in ("original", "rerun"):
+        run = report[label]
+        lines.append(f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation "
+                     f"rate {run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}")
+    lines.append(f"  retrained: difference {report['difference_mbit']:+.3f} Mbit, {report['comparison']['statement']}")
+    if report["reevaluation"] is not None:
+        lines.append(f"  stored policy evaluated again: {report['reevaluation']['statement']}")
+    return lines
+
+
 def cmd_rerun(args) -> int:
     """Exit status 0 when the rerun, and the stored policy evaluated again, agree with the record under
     the comparisons its kernels allow (:mod:`mcs.kernels`: bitwise on the same kernels, else within the
     spread over the job's seeds, and within :data:`~mcs.kernels.REEVALUATION_RTOL`), else 1."""
     report = rerun_check(args.result, args.out)
-    original, rerun = report["original"], report["rerun"]
-    print(f"job {report['job']}")
-    for label, run in (("original", original), ("rerun", rerun)):
-        print(f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation rate "
-              f"{run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}")
-    print(f"  retrained: difference {report['difference_mbit']:+.3f} Mbit, {report['comparison']['statement']}")
-    checks = [report["comparison"]]
-    if report["reevaluation"] is not None:
-        print(f"  stored policy evaluated again: {report['reevaluation']['statement']}")
-        checks.append(report["reevaluation"])
+    print("\n".join(rerun_lines(report)))
+    checks = [report["comparison"]] + ([report["reevaluation"]] if report["reevaluation"] is not None else [])
     return 0 if all(check["agrees"] for check in checks) else 1
