@@ -32,12 +32,14 @@ from __future__ import annotations
 
 import argparse
 import fcntl
+import functools
 import hashlib
 import importlib.util
 import json
 import os
 import platform
 import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -300,9 +302,19 @@ def notebook_title(nb: nbformat.NotebookNode) -> str:
     return ""
 
 
+# Run in the project's Python, which has torch: this script itself stays without it.
+KERNELS_SCRIPT = ("import json; from mcs.kernels import kernel_info; info = kernel_info(); "
+                  "print(json.dumps({'torch': info['torch_cpu_capability'], 'numpy': info['numpy_dispatch']}))")
+
+
+@functools.cache  # the same for every notebook of one run
 def machine() -> dict:
-    """The CPU model, the number of cores and the system."""
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "system": f"{platform.system()} {platform.machine()}"}
+    """The CPU model, the number of cores, the system and the kernels torch and NumPy run on it
+    (:func:`mcs.kernels.kernel_info`: PyTorch's CPU capability and NumPy's dispatched feature groups)."""
+    done = subprocess.run([sys.executable, "-c", KERNELS_SCRIPT], capture_output=True, text=True, check=True,
+                          cwd=REPO_ROOT)
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "system": f"{platform.system()} {platform.machine()}",
+            "kernels": json.loads(done.stdout)}
 
 
 def installed_versions() -> dict:
@@ -440,6 +452,10 @@ def render(status: dict) -> str:
         if several:
             lines += [f"Environment {label}:", ""]
         lines += [f"- machine: {m['cpu']}, {cores} ({m['system']})"]
+        if "kernels" in m:  # entries made before the kernels were recorded have none
+            numpy_loops = "+".join(m["kernels"]["numpy"]) or "baseline only"
+            lines += [f"- kernels: PyTorch {m['kernels']['torch']}, NumPy {numpy_loops} "
+                      "({ref}`what they change <bitwise-where>`)"]
         lines += [f"- {VERSION_LABELS[k]} {entry['versions'].get(k, '?')}" for k in VERSIONED]
         lines.append("")
     return "\n".join(lines).rstrip("\n") + "\n"

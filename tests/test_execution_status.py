@@ -23,6 +23,8 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from mcs.kernels import kernel_info
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = REPO_ROOT / "scripts" / "execute_notebooks.py"
 STATUS_JSON = REPO_ROOT / "book" / "execution_status.json"
@@ -154,8 +156,16 @@ def test_the_machine_is_not_compared_and_several_are_listed(script, status, note
     page = script.render(doctored)
     assert not problems(script, doctored, page, notebooks, installed)
     assert "| Environment |" in page and "Environment B:" in page and "Another CPU, 64 cores" in page
+    doctored["notebooks"][-1]["machine"]["kernels"] = {"torch": "AVX512", "numpy": []}
+    assert "- kernels: PyTorch AVX512, NumPy baseline only ({ref}`what they change <bitwise-where>`)" in \
+        script.render(doctored)
     if len({json.dumps([e["machine"], e["versions"]]) for e in status["notebooks"]}) == 1:
         assert "| Environment |" not in script.render(status)  # one environment: no column for it
+
+
+def test_the_machine_names_the_kernels_it_runs(script):
+    info = kernel_info()
+    assert script.machine()["kernels"] == {"torch": info["torch_cpu_capability"], "numpy": info["numpy_dispatch"]}
 
 
 def test_a_subset_run_keeps_the_other_entries(script, status, notebooks, tmp_path):

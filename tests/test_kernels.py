@@ -55,13 +55,22 @@ def test_kernel_info_names_what_decides_the_kernels():
     assert machine_info()["kernels"] == info
 
 
+def _unforced() -> dict:
+    """This process's environment without the forcing variables."""
+    return {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES}
+
+
+def _kernel_info_in(env: dict) -> dict:
+    """:func:`kernel_info` of a fresh process with the environment ``env``."""
+    script = "from mcs.kernels import kernel_info; import json; print(json.dumps(kernel_info()))"
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout)
+
+
 @pytest.mark.parametrize("level", sorted(FORCED_ENVIRONMENTS))
 def test_a_forced_level_takes(level):
     """Under a level's variables (``make kernels`` sets them for a whole test run) torch and NumPy run it."""
-    env = {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES} | FORCED_ENVIRONMENTS[level]
-    script = "from mcs.kernels import kernel_info; import json; print(json.dumps(kernel_info()))"
-    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
-    info = json.loads(done.stdout)
+    info = _kernel_info_in(_unforced() | FORCED_ENVIRONMENTS[level])
     assert info["torch_cpu_capability"] == level.upper() and info["forced"] == FORCED_ENVIRONMENTS[level]
     assert not set(FORCED_ENVIRONMENTS[level]["NPY_DISABLE_CPU_FEATURES"].split(",")) & set(info["numpy_dispatch"])
     if os.environ.get("ATEN_CPU_CAPABILITY") == level:  # this very process, forced
@@ -227,13 +236,13 @@ def test_the_kernels_command_says_what_runs_here_and_what_a_record_ran(tmp_path)
 
 
 def test_a_level_is_skipped_only_where_it_runs_the_kernels_already_running():
-    unforced = {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES}
+    unforced = _unforced()
     words = " ".join(f"{k}={v}" for k, v in FORCED_ENVIRONMENTS["default"].items())
     assert _kernels_command("--force", "default", env=unforced).strip() == words  # no CPU runs baseline loops unforced
     forced = unforced | FORCED_ENVIRONMENTS["default"]
     assert _kernels_command("--force", "default", "--only-if-other", env=forced) == ""
-    avx512 = torch.backends.cpu.get_cpu_capability() == "AVX512" or "X86_V4" in numpy_dispatch()
-    assert bool(_kernels_command("--force", "avx2", "--only-if-other", env=unforced)) == (
-        avx512 or torch.backends.cpu.get_cpu_capability() != "AVX2")
+    own = _kernel_info_in(unforced)  # this CPU's own kernels, whatever this test process was forced to
+    other = own["torch_cpu_capability"] != "AVX2" or "X86_V4" in own["numpy_dispatch"]
+    assert bool(_kernels_command("--force", "avx2", "--only-if-other", env=unforced)) == other
     with pytest.raises(ValueError, match="level"):
         level_changes_kernels("avx512")
