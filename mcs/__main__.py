@@ -21,7 +21,8 @@ on); the result equals that of an uninterrupted run. A checkpoint that cannot be
 another run is refused with the file, the reason and the way on; ``--restart`` starts over and keeps
 the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
 :class:`~mcs.happo.HAPPOConfig` or :class:`~mcs.config.ScenarioConfig` field (value parsed as JSON,
-else taken as a string; ``happo.`` / ``scenario.`` prefixes disambiguate).
+else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
+configurations have, such as ``user_relative_features``, is refused without one).
 """
 
 from __future__ import annotations
@@ -62,6 +63,9 @@ def parse_overrides(items: list[str]) -> tuple[dict, dict]:
             target, key = "happo", key[len("happo."):]
         elif key.startswith("scenario."):
             target, key = "scenario", key[len("scenario."):]
+        elif key in happo_fields and key in scenario_fields:
+            raise ValueError(f"--set {key}: both a HAPPOConfig and a ScenarioConfig field; write happo.{key}=... "
+                             f"(the trainer's) or scenario.{key}=... (the environment's)")
         else:
             target = "happo" if key in happo_fields else "scenario" if key in scenario_fields else None
         if target == "happo" and key in happo_fields:
@@ -216,11 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     train = commands.add_parser("train", help="train a HAPPO variant (resumable)",
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    train.add_argument("--algo", choices=sorted(ALGORITHMS), default="ckan-happo")
-    train.add_argument("--episodes", type=int, default=PAPER_EPISODES)
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--algo", choices=sorted(ALGORITHMS), default="ckan-happo", help="the HAPPO variant")
+    train.add_argument("--episodes", type=int, default=PAPER_EPISODES, help="training episodes in all")
+    train.add_argument("--seed", type=int, default=0, help="the training seed")
     train.add_argument("--out", required=True, help="output directory (rerun with the same one to resume)")
-    train.add_argument("--num-envs", type=int, default=None)
+    train.add_argument("--num-envs", type=int, default=None,
+                       help="lockstep environments per rollout (None: the HAPPOConfig's)")
     train.add_argument("--preset", choices=sorted(PRESETS), default="default", help="base HAPPOConfig")
     train.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)")
     train.add_argument("--checkpoint-every", type=int, default=10, help="iterations between checkpoints")

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -11,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcs.__main__ import parse_overrides
+from mcs.__main__ import build_parser, parse_overrides
 from mcs.config import ScenarioConfig
 from mcs.policy import load_policy
+from mcs.train import PAPER_EPISODES
 from mcs.vector_env import VectorUAVMCS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -122,6 +124,18 @@ def test_parse_overrides():
     with pytest.raises(ValueError, match=r"--set share_actor_types: a tuple is written as a JSON list.*got 'user'"):
         parse_overrides(["share_actor_types=user"])
     assert parse_overrides(['share_actor_types=["user"]'])[0] == {"share_actor_types": ["user"]}
+    # a name that both configurations have must say which one it means
+    with pytest.raises(ValueError, match=r"--set user_relative_features: both a HAPPOConfig and a ScenarioConfig "
+                                         r"field; write happo.user_relative_features=\.\.\."):
+        parse_overrides(["user_relative_features=false"])
+    assert parse_overrides(["happo.user_relative_features=false", "scenario.user_relative_features=true"]) == (
+        {"user_relative_features": False}, {"user_relative_features": True})
+
+
+def test_train_help_shows_every_default():
+    text = " ".join(build_parser()._subparsers._group_actions[0].choices["train"].format_help().split())
+    for option, default in (("--episodes", PAPER_EPISODES), ("--seed", 0), ("--num-envs", None), ("--algo", "ckan-happo")):
+        assert re.search(rf"{option} \S+ .*?\(default: {default}\)", text), option
 
 
 def test_a_setting_with_no_effect_is_refused_by_name(tmp_path):
