@@ -90,8 +90,8 @@ def episode_streams(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED, nu
     E, K, U, N = num_envs, cfg.num_users, cfg.num_uavs, cfg.num_slots
     positions = np.empty((E, N, K, 2))
     fading = np.empty((E, N, K))
-    zero_user = np.zeros((E, K, 2 + U))
-    zero_uav = np.zeros((E, U, 3 + 2 * K))
+    zero_user = np.zeros((E, K, env.user_action_dim))
+    zero_uav = np.zeros((E, U, env.uav_action_dim))
     out = {
         "sensing_rate_bps": env.sensing_rate_bps.copy(),
         "user_cycles_per_bit": env.user_cycles_per_bit.copy(),

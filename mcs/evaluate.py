@@ -30,6 +30,7 @@ import numpy as np
 from scipy import stats
 
 from mcs.config import ScenarioConfig
+from mcs.layout import ObsLayout
 from mcs.seeds import VALIDATION_SEED
 from mcs.vector_env import VectorUAVMCS
 
@@ -207,8 +208,9 @@ def _summary(played: list[dict], cfg: ScenarioConfig) -> dict:
     return result
 
 
-def _action_dims(user_obs, uav_obs) -> tuple[int, int, int]:
-    """(E, K, U) from the shapes of an observation batch."""
+def _action_shapes(user_obs, uav_obs) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+    """The shapes ``(E, K, 2 + U)`` and ``(E, U, 3 + 2K)`` of the actions for an observation batch
+    (:class:`~mcs.layout.ObsLayout`'s action sizes)."""
     user_obs = np.asarray(user_obs)
     uav_obs = np.asarray(uav_obs)
     if user_obs.ndim != 3 or uav_obs.ndim != 3 or user_obs.shape[0] != uav_obs.shape[0]:
@@ -216,7 +218,9 @@ def _action_dims(user_obs, uav_obs) -> tuple[int, int, int]:
             f"user_obs must be (E, K, du) and uav_obs (E, U, dv) with the same E, got "
             f"{user_obs.shape} and {uav_obs.shape}"
         )
-    return user_obs.shape[0], user_obs.shape[1], uav_obs.shape[1]
+    (E, K), U = user_obs.shape[:2], uav_obs.shape[1]
+    layout = ObsLayout(K, U)
+    return (E, K, layout.user_action_dim), (E, U, layout.uav_action_dim)
 
 
 class RandomPolicy:
@@ -232,14 +236,15 @@ class RandomPolicy:
         self.rng = np.random.default_rng(self.seed)
 
     def act(self, user_obs, uav_obs, deterministic: bool = True):
-        E, K, U = _action_dims(user_obs, uav_obs)
+        user_shape, uav_shape = _action_shapes(user_obs, uav_obs)
+        K, U = user_shape[1], uav_shape[1]
         if (K, U) != (self.cfg.num_users, self.cfg.num_uavs):
             raise ValueError(
                 f"observations have K={K}, U={U} but the policy's cfg has "
                 f"K={self.cfg.num_users}, U={self.cfg.num_uavs}"
             )
-        user_actions = self.rng.uniform(-1.0, 1.0, size=(E, K, 2 + U))
-        uav_actions = self.rng.uniform(-1.0, 1.0, size=(E, U, 3 + 2 * K))
+        user_actions = self.rng.uniform(-1.0, 1.0, size=user_shape)
+        uav_actions = self.rng.uniform(-1.0, 1.0, size=uav_shape)
         return user_actions, uav_actions
 
 
@@ -259,17 +264,17 @@ class ConstantPolicy:
                 raise ValueError(f"{name} must be finite, got {value!r}")
 
     def act(self, user_obs, uav_obs, deterministic: bool = True):
-        E, K, U = _action_dims(user_obs, uav_obs)
+        user_shape, uav_shape = _action_shapes(user_obs, uav_obs)
         try:
-            user_actions = np.broadcast_to(self.user_action, (E, K, 2 + U)).copy()
+            user_actions = np.broadcast_to(self.user_action, user_shape).copy()
         except ValueError as exc:
             raise ValueError(f"user_action of shape {self.user_action.shape} does not broadcast to "
-                             f"{(E, K, 2 + U)}") from exc
+                             f"{user_shape}") from exc
         try:
-            uav_actions = np.broadcast_to(self.uav_action, (E, U, 3 + 2 * K)).copy()
+            uav_actions = np.broadcast_to(self.uav_action, uav_shape).copy()
         except ValueError as exc:
             raise ValueError(f"uav_action of shape {self.uav_action.shape} does not broadcast to "
-                             f"{(E, U, 3 + 2 * K)}") from exc
+                             f"{uav_shape}") from exc
         return user_actions, uav_actions
 
 

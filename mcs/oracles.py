@@ -37,6 +37,7 @@ from mcs.config import ScenarioConfig
 from mcs.energy import local_cpu_energy, sensing_energy, transmit_energy
 from mcs.evaluate import check_int, evaluation_batches, resolve_cfg
 from mcs.heuristic import HeuristicPolicy, users_view, xi_to_raw
+from mcs.layout import USER_BUDGET, USER_SENSING_RATE
 from mcs.theorem1 import optimal_local_cpu
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
 
@@ -205,7 +206,7 @@ def observed_features(cfg: ScenarioConfig, user_obs: np.ndarray, association: np
     gap = np.concatenate([chosen[..., :2] - own, chosen[..., 2:3]], axis=-1)
     distance = np.sqrt((gap * gap).sum(-1)) / cfg.area_x_m
     obs = np.asarray(user_obs, dtype=np.float64)
-    return np.stack([obs[..., 4], obs[..., 3], distance], axis=-1)
+    return np.stack([obs[..., USER_SENSING_RATE], obs[..., USER_BUDGET], distance], axis=-1)
 
 
 def run_rule(cfg: ScenarioConfig | None, seed: int, accelerations: np.ndarray, rule: str,
@@ -253,7 +254,7 @@ def run_rule(cfg: ScenarioConfig | None, seed: int, accelerations: np.ndarray, r
             value = slot_values(cfg, state, chosen[..., 0:1], chosen[..., 1:2])[..., 0]
         predicted += value.sum(axis=1)
         user_actions[..., 0:2] = xi_to_raw(chosen)
-        uav_actions = np.ones((E, U, 3 + 2 * K))
+        uav_actions = np.ones((E, U, env.uav_action_dim))
         uav_actions[..., 0:3] = accelerations[:, n]
         step = env.step(user_actions, uav_actions)
         processed += step.info["processed_mbit"]
