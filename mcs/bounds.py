@@ -61,10 +61,11 @@ import time
 import numpy as np
 
 from mcs.channel import rician_power_gain
-from mcs.config import ScenarioConfig
+from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.energy import flight_power
-from mcs.evaluate import EVAL_SEED, check_int, evaluation_batches, resolve_cfg
+from mcs.evaluate import EVAL_SEED, evaluation_batches
 from mcs.relaxation import slot_bounds
+from mcs.validation import check_int
 from mcs.vector_env import VectorUAVMCS
 
 __all__ = ["episode_streams", "episode_upper_bound", "slot_bounds", "uav_energy_can_bind", "upper_bounds"]

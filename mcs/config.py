@@ -234,3 +234,12 @@ def at_paper_density(num_users: int, num_uavs: int, keep: str = "uavs") -> dict:
 
 # Five times the paper's network (K = 100, U = 20) at the paper's UAVs per square metre: 2 km x 2 km.
 LARGE_NETWORK = at_paper_density(100, 20)
+
+
+def resolve_cfg(cfg) -> ScenarioConfig:
+    """``cfg``, or the paper's ``ScenarioConfig()`` for ``None``; ValueError for anything else."""
+    if cfg is None:
+        return ScenarioConfig()
+    if not isinstance(cfg, ScenarioConfig):
+        raise ValueError(f"cfg must be a ScenarioConfig or None, got {type(cfg).__name__}")
+    return cfg

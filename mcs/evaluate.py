@@ -24,14 +24,14 @@ paper-literal objective, and the constraint-violation rates
 from __future__ import annotations
 
 import math
-from numbers import Integral
 
 import numpy as np
 from scipy import stats
 
-from mcs.config import ScenarioConfig
+from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.layout import ObsLayout
 from mcs.seeds import VALIDATION_SEED
+from mcs.validation import check_int
 from mcs.vector_env import VectorUAVMCS
 
 EVAL_SEED = VALIDATION_SEED  # the default evaluation: validation episodes, held out from training
@@ -41,13 +41,6 @@ MAX_BATCH_ENVS = 64  # default cap on the environments of one evaluation batch
 # ``uav_idle_cpu`` (more UAV CPU than the uplink fed; not a hard constraint) is counted per user.
 USER_CONSTRAINTS = ("user_energy", "data", "uav_idle_cpu")
 UAV_CONSTRAINTS = ("uav_energy", "area", "separation")
-
-
-def check_int(name: str, value, minimum: int) -> int:
-    """``int(value)``, or ``ValueError`` naming ``name`` unless ``value`` is an integer >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def evaluation_batches(episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None) -> list[tuple[int, int]]:
@@ -60,15 +53,6 @@ def evaluation_batches(episodes: int, seed: int = EVAL_SEED, num_envs: int | Non
     num_envs = check_int("num_envs", min(episodes, MAX_BATCH_ENVS) if num_envs is None else num_envs, 1)
     return [(seed + batch, min(num_envs, episodes - start))
             for batch, start in enumerate(range(0, episodes, num_envs))]
-
-
-def resolve_cfg(cfg) -> ScenarioConfig:
-    """``cfg``, or the paper's ``ScenarioConfig()`` for ``None``; ValueError for anything else."""
-    if cfg is None:
-        return ScenarioConfig()
-    if not isinstance(cfg, ScenarioConfig):
-        raise ValueError(f"cfg must be a ScenarioConfig or None, got {type(cfg).__name__}")
-    return cfg
 
 
 def policy_scenario(policy) -> ScenarioConfig | None:

@@ -43,16 +43,16 @@ import torch.nn.functional as F
 from torch import nn
 from torch.autograd.function import once_differentiable
 
+from mcs.validation import NON_NEGATIVE_INT, POSITIVE_INT, check
+
 GRID_LOW = -1.0
 GRID_HIGH = 1.0
 KAN_BASIS_MODES = ("dense", "gather", "cox-de-boor")
 
 
 def _check_grid(grid_size: int, order: int) -> None:
-    if isinstance(grid_size, bool) or not isinstance(grid_size, int) or grid_size < 1:
-        raise ValueError(f"grid_size must be a positive int, got {grid_size!r}")
-    if isinstance(order, bool) or not isinstance(order, int) or order < 0:
-        raise ValueError(f"spline order must be a non-negative int, got {order!r}")
+    check("grid_size", grid_size, POSITIVE_INT)
+    check("spline order", order, NON_NEGATIVE_INT)
 
 
 def extended_knots(grid_size: int, order: int, dtype=torch.float64, device=None) -> torch.Tensor:
@@ -236,8 +236,7 @@ class KANLayer(nn.Module):
     ):
         super().__init__()
         for name, value in (("in_features", in_features), ("out_features", out_features)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"KANLayer {name} must be a positive int, got {value!r}")
+            check(f"KANLayer {name}", value, POSITIVE_INT)
         _check_grid(grid_size, spline_order)
         if basis not in KAN_BASIS_MODES:
             raise ValueError(f"KANLayer basis must be one of {KAN_BASIS_MODES}, got {basis!r}")

@@ -34,6 +34,7 @@ from typing import Callable
 import numpy as np
 
 from mcs.config import ScenarioConfig
+from mcs.validation import check_int
 
 
 @dataclass(frozen=True)
@@ -218,8 +219,7 @@ class PettingZooVecEnv(MultiAgentVecEnv):
     """
 
     def __init__(self, env_fn: Callable[[], object], num_envs: int = 1, seed: int | None = 0):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        check_int("num_envs", num_envs, 1)
         self.envs = [env_fn() for _ in range(num_envs)]
         self.num_envs = num_envs
         self.rng = np.random.default_rng(seed)

@@ -33,12 +33,13 @@ import numpy as np
 
 from mcs.channel import large_scale_gain, link_distance, rician_power_gain, uplink_rate
 from mcs.computing import local_bits, offloaded_bits, processed_bits, sensed_bits, uav_computed_bits
-from mcs.config import ScenarioConfig
+from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.energy import local_cpu_energy, sensing_energy, transmit_energy
-from mcs.evaluate import check_int, evaluation_batches, resolve_cfg
+from mcs.evaluate import evaluation_batches
 from mcs.heuristic import HeuristicPolicy, users_view, xi_to_raw
 from mcs.layout import USER_BUDGET, USER_SENSING_RATE
 from mcs.theorem1 import optimal_local_cpu
+from mcs.validation import check_int
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
 
 LATTICE = 40  # xi = n / 40, n = 1..39: the heuristic's search lattice

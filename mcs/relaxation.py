@@ -39,8 +39,7 @@ import math
 
 import numpy as np
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import resolve_cfg
+from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS
 
 _LN2 = math.log(2.0)

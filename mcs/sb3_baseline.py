@@ -39,9 +39,9 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from mcs.atomic import write_atomic
 from mcs.centralized_env import CentralizedEnv, split_joint_actions, team_rewards
-from mcs.config import ScenarioConfig
-from mcs.evaluate import check_int, resolve_cfg
+from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.layout import ObsLayout
+from mcs.validation import FLAG, check, check_int
 from mcs.vector_env import VectorUAVMCS
 
 # The starting exploration std of the HAPPO actors, 0.5 sigmoid(1) ~ 0.37
@@ -230,8 +230,7 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
     seed = check_int("seed", seed, 0)
     num_envs = check_int("num_envs", num_envs, 1)
     torch.set_num_threads(1)
-    if not isinstance(normalize_reward, bool):
-        raise ValueError(f"normalize_reward must be a bool, got {normalize_reward!r}")
+    check("normalize_reward", normalize_reward, FLAG)
     env = CentralizedVecEnv(cfg, num_envs=num_envs, seed=seed)
     model = build_ppo(env, cfg, seed, normalize_reward, **ppo_kwargs)
     model.learn(total_timesteps=total_env_steps)

@@ -31,6 +31,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
+from mcs.validation import check_int
+
 # --------------------------------------------------------------------------- checks of the inputs
 
 
@@ -65,9 +67,7 @@ def _scores(name: str, scores, min_runs: int = 1) -> np.ndarray:
 
 def _check_reps(reps: int) -> int:
     """``reps`` as a positive int (``ValueError`` otherwise)."""
-    if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or reps < 1:
-        raise ValueError(f"reps must be a positive integer, got {reps!r}")
-    return int(reps)
+    return check_int("reps", reps, 1)
 
 
 # --------------------------------------------------------------------------- one mean, one contrast

@@ -19,6 +19,7 @@ import numpy as np
 
 from mcs.plotting import METHOD_LABELS, NOT_MEASURED
 from mcs.stats import mean_ci95
+from mcs.validation import check_int
 
 # The widest printed line that fits the book's page in its monospace font.
 TEXT_WIDTH = 80
@@ -197,8 +198,7 @@ def docstring(obj, width: int | None = None) -> str:
     """``obj``'s docstring with each paragraph refilled to ``width`` characters (default
     :data:`TEXT_WIDTH`), so that a chapter can print it inside the page (chapter 9, "The reward curves")."""
     width = TEXT_WIDTH if width is None else width
-    if isinstance(width, bool) or not isinstance(width, int) or width < 20:
-        raise ValueError(f"width must be an integer of at least 20, got {width!r}")
+    check_int("width", width, 20)
     if not obj.__doc__:
         raise ValueError(f"obj: {obj!r} has no docstring")
     paragraphs = inspect.cleandoc(obj.__doc__).split("\n\n")

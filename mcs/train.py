@@ -31,6 +31,7 @@ from mcs.config import ScenarioConfig
 from mcs.happo import HAPPOConfig, HAPPOTrainer
 from mcs.multiagent import UAVMCSVecEnv
 from mcs.policy import HAPPOPolicy, user_input_features
+from mcs.validation import check_int
 
 ALGORITHMS = {"ckan-happo": "ckan", "cnn-happo": "cnn", "mlp-happo": "mlp", "cnnmatched-happo": "cnn-kanmatched"}
 # The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
@@ -88,10 +89,8 @@ class TrainingRun:
 
     def __init__(self, algo: str, cfg: ScenarioConfig | None = None, episodes: int = PAPER_EPISODES, seed: int = 0,
                  num_envs: int | None = None, config: HAPPOConfig | None = None, **overrides):
-        if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-            raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        check_int("episodes", episodes, 1)
+        check_int("seed", seed, 0)
         if cfg is not None and not isinstance(cfg, ScenarioConfig):
             raise ValueError(f"cfg must be a ScenarioConfig or None, got {type(cfg).__name__}")
         self.algo = algo

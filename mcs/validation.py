@@ -14,7 +14,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass, field
-from numbers import Real
+from numbers import Integral, Real
 from typing import Any
 
 RULE = "rule"  # the metadata key of a field's rule
@@ -65,6 +65,24 @@ def optional(rule: Rule) -> Rule:
 
 
 FLAG = Rule("a bool", lambda v: isinstance(v, bool))
+
+
+def is_integer(value) -> bool:
+    """An integer of any kind (``int`` or a NumPy integer) and not a bool: what a function's count or
+    seed argument may be (a configuration field takes a plain :func:`is_int`, which JSON writes)."""
+    return isinstance(value, Integral) and not isinstance(value, bool)
+
+
+def integer_at_least(minimum: int) -> Rule:
+    """An integer (:func:`is_integer`) of at least ``minimum``."""
+    allowed = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+    return Rule(allowed, lambda v: is_integer(v) and v >= minimum)
+
+
+def check_int(name: str, value, minimum: int) -> int:
+    """``int(value)``, or ``ValueError`` naming ``name`` unless ``value`` is an integer >= ``minimum``."""
+    check(name, value, integer_at_least(minimum))
+    return int(value)
 POSITIVE_INT = Rule("a positive int", lambda v: is_int(v) and v >= 1)
 NON_NEGATIVE_INT = Rule("an int >= 0", lambda v: is_int(v) and v >= 0)
 FINITE = number_rule()

@@ -88,6 +88,7 @@ from mcs.slot import (  # noqa: F401 -- the constants are part of this module's 
     slot_info,
     slot_outcome,
 )
+from mcs.validation import check_int
 
 
 @dataclass
@@ -129,8 +130,7 @@ class VectorUAVMCS:
             cfg = ScenarioConfig()
         if not isinstance(cfg, ScenarioConfig):
             raise ValueError(f"cfg must be a ScenarioConfig, got {type(cfg).__name__}")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        check_int("num_envs", num_envs, 1)
         self.cfg = cfg
         self.num_envs = E = int(num_envs)
         self.num_users = K = cfg.num_users

@@ -21,7 +21,7 @@ from mcs.experiments.provenance import git_commit
 from mcs.experiments.results import RUNS_DIR
 from mcs.experiments.run import CHECKPOINT_EVERY_S, checkpoint_path, run_job
 from mcs.records import read_record, record_path, write_record
-from mcs.validation import check, number_rule
+from mcs.validation import check, check_int, number_rule
 
 
 def _indexed(task: tuple[Callable, int, object]) -> tuple[int, object]:
@@ -37,8 +37,7 @@ def run_all(work: Callable, items: list, processes: int = 1, done: Callable[[obj
     ``work`` must be a module-level function (the workers import it). ``fresh_workers`` starts a new
     worker for every item, so that nothing of one item's run (memory, caches) is left for the next:
     what a timing needs."""
-    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
-        raise ValueError(f"processes must be a positive integer, got {processes!r}")
+    check_int("processes", processes, 1)
     results: list = [None] * len(items)
     if processes == 1:
         for index, item in enumerate(items):
@@ -114,10 +113,9 @@ def _run_and_write(args: tuple[Job, str, str, float]) -> str | None:
 
 
 def _check_counts(jobs, seeds) -> None:
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
-    if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
-        raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    check_int("jobs", jobs, 1)
+    if seeds is not None:
+        check_int("seeds", seeds, 1)
 
 
 def _run_independent(todo: list[Job], out_dir: Path, commit: str, jobs: int, scheduler: str | None,

@@ -19,6 +19,7 @@ from mcs.experiments.provenance import REPO_ROOT, machine_info
 from mcs.experiments.run import run_job
 from mcs.kernels import Comparison, compare_evaluation, compare_retraining
 from mcs.records import load_record_policy, read_record
+from mcs.validation import check_int
 
 DEFAULT_RESULTS_DIR = REPO_ROOT / "book" / "results"
 RUNS_DIR = DEFAULT_RESULTS_DIR / "runs"  # the records of `python -m mcs reproduce`, with their policies
@@ -46,8 +47,7 @@ def compute_time(records: list[dict], workers: int = 2) -> dict:
     "hours_on_workers"}``, where ``hours_on_workers`` is the total divided among ``workers``
     processes that are never idle: the shortest wall time the jobs can take on that many cores.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    check_int("workers", workers, 1)
     per_method: dict[str, dict] = {}
     for record in records:
         row = per_method.setdefault(record["method"], {"jobs": 0, "seconds": 0.0})

@@ -6,15 +6,13 @@ the rules); it reads the observations through :mod:`mcs.layout`.
 
 from __future__ import annotations
 
-from numbers import Integral
-
 import numpy as np
 
-from mcs.config import ScenarioConfig
+from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.energy import flight_power
-from mcs.evaluate import resolve_cfg
 from mcs.layout import UAV_ACCELERATION, USER_POSITION, USER_XI, ObsLayout, user_uav_positions
 from mcs.mobility import uav_kinematics_step
+from mcs.validation import check, integer_at_least, optional
 from mcs.vector_env import XI_EPS  # xi = eps + (1 - 2 eps) x keeps xi in (0, 1)
 
 NEW_EPISODE_JUMP_M = 0.5  # an observed position this far from the prediction starts a new episode
@@ -126,9 +124,7 @@ class HeuristicPolicy:
         size, which would otherwise pair one environment's memory with another's observations.
         ``None`` announces nothing (the memory then restarts wherever the batch size changes).
         """
-        if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, Integral)
-                                     or num_envs < 1):
-            raise ValueError(f"num_envs must be a positive integer or None, got {num_envs!r}")
+        check("num_envs", num_envs, optional(integer_at_least(1)))
         self.num_envs = None if num_envs is None else int(num_envs)
         self._memory = None
         self.velocity_estimate = None

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from numbers import Integral
 
 import numpy as np
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import evaluate, resolve_cfg
+from mcs.config import ScenarioConfig, resolve_cfg
+from mcs.evaluate import evaluate
 from mcs.heuristic.policy import HeuristicPolicy
+from mcs.validation import check_int
 from mcs.vector_env import XI_EPS
 
 
@@ -62,12 +62,9 @@ def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64,
     point), and the search costs a few dozen evaluations instead of the 1521 of the whole lattice.
     """
     cfg = resolve_cfg(cfg)
-    if isinstance(episodes, bool) or not isinstance(episodes, Integral) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    if isinstance(lattice, bool) or not isinstance(lattice, Integral) or lattice < 2:
-        raise ValueError(f"lattice must be an integer >= 2, got {lattice!r}")
+    check_int("episodes", episodes, 1)
+    check_int("seed", seed, 0)
+    check_int("lattice", lattice, 2)
     lo = int(np.ceil(XI_EPS * lattice))
     hi = int(np.floor((1.0 - XI_EPS) * lattice))
     coarse = [int(n) for n in coarse]
