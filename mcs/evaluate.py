@@ -5,9 +5,11 @@ A *policy* (the protocol every policy of ``mcs`` follows) is any object with::
     act(user_obs (E, K, du), uav_obs (E, U, dv), deterministic=True)
         -> (user_actions (E, K, 2 + U), uav_actions (E, U, 3 + 2K))   raw action units in [-1, 1]
 
-and, optionally, ``reset(num_envs)``, which :func:`evaluate` calls before the first slot of every
+and, optionally, ``reset(num_envs)``, which :func:`play` calls before the first slot of every
 batch of episodes (a stateful policy, such as the heuristic's velocity memory or the SB3 baseline's
-slot counter, clears its memory there).
+slot counter, clears its memory there). :class:`Policy` and :class:`Resettable` state the two as
+``typing.Protocol`` classes; :func:`play` is the one loop that plays a policy's episodes, and
+:func:`evaluate`, the oracles' trajectories and the rendered episode all go through it.
 
 Seeds (:mod:`mcs.seeds`). Training uses stream seeds below 10 000; the default evaluation seed
 ``EVAL_SEED`` is the first validation stream (10 000), so an evaluation with the defaults is on
@@ -24,6 +26,9 @@ paper-literal objective, and the constraint-violation rates
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy import stats
@@ -32,7 +37,7 @@ from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.layout import ObsLayout
 from mcs.seeds import VALIDATION_SEED
 from mcs.validation import check_int
-from mcs.vector_env import VectorUAVMCS
+from mcs.vector_env import VectorStep, VectorUAVMCS
 
 EVAL_SEED = VALIDATION_SEED  # the default evaluation: validation episodes, held out from training
 MAX_BATCH_ENVS = 64  # default cap on the environments of one evaluation batch
@@ -97,6 +102,44 @@ def confidence_half_width(values, level: float = 0.95) -> float:
     return float(t * values.std(ddof=1) / math.sqrt(n))
 
 
+@runtime_checkable
+class Policy(Protocol):
+    """What every policy of ``mcs`` is: ``act`` maps a batch of observations to raw actions in [-1, 1]."""
+
+    def act(self, user_obs: np.ndarray, uav_obs: np.ndarray,
+            deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@runtime_checkable
+class Resettable(Protocol):
+    """A policy with a memory, cleared before the first slot of every batch of episodes."""
+
+    def reset(self, num_envs: int | None = None) -> None: ...
+
+
+@dataclass(frozen=True)
+class PlayedSlot:
+    """One slot of :func:`play`: the actions the policy took and the environment's step."""
+
+    user_actions: np.ndarray
+    uav_actions: np.ndarray
+    step: VectorStep
+
+
+def play(policy: Policy, env: VectorUAVMCS, user_obs: np.ndarray, uav_obs: np.ndarray) -> Iterator[PlayedSlot]:
+    """The slots of the episodes that ``env`` has just been reset to (``user_obs``, ``uav_obs``), with
+    ``policy``'s mean action (``deterministic=True``), until they end; a :class:`Resettable` policy is
+    reset first."""
+    if isinstance(policy, Resettable):
+        policy.reset(env.num_envs)
+    done = False
+    while not done:
+        user_actions, uav_actions = policy.act(user_obs, uav_obs, deterministic=True)
+        step = env.step(user_actions, uav_actions)
+        yield PlayedSlot(user_actions, uav_actions, step)
+        user_obs, uav_obs, done = step.user_obs, step.uav_obs, step.done
+
+
 def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed: int = EVAL_SEED,
              num_envs: int | None = None) -> dict:
     """Run ``episodes`` full episodes with ``policy.act(..., deterministic=True)`` and summarise them.
@@ -133,7 +176,7 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
     Raises:
         ValueError: bad ``episodes``, ``seed``, ``num_envs``, ``cfg`` or a policy without ``act``.
     """
-    if not callable(getattr(policy, "act", None)):
+    if not isinstance(policy, Policy):
         raise ValueError(f"policy must have an act(user_obs, uav_obs, deterministic) method, got {policy!r}")
     cfg = scenario_for(policy, cfg)
     played = [_play_batch(policy, cfg, batch_seed, size) for batch_seed, size in evaluation_batches(episodes, seed, num_envs)]
@@ -145,17 +188,11 @@ def _play_batch(policy, cfg: ScenarioConfig, batch_seed: int, size: int) -> dict
     objective and the mean user and UAV returns; over the batch the violating agent-slots and the
     count of every constraint's violations."""
     env = VectorUAVMCS(cfg, num_envs=size, seed=batch_seed)
-    user_obs, uav_obs = env.reset(seed=batch_seed)
-    if callable(getattr(policy, "reset", None)):
-        policy.reset(size)
     out = {key: np.zeros(size) for key in ("processed", "objective", "user_return", "uav_return")}
     out["violating"] = 0
     out["constraints"] = dict.fromkeys(USER_CONSTRAINTS + UAV_CONSTRAINTS, 0)
-    done = False
-    while not done:
-        user_actions, uav_actions = policy.act(user_obs, uav_obs, deterministic=True)
-        step = env.step(user_actions, uav_actions)
-        info = step.info
+    for played in play(policy, env, *env.reset(seed=batch_seed)):
+        step, info = played.step, played.step.info
         out["processed"] += info["processed_mbit"]
         out["objective"] += info["objective_mbit"]
         out["user_return"] += step.user_rewards.mean(axis=1)
@@ -163,7 +200,6 @@ def _play_batch(policy, cfg: ScenarioConfig, batch_seed: int, size: int) -> dict
         out["violating"] += int(np.sum(info["violating_agents"]))
         for name in out["constraints"]:
             out["constraints"][name] += int(np.sum(info["violations"][name]))
-        user_obs, uav_obs, done = step.user_obs, step.uav_obs, step.done
     return out
 
 
@@ -269,13 +305,13 @@ class MixedPolicy:
 
     def __init__(self, users, uavs):
         for name, policy in (("users", users), ("uavs", uavs)):
-            if not callable(getattr(policy, "act", None)):
+            if not isinstance(policy, Policy):
                 raise ValueError(f"{name} must be a policy with an act method, got {policy!r}")
         self.users, self.uavs = users, uavs
 
     def reset(self, num_envs: int | None = None) -> None:
         for policy in (self.users, self.uavs):
-            if callable(getattr(policy, "reset", None)):
+            if isinstance(policy, Resettable):
                 policy.reset(num_envs)
 
     def act(self, user_obs, uav_obs, deterministic: bool = True):

@@ -35,9 +35,9 @@ from mcs.channel import large_scale_gain, link_distance, rician_power_gain, upli
 from mcs.computing import local_bits, offloaded_bits, processed_bits, sensed_bits, uav_computed_bits
 from mcs.config import ScenarioConfig, resolve_cfg
 from mcs.energy import local_cpu_energy, sensing_energy, transmit_energy
-from mcs.evaluate import evaluation_batches
+from mcs.evaluate import evaluation_batches, play
 from mcs.heuristic import HeuristicPolicy, users_view, xi_to_raw
-from mcs.layout import USER_BUDGET, USER_SENSING_RATE
+from mcs.layout import UAV_ACCELERATION, USER_BUDGET, USER_SENSING_RATE
 from mcs.theorem1 import optimal_local_cpu
 from mcs.validation import check_int
 from mcs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
@@ -170,16 +170,9 @@ def record_accelerations(policy, cfg: ScenarioConfig | None = None, episodes: in
     out = []
     for batch_seed, size in evaluation_batches(episodes, seed, num_envs):
         env = VectorUAVMCS(cfg, num_envs=size, seed=batch_seed)
-        user_obs, uav_obs = env.reset(seed=batch_seed)
-        if callable(getattr(policy, "reset", None)):
-            policy.reset(size)
-        accel = np.empty((size, cfg.num_slots, cfg.num_uavs, 3))
-        for n in range(cfg.num_slots):
-            user_actions, uav_actions = policy.act(user_obs, uav_obs, deterministic=True)
-            accel[:, n] = np.asarray(uav_actions)[..., 0:3]
-            step = env.step(user_actions, uav_actions)
-            user_obs, uav_obs = step.user_obs, step.uav_obs
-        out.append(accel)
+        played = play(policy, env, *env.reset(seed=batch_seed))
+        slots = [np.asarray(slot.uav_actions)[..., UAV_ACCELERATION] for slot in played]
+        out.append(np.stack(slots, axis=1).astype(np.float64))
     return out
 
 

@@ -133,18 +133,15 @@ def episode_trace(policy, cfg: ScenarioConfig | None = None, seed: int = 10_000)
     ``association (N, K)`` (-1 = not scheduled) and ``processed_mbit (N,)``. ``cfg``: the policy's own
     scenario by default (:func:`mcs.evaluate.scenario_for`); ``seed``: the episode's stream (the first
     validation episode by default)."""
-    from mcs.evaluate import scenario_for
+    from mcs.evaluate import play, scenario_for
     from mcs.vector_env import VectorUAVMCS
 
     cfg = scenario_for(policy, cfg)
     env = VectorUAVMCS(cfg, num_envs=1, seed=seed)
     user_obs, uav_obs = env.reset(seed=seed)
-    if callable(getattr(policy, "reset", None)):
-        policy.reset(1)
     users, uavs, association, processed = [env.user_position[0].copy()], [env.uav_position[0].copy()], [], []
-    for _ in range(cfg.num_slots):
-        step = env.step(*policy.act(user_obs, uav_obs, deterministic=True))
-        user_obs, uav_obs = step.user_obs, step.uav_obs
+    for slot in play(policy, env, user_obs, uav_obs):
+        step = slot.step
         users.append(env.user_position[0].copy())
         uavs.append(env.uav_position[0].copy())
         association.append(step.info["association"][0].copy())

@@ -9,9 +9,12 @@ from mcs.config import ScenarioConfig
 from mcs.evaluate import (
     EVAL_SEED,
     ConstantPolicy,
+    Policy,
     RandomPolicy,
+    Resettable,
     confidence_half_width,
     evaluate,
+    play,
 )
 from mcs.vector_env import VectorUAVMCS
 
@@ -234,3 +237,21 @@ def test_scenario_for_applies_overrides_to_the_scenario_it_chooses():
     assert scenario_for(ConstantPolicy(), None, {"num_slots": 10}) == ScenarioConfig(num_slots=10)
     with pytest.raises(ValueError, match="made for K=20 users and U=5 UAVs, but the scenario has K=20 and U=2"):
         scenario_for(heuristic, None, {"num_uavs": 2})
+
+
+def test_play_resets_a_resettable_policy_once_and_plays_every_slot():
+    class Counting(ConstantPolicy):
+        def __init__(self):
+            super().__init__()
+            self.resets = []
+
+        def reset(self, num_envs=None):
+            self.resets.append(num_envs)
+
+    policy, env = Counting(), VectorUAVMCS(CFG, num_envs=3, seed=5)
+    slots = list(play(policy, env, *env.reset(seed=5)))
+    assert isinstance(policy, Resettable) and policy.resets == [3]
+    assert len(slots) == CFG.num_slots and slots[-1].step.done and not slots[0].step.done
+    assert slots[0].user_actions.shape == (3, CFG.num_users, env.user_action_dim)
+    assert isinstance(ConstantPolicy(), Policy) and not isinstance(ConstantPolicy(), Resettable)
+    assert not isinstance(object(), Policy)
