@@ -4,7 +4,11 @@ import math
 
 import pytest
 import torch
+from torch import nn
 
+from mcs.config import ScenarioConfig
+from mcs.evaluate import evaluate
+from mcs.happo import HAPPOConfig
 from mcs.networks import (
     ACTOR_KINDS,
     MLP,
@@ -15,7 +19,10 @@ from mcs.networks import (
     kan_head_num_parameters,
     kan_matched_hidden,
     make_actor,
+    register_actor_kind,
 )
+from mcs.policy import load_policy
+from mcs.train import train as train_happo
 
 USER = (20, 7)  # paper scenario: user obs 5 + 3U, action 2 + U (U = 5)
 UAV = (76, 43)  # UAV obs 3U + 1 + 3K, action 3 + 2K (K = 20)
@@ -274,3 +281,31 @@ def test_bench_networks_runs():
     assert result["ratios"]["user 20->7"]["cnn"] == 1.0
     assert set(result["batched"]) == set(ACTOR_KINDS)
     assert isinstance(result["pass"], bool)
+
+
+@pytest.fixture
+def toy_kind():
+    """The toy actor kind registered for one test, and removed after it (the registry is global)."""
+    import toy_actor  # registers "toy-linear" on its first import: the one edit such a kind needs
+
+    ACTOR_KINDS.setdefault("toy-linear", toy_actor.linear)
+    yield toy_actor
+    ACTOR_KINDS.pop("toy-linear")
+
+
+def test_an_actor_kind_registered_in_its_own_module_trains_saves_loads_and_evaluates(tmp_path, toy_kind):
+    cfg = ScenarioConfig(num_users=4, num_uavs=2)
+    run = train_happo("mlp-happo", cfg, episodes=8, seed=0, num_envs=4, actor_kind="toy-linear")
+    groups = run.policy.actors.values()
+    assert all(group.kind == "toy-linear" for group in groups)
+    assert all(any(isinstance(m, nn.Linear) for m in group.modules()) for group in groups)
+    assert not any(isinstance(m, MLP | CNNTrunk | KANHead) for group in groups for m in group.modules())
+    run.policy.save(tmp_path / "policy.pt")
+    loaded = load_policy(tmp_path / "policy.pt")
+    assert evaluate(loaded, cfg, episodes=2) == evaluate(run.policy, cfg, episodes=2)
+    with pytest.raises(ValueError, match="registered already"):
+        register_actor_kind("toy-linear")(toy_kind.linear)
+    with pytest.raises(ValueError, match=r"HAPPOConfig\.actor_kind must be a registered actor kind"):
+        HAPPOConfig(actor_kind="no-such-kind")
+    with pytest.raises(ValueError, match="actor kind must be one of"):
+        make_actor("no-such-kind", *USER)

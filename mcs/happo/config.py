@@ -10,7 +10,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from mcs.multiagent import group_type
-from mcs.networks import ACTOR_KINDS, ActorConfig
+from mcs.networks import ACTOR_KIND, ActorConfig
 from mcs.validation import (
     DICT,
     NAMES,
@@ -69,7 +69,7 @@ class HAPPOConfig:
     """
 
     # --- actors (book: Modelling decisions, 'The networks')
-    actor_kind: str = choice("ckan", ACTOR_KINDS)  # the kind of mcs.networks.make_actor
+    actor_kind: str = checked(ACTOR_KIND, "ckan")  # a kind of mcs.networks.ACTOR_KINDS (make_actor)
     actor_overrides: dict = checked(DICT, default_factory=lambda: dict(TUNED_ACTOR))  # ActorConfig fields
     share_actor_types: tuple[str, ...] = checked(NAMES, ("user",))  # types with one network for all their agents
     agent_one_hot: bool = flag(False)  # a shared network also sees the agent's one-hot index

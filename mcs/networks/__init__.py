@@ -32,17 +32,19 @@ from mcs.networks.actor import Actor, make_actor
 from mcs.networks.batched import BatchedActors
 from mcs.networks.config import (
     ACTIVATIONS,
+    ACTOR_KIND,
     ACTOR_KINDS,
     INIT_GAINS,
     ActorConfig,
     count_parameters,
     kan_head_num_parameters,
     kan_matched_hidden,
+    register_actor_kind,
 )
 from mcs.networks.layers import MLP, CNNTrunk, KANHead
 
 __all__ = [
-    "ACTIVATIONS", "ACTOR_KINDS", "INIT_GAINS", "ActorConfig", "Actor", "BatchedActors", "CNNTrunk", "KANHead",
+    "ACTIVATIONS", "ACTOR_KIND", "ACTOR_KINDS", "INIT_GAINS", "ActorConfig", "Actor", "BatchedActors", "CNNTrunk", "KANHead",
     "KANLayer", "MLP", "bspline_basis", "bspline_basis_closed_form", "count_parameters",
-    "kan_head_num_parameters", "kan_matched_hidden", "make_actor",
+    "kan_head_num_parameters", "kan_matched_hidden", "make_actor", "register_actor_kind",
 ]

@@ -17,6 +17,7 @@ from mcs.networks.config import (
     count_parameters,
     kan_head_num_parameters,
     kan_matched_hidden,
+    register_actor_kind,
 )
 from mcs.networks.layers import MLP, CNNTrunk, KANHead
 from mcs.validation import POSITIVE_INT, check
@@ -103,27 +104,49 @@ class Actor(nn.Module):
 
 
 def make_actor(kind: str, obs_dim: int, act_dim: int, config: ActorConfig | None = None) -> Actor:
-    """Build an actor of ``kind`` in ``ACTOR_KINDS`` for observations of ``obs_dim`` numbers."""
+    """Build an actor of ``kind`` (a name of :data:`~mcs.networks.config.ACTOR_KINDS`) for observations
+    of ``obs_dim`` numbers and actions of ``act_dim``."""
     if kind not in ACTOR_KINDS:
-        raise ValueError(f"actor kind must be one of {ACTOR_KINDS}, got {kind!r}")
+        raise ValueError(f"actor kind must be one of {tuple(ACTOR_KINDS)}, got {kind!r}")
     check("obs_dim", obs_dim, POSITIVE_INT)
     check("act_dim", act_dim, POSITIVE_INT)
     config = ActorConfig() if config is None else config
-    gain = config.output_init_scale
-    if kind == "mlp":
-        trunk: nn.Module = nn.Identity()
-        head: nn.Module = MLP(obs_dim, config.mlp_hidden, act_dim, config.activation, output_gain=gain)
-        return Actor(kind, obs_dim, act_dim, trunk, head, config)
+    trunk, head = ACTOR_KINDS[kind](obs_dim, act_dim, config)
+    return Actor(kind, obs_dim, act_dim, trunk, head, config)
+
+
+@register_actor_kind("mlp")
+def _mlp(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn.Module]:
+    """No trunk; an MLP head on the observation (chapter 7)."""
+    head = MLP(obs_dim, config.mlp_hidden, act_dim, config.activation, output_gain=config.output_init_scale)
+    return nn.Identity(), head
+
+
+@register_actor_kind("cnn")
+def _cnn(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn.Module]:
+    """The 1-D convolution trunk and an MLP head (chapter 7)."""
+    trunk = CNNTrunk(obs_dim, config.cnn_channels, config.cnn_kernel_size, config.activation)
+    head = MLP(trunk.out_features, config.cnn_head_hidden, act_dim, config.activation,
+               output_gain=config.output_init_scale)
+    return trunk, head
+
+
+@register_actor_kind("ckan")
+def _ckan(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn.Module]:
+    """The convolution trunk and a KAN head: the paper's CKAN (chapter 7)."""
+    trunk = CNNTrunk(obs_dim, config.cnn_channels, config.cnn_kernel_size, config.activation)
+    head = KANHead(trunk.out_features, act_dim, config.kan_bottleneck, config.kan_grid_size,
+                   config.kan_spline_order, init_scale=config.output_init_scale, basis=config.kan_basis)
+    return trunk, head
+
+
+@register_actor_kind("cnn-kanmatched")
+def _cnn_kanmatched(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn.Module]:
+    """The convolution trunk and an MLP head with as many parameters as the KAN head (chapter 7)."""
     trunk = CNNTrunk(obs_dim, config.cnn_channels, config.cnn_kernel_size, config.activation)
     features = trunk.out_features
-    if kind == "cnn":
-        head = MLP(features, config.cnn_head_hidden, act_dim, config.activation, output_gain=gain)
-    elif kind == "ckan":
-        head = KANHead(features, act_dim, config.kan_bottleneck, config.kan_grid_size,
-                       config.kan_spline_order, init_scale=gain, basis=config.kan_basis)
-    else:  # "cnn-kanmatched"
-        target = kan_head_num_parameters(features, act_dim, config.kan_bottleneck, config.kan_grid_size,
-                                         config.kan_spline_order)
-        hidden = kan_matched_hidden(features, act_dim, target)
-        head = MLP(features, (hidden,), act_dim, config.activation, output_gain=gain)
-    return Actor(kind, obs_dim, act_dim, trunk, head, config)
+    target = kan_head_num_parameters(features, act_dim, config.kan_bottleneck, config.kan_grid_size,
+                                     config.kan_spline_order)
+    head = MLP(features, (kan_matched_hidden(features, act_dim, target),), act_dim, config.activation,
+               output_gain=config.output_init_scale)
+    return trunk, head

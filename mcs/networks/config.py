@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from torch import nn
@@ -30,7 +31,28 @@ from mcs.validation import (
     validate,
 )
 
-ACTOR_KINDS = ("mlp", "cnn", "ckan", "cnn-kanmatched")
+# The registry of actor kinds: name -> the function that builds its trunk and head,
+# ``build(obs_dim, act_dim, config) -> (trunk, head)``. mcs.networks.actor registers the book's four
+# (mlp, cnn, ckan, cnn-kanmatched) in that order; :func:`register_actor_kind` adds one of a reader's own.
+ACTOR_KINDS: dict[str, Callable[[int, int, ActorConfig], tuple[nn.Module, nn.Module]]] = {}
+ACTOR_KIND = Rule("a registered actor kind (mcs.networks.ACTOR_KINDS)",
+                  lambda v: isinstance(v, str) and v in ACTOR_KINDS)
+
+
+def register_actor_kind(name: str):
+    """A decorator that registers ``build(obs_dim, act_dim, config) -> (trunk, head)`` as the actor kind
+    ``name``, so that :func:`mcs.networks.make_actor`, ``HAPPOConfig(actor_kind=name)`` and a saved policy's
+    loading all know it; a name registered already raises ``ValueError``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"an actor kind's name must be a non-empty str, got {name!r}")
+    if name in ACTOR_KINDS:
+        raise ValueError(f"actor kind {name!r} is registered already")
+
+    def register(build):
+        ACTOR_KINDS[name] = build
+        return build
+
+    return register
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
 INIT_GAINS = {"relu": math.sqrt(2.0), "tanh": 5.0 / 3.0, "silu": 1.0}
 ODD_SIZE = Rule("a positive odd int", lambda k: is_int(k) and k >= 1 and k % 2 == 1)
