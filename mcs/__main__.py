@@ -28,7 +28,6 @@ configurations have, such as ``user_relative_features``, is refused without one)
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -41,49 +40,9 @@ from mcs.config import ScenarioConfig
 from mcs.happo import HAPPOConfig
 from mcs.kernels import describe, kernel_difference, level_changes_kernels
 from mcs.machine import FORCED_ENVIRONMENTS
+from mcs.overrides import parse_overrides, parse_scenario
 
 PRESETS = {"default": HAPPOConfig, "harl": HAPPOConfig.harl, "paper": HAPPOConfig.paper}
-
-
-def parse_overrides(items: list[str]) -> tuple[dict, dict]:
-    """``["key=value", ...]`` -> (HAPPOConfig overrides, ScenarioConfig overrides)."""
-    happo_fields = {f.name for f in dataclasses.fields(HAPPOConfig)}
-    scenario_fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
-    tuple_fields = {name for name in happo_fields if isinstance(getattr(HAPPOConfig(), name), tuple)}
-    happo, scenario = {}, {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        try:
-            value = json.loads(text)
-        except ValueError:
-            value = text
-        if key.startswith("happo."):
-            target, key = "happo", key[len("happo."):]
-        elif key.startswith("scenario."):
-            target, key = "scenario", key[len("scenario."):]
-        elif key in happo_fields and key in scenario_fields:
-            raise ValueError(f"--set {key}: both a HAPPOConfig and a ScenarioConfig field; write happo.{key}=... "
-                             f"(the trainer's) or scenario.{key}=... (the environment's)")
-        else:
-            target = "happo" if key in happo_fields else "scenario" if key in scenario_fields else None
-        if target == "happo" and key in happo_fields:
-            if isinstance(value, str) and key in tuple_fields:
-                raise ValueError(f"--set {key}: a tuple is written as a JSON list, e.g. {key}='[\"user\"]' "
-                                 f"or {key}='[]', got {text!r}")
-            happo[key] = value
-        elif target == "scenario" and key in scenario_fields:
-            scenario[key] = tuple(value) if isinstance(value, list) else value
-        else:
-            raise ValueError(f"--set {key}: not a HAPPOConfig or ScenarioConfig field")
-    return happo, scenario
-
-
-def parse_scenario(items: list[str]) -> dict:
-    """``["key=value", ...]`` of ScenarioConfig fields only (``--scenario``)."""
-    _, scenario = parse_overrides([f"scenario.{item}" if "=" in item else item for item in items])
-    return scenario
 
 
 def save_checkpoint(path: Path, run) -> None:

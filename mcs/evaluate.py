@@ -60,6 +60,11 @@ def evaluation_batches(episodes: int, seed: int = EVAL_SEED, num_envs: int | Non
             for batch, start in enumerate(range(0, episodes, num_envs))]
 
 
+def batch_seeds(first: int, episodes: int, num_envs: int | None) -> list[int]:
+    """The stream seeds of an evaluation of ``episodes`` episodes in batches of ``num_envs`` from ``first``."""
+    return [seed for seed, _ in evaluation_batches(episodes, first, num_envs)]
+
+
 def policy_scenario(policy) -> ScenarioConfig | None:
     """The scenario a policy was made for, when it says: a trained HAPPO policy's
     ``meta["scenario"]``, a baseline's ``cfg``; ``None`` otherwise."""

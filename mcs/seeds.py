@@ -3,7 +3,8 @@
 
 A seed here is the seed of one random stream: a training run of seed ``s`` draws all its
 environments from ``PCG64(s)``, and an evaluation batch of seed ``b`` is
-``VectorUAVMCS(cfg, num_envs, seed=b)`` (:func:`mcs.evaluate.evaluation_batches`).
+``VectorUAVMCS(cfg, num_envs, seed=b)`` (:func:`mcs.evaluate.evaluation_batches`, whose seeds
+:func:`mcs.evaluate.batch_seeds` lists).
 
 - **Training** seeds ``0 .. 9 999``: a job of seed ``s`` trains on stream ``s``.
 - **Validation** seeds ``10 000 .. 19 999``: every tuning decision (the trainer's defaults, the SB3
@@ -35,10 +36,3 @@ def check_seeds(kind: str, seeds) -> list[int]:
         if isinstance(seed, bool) or not isinstance(seed, Integral) or seed not in allowed:
             raise ValueError(f"{kind} seed must be an integer in [{allowed.start}, {allowed.stop}), got {seed!r}")
     return [int(seed) for seed in seeds]
-
-
-def batch_seeds(first: int, episodes: int, num_envs: int) -> list[int]:
-    """The stream seeds of an evaluation of ``episodes`` episodes in batches of ``num_envs`` from ``first``."""
-    from mcs.evaluate import evaluation_batches
-
-    return [seed for seed, _ in evaluation_batches(episodes, first, num_envs)]

@@ -2,7 +2,7 @@
 
 import pytest
 
-from mcs.evaluate import EVAL_SEED
+from mcs.evaluate import EVAL_SEED, batch_seeds
 from mcs.experiments import make_job
 from mcs.seeds import (
     SEED_RANGES,
@@ -11,7 +11,6 @@ from mcs.seeds import (
     TRAINING_SEEDS,
     VALIDATION_SEED,
     VALIDATION_SEEDS,
-    batch_seeds,
     check_seeds,
 )
 

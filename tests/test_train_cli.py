@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcs.__main__ import build_parser, parse_overrides
+from mcs.__main__ import build_parser
 from mcs.config import ScenarioConfig
+from mcs.overrides import parse_overrides
 from mcs.policy import load_policy
 from mcs.train import PAPER_EPISODES
 from mcs.vector_env import VectorUAVMCS

@@ -8,6 +8,7 @@ from mcs.experiments.jobs import ALL_METHODS, BUDGETS, EXTRA_FIGURES, FIGURES, a
 from mcs.experiments.reproduction import is_done, reproduce
 from mcs.experiments.results import RUNS_DIR, rerun_check
 from mcs.experiments.run import CHECKPOINT_EVERY_S
+from mcs.overrides import parse_scenario
 
 
 def add_reproduce_arguments(parser) -> None:
@@ -37,8 +38,6 @@ def add_reproduce_arguments(parser) -> None:
 
 
 def cmd_reproduce(args) -> int:
-    from mcs.__main__ import parse_scenario
-
     figures = FIGURES if args.figure == "all" else (args.figure,)
     methods = tuple(args.methods) if args.methods else None
     base = parse_scenario(args.scenario or [])

@@ -24,6 +24,7 @@ import numpy as np
 
 from mcs.atomic import save_torch_atomic
 from mcs.config import ScenarioConfig
+from mcs.evaluate import MixedPolicy, RandomPolicy, batch_seeds, evaluate
 from mcs.experiments.jobs import (
     ANALYSIS_METHODS,
     HAPPO_METHODS,
@@ -36,7 +37,7 @@ from mcs.experiments.jobs import (
 )
 from mcs.experiments.provenance import git_commit, machine_info
 from mcs.records import load_record_policy, read_record, record_path
-from mcs.seeds import TEST_SEED, VALIDATION_SEED, batch_seeds
+from mcs.seeds import TEST_SEED, VALIDATION_SEED
 from mcs.validation import check, number_rule
 
 # The record's scores of a policy, in the order they are played: its test episodes ("evaluation")
@@ -123,7 +124,6 @@ def _train_happo(job: Job, cfg: ScenarioConfig, spec: Budget, checkpoint: Path |
 
 def train_policy(job: Job, cfg: ScenarioConfig, spec: Budget):
     """The job's policy, its training curves and the trainer's configuration (None for a baseline)."""
-    from mcs.evaluate import RandomPolicy
     from mcs.heuristic import heuristic_policy
 
     if job.method in HAPPO_METHODS:
@@ -167,8 +167,6 @@ def _source_record(job: Job, source: Job, out_dir: Path | None) -> dict:
 
 
 def _mixed(job: Job, out_dir: Path | None):
-    from mcs.evaluate import MixedPolicy
-
     parts, entry = {}, {"kind": "mixed"}
     for role, source in mixed_sources(job).items():
         parts[role] = load_record_policy(_source_record(job, source, out_dir), out_dir)
@@ -179,8 +177,6 @@ def _mixed(job: Job, out_dir: Path | None):
 def _scores(job: Job, cfg: ScenarioConfig, spec: Budget, policy, splits: tuple[str, ...]) -> dict:
     """The policy's evaluation on each of ``splits`` (:data:`SPLITS`), each time from a fresh copy (the
     random policy's draws start again)."""
-    from mcs.evaluate import evaluate
-
     scores = {}
     for name in splits:
         fresh = train_policy(job, cfg, spec)[0] if job.method == "random" else policy
