@@ -97,14 +97,13 @@ nbval: $(INSTALLED)
 # The kernel-sensitive tests and every notebook again with torch, MKL, oneDNN and NumPy forced to each lower
 # kernel level (mcs.machine.FORCED_ENVIRONMENTS; `python -m mcs kernels --force LEVEL` prints the variables),
 # so that a run on any CPU checks the comparisons of mcs.kernels on kernels other than its own. A level
-# that runs the same kernels as this machine unforced (avx2 on a CPU without AVX-512) is left to make unit
-# and make nbval.
+# that runs the kernels make unit and make nbval ran (avx2 on a CPU without AVX-512) is left to them.
 KERNEL_LEVELS ?= avx2 default
 KERNEL_TESTS := tests/test_kernels.py tests/test_committed_results.py tests/test_reproduce.py
 kernels: $(INSTALLED)
 	@for level in $(KERNEL_LEVELS); do \
 		forced="$$($(PYTHON) -m mcs kernels --force $$level --only-if-other)"; \
-		if [ -z "$$forced" ]; then echo "--- $$level: the kernels this machine runs unforced (make unit, make nbval)"; continue; fi; \
+		if [ -z "$$forced" ]; then echo "--- $$level: the kernels make unit and make nbval ran already"; continue; fi; \
 		echo "--- kernels forced to $$level: $$forced"; \
 		env $$forced $(BIN)/pytest $(XDIST_FLAGS) $(KERNEL_TESTS) -p no:cacheprovider; \
 		env $$forced $(BIN)/pytest $(XDIST_FLAGS) $(NBVAL_FLAGS) notebooks; \
