@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from torch.backends.cpu import get_cpu_capability as torch_cpu_capability
 
 from mcs.comparisons import violation_type_table
 from mcs.experiments import (
@@ -23,7 +24,7 @@ from mcs.experiments import (
     reevaluation_check,
     seed_means,
 )
-from mcs.kernels import REEVALUATION_RTOL, prediction_interval
+from mcs.kernels import REEVALUATION_RTOL, kernel_info, prediction_interval
 from mcs.machine import FORCED_ENVIRONMENTS, FORCING_VARIABLES
 from mcs.plotting import plot_processed_vs, plot_reward_curves
 from mcs.records import record_path
@@ -79,6 +80,8 @@ def test_interrupted_run_resumes_and_loses_nothing(smoke_results):
             assert REQUIRED_KEYS <= set(record), job.name
         assert record["job"] == job.name and record["budget"] == "smoke" and record["seed"] == job.seed
         assert record["machine"]["cores"] >= 1 and record["commit"]
+        assert record["machine"]["kernels"].keys() == kernel_info().keys()  # what decided its kernels
+        assert record["machine"]["kernels"]["torch_cpu_capability"] == torch_cpu_capability()
         assert record["cpu_s"] > 0
     assert {p.name for p in out.iterdir() if p.suffix == ".tmp"} <= killed  # the second run left none
 
