@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
-from mcs.machine import FORCED_ENVIRONMENTS, FORCING_VARIABLES
+from mcs.machine import FORCED_ENVIRONMENTS, forced_environment
 
 OUT = Path("book/results/kernel_drift.json")
 
@@ -53,8 +52,7 @@ def _measure(limit: int | None) -> dict:
 
 def _run_level(level: str, limit: int | None) -> dict:
     """:func:`_measure` in a fresh process with ``level``'s forcing variables (``"unforced"``: none)."""
-    env = {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES}
-    env.update(FORCED_ENVIRONMENTS.get(level, {}))
+    env = forced_environment(None if level == "unforced" else level)
     command = [sys.executable, "-m", "benchmarks.kernel_drift", "--measure"]
     if limit is not None:
         command += ["--limit", str(limit)]

@@ -17,12 +17,14 @@ comparison with a committed number goes through it:
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
 
 import numpy as np
 import torch
+from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 from scipy import stats
 
 from mcs.machine import FORCED_ENVIRONMENTS, cpu_flags, forced_kernels
@@ -43,15 +45,17 @@ _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as re
 }
 
 
-def _config_version(pattern: str) -> str | None:
-    found = re.search(pattern, torch.__config__.show())
-    return found.group(1) if found else None
+@functools.cache  # the build of torch does not change while the process runs
+def _library_versions() -> dict[str, str | None]:
+    """The MKL and oneDNN versions torch was built with, from its build configuration."""
+    config = torch.__config__.show()
+    found = {"mkl": re.search(r"Math Kernel Library Version (\d[\w.]*)", config),
+             "onednn": re.search(r"MKL-DNN v(\d[\w.]*)", config)}
+    return {name: match.group(1) if match else None for name, match in found.items()}
 
 
 def numpy_dispatch() -> list[str]:
     """The feature groups whose loops NumPy dispatches to here (``[]``: its baseline loops only)."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
     return [group for group in __cpu_dispatch__ if __cpu_features__.get(group)]
 
 
@@ -60,8 +64,7 @@ def kernel_info() -> dict:
     CPU flags that matter (:data:`mcs.machine.KERNEL_CPU_FLAGS`), the MKL and oneDNN versions inside
     torch, torch's thread count and the forcing variables set (:data:`mcs.machine.FORCING_VARIABLES`)."""
     return {"torch_cpu_capability": torch.backends.cpu.get_cpu_capability(), "numpy_dispatch": numpy_dispatch(),
-            "cpu_flags": cpu_flags(), "mkl": _config_version(r"Math Kernel Library Version (\d[\w.]*)"),
-            "onednn": _config_version(r"MKL-DNN v(\d[\w.]*)"), "threads": torch.get_num_threads(),
+            "cpu_flags": cpu_flags(), **_library_versions(), "threads": torch.get_num_threads(),
             "forced": forced_kernels()}
 
 
@@ -115,15 +118,23 @@ class Comparison:
     statement: str
 
 
+def _bitwise(identical: bool, difference: str) -> Comparison | None:
+    """The bitwise verdict where it decides: the numbers are identical (on any kernels), or the kernels are
+    the same (:func:`kernel_difference` is empty), so nothing less than identical will do; else None."""
+    if identical:
+        return Comparison("bitwise", True, "bitwise identical" + (f", though {difference}" if difference else ""))
+    if not difference:
+        return Comparison("bitwise", False, "NOT bitwise identical, though the kernels are the same")
+    return None
+
+
 def compare_evaluation(again: dict, recorded: dict, recorded_machine: dict, here: dict) -> Comparison:
     """An evaluation made ``here`` again (``again``) against the ``recorded`` one of a record made on
     ``recorded_machine``: bitwise where the kernels are the same, within :data:`REEVALUATION_RTOL`
     (every number; counts and keys exactly) where they differ or the record does not name them."""
     difference = kernel_difference(recorded_machine, here)
-    if again == recorded:
-        return Comparison("bitwise", True, "bitwise identical" + (f", though {difference}" if difference else ""))
-    if not difference:
-        return Comparison("bitwise", False, "NOT bitwise identical, though the kernels are the same")
+    if (bitwise := _bitwise(again == recorded, difference)) is not None:
+        return bitwise
     worst = relative_difference(again, recorded)
     agrees = worst <= REEVALUATION_RTOL
     return Comparison("tolerance", agrees, f"{'within' if agrees else 'NOT within'} {REEVALUATION_RTOL:g} of the "
@@ -149,11 +160,8 @@ def compare_retraining(again: dict, record: dict, identical_curves: bool, seed_m
     (:func:`prediction_interval`), or with one seed only within the record's 95% interval over its
     test episodes."""
     difference = kernel_difference(record["machine"], here)
-    identical = identical_curves and again == record["evaluation"]
-    if identical or not difference:
-        return Comparison("bitwise", identical, ("bitwise identical" if identical else
-                          "NOT bitwise identical, though the kernels are the same") +
-                          (f", though {difference}" if identical and difference else ""))
+    if (bitwise := _bitwise(identical_curves and again == record["evaluation"], difference)) is not None:
+        return bitwise
     mean = again["processed_mbit_mean"]
     if len(seed_means) >= 2:
         low, high = prediction_interval(seed_means)

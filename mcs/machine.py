@@ -54,3 +54,13 @@ FORCED_ENVIRONMENTS = {
     "default": {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "ONEDNN_MAX_CPU_ISA": "SSE41",
                 "NPY_DISABLE_CPU_FEATURES": "X86_V3,X86_V4,AVX512_ICL,AVX512_SPR"},
 }
+
+
+def forced_environment(level: str | None, base: dict[str, str] | None = None) -> dict[str, str]:
+    """``base`` (this process's environment by default) without any forcing variable, and with those of
+    ``level`` (a key of :data:`FORCED_ENVIRONMENTS`; None: unforced): the environment of a process that
+    is to run that level's kernels."""
+    if level is not None and level not in FORCED_ENVIRONMENTS:
+        raise ValueError(f"level must be None or one of {sorted(FORCED_ENVIRONMENTS)}, got {level!r}")
+    env = {k: v for k, v in (os.environ if base is None else base).items() if k not in FORCING_VARIABLES}
+    return env | FORCED_ENVIRONMENTS.get(level, {})

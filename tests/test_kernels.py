@@ -29,7 +29,13 @@ from mcs.kernels import (
     prediction_interval,
     relative_difference,
 )
-from mcs.machine import FORCED_ENVIRONMENTS, FORCING_VARIABLES, KERNEL_CPU_FLAGS, cpu_flags
+from mcs.machine import (
+    FORCED_ENVIRONMENTS,
+    FORCING_VARIABLES,
+    KERNEL_CPU_FLAGS,
+    cpu_flags,
+    forced_environment,
+)
 
 TESTS = Path(__file__).resolve().parent
 EVALUATION = {"processed_mbit_mean": 1010.1305772834501, "processed_mbit_ci95": float("nan"), "episodes": 64,
@@ -55,11 +61,6 @@ def test_kernel_info_names_what_decides_the_kernels():
     assert machine_info()["kernels"] == info
 
 
-def _unforced() -> dict:
-    """This process's environment without the forcing variables."""
-    return {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES}
-
-
 def _kernel_info_in(env: dict) -> dict:
     """:func:`kernel_info` of a fresh process with the environment ``env``."""
     script = "from mcs.kernels import kernel_info; import json; print(json.dumps(kernel_info()))"
@@ -70,7 +71,7 @@ def _kernel_info_in(env: dict) -> dict:
 @pytest.mark.parametrize("level", sorted(FORCED_ENVIRONMENTS))
 def test_a_forced_level_takes(level):
     """Under a level's variables (``make kernels`` sets them for a whole test run) torch and NumPy run it."""
-    info = _kernel_info_in(_unforced() | FORCED_ENVIRONMENTS[level])
+    info = _kernel_info_in(forced_environment(level))
     assert info["torch_cpu_capability"] == level.upper() and info["forced"] == FORCED_ENVIRONMENTS[level]
     assert not set(FORCED_ENVIRONMENTS[level]["NPY_DISABLE_CPU_FEATURES"].split(",")) & set(info["numpy_dispatch"])
     if os.environ.get("ATEN_CPU_CAPABILITY") == level:  # this very process, forced
@@ -236,13 +237,21 @@ def test_the_kernels_command_says_what_runs_here_and_what_a_record_ran(tmp_path)
 
 
 def test_a_level_is_skipped_only_where_it_runs_the_kernels_already_running():
-    unforced = _unforced()
+    unforced = forced_environment(None)
     words = " ".join(f"{k}={v}" for k, v in FORCED_ENVIRONMENTS["default"].items())
     assert _kernels_command("--force", "default", env=unforced).strip() == words  # no CPU runs baseline loops unforced
-    forced = unforced | FORCED_ENVIRONMENTS["default"]
+    forced = forced_environment("default")
     assert _kernels_command("--force", "default", "--only-if-other", env=forced) == ""
     own = _kernel_info_in(unforced)  # this CPU's own kernels, whatever this test process was forced to
     other = own["torch_cpu_capability"] != "AVX2" or "X86_V4" in own["numpy_dispatch"]
     assert bool(_kernels_command("--force", "avx2", "--only-if-other", env=unforced)) == other
     with pytest.raises(ValueError, match="level"):
         level_changes_kernels("avx512")
+
+
+def test_a_forced_environment_drops_every_forcing_variable_and_sets_the_levels():
+    base = {"PATH": "/bin", "ATEN_CPU_CAPABILITY": "avx2", "NPY_DISABLE_CPU_FEATURES": "X86_V4"}
+    assert forced_environment(None, base) == {"PATH": "/bin"}
+    assert forced_environment("default", base) == {"PATH": "/bin", **FORCED_ENVIRONMENTS["default"]}
+    with pytest.raises(ValueError, match="level must be None or one of"):
+        forced_environment("avx512", base)

@@ -25,7 +25,7 @@ from mcs.experiments import (
     seed_means,
 )
 from mcs.kernels import REEVALUATION_RTOL, kernel_info, prediction_interval
-from mcs.machine import FORCED_ENVIRONMENTS, FORCING_VARIABLES
+from mcs.machine import forced_environment
 from mcs.plotting import plot_processed_vs, plot_reward_curves
 from mcs.records import record_path
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
@@ -199,7 +199,7 @@ def test_a_rerun_on_other_kernels_is_held_to_the_seed_spread_and_the_tolerance(s
                   if r["method"] == "ckan-happo" and not r["scenario"] and not r["trainer"] and r["seed"] == 1)
     made = record["machine"]["kernels"]["torch_cpu_capability"]
     level = "avx2" if made == "DEFAULT" else "default"  # a level below this CPU's, other than the record's
-    env = {k: v for k, v in os.environ.items() if k not in FORCING_VARIABLES} | FORCED_ENVIRONMENTS[level]
+    env = forced_environment(level)
     report_path = tmp_path / "rerun.json"
     done = subprocess.run([sys.executable, "-m", "mcs", "rerun", str(record_path(out, record["job"])),
                            "--out", str(report_path)], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -99,28 +101,31 @@ def seed_means(path: Path | str) -> list[float]:
     return [found[seed] for seed in sorted(found)]
 
 
-def reevaluate(record: dict, out_dir: Path | str) -> dict:
-    """The evaluation of ``record``'s stored policy (in ``out_dir``) made again on its own test episodes,
-    on one torch thread, as :func:`~mcs.experiments.run_job` made it."""
+@contextmanager
+def _one_torch_thread() -> Iterator[None]:
+    """One torch thread inside, as every job ran (the same reductions in the same order); the caller's after."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return evaluate(load_record_policy(record, out_dir), ScenarioConfig.from_dict(record["config"]),
-                        episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
+        yield
     finally:
         torch.set_num_threads(threads)
+
+
+def reevaluate(record: dict, out_dir: Path | str) -> dict:
+    """The evaluation of ``record``'s stored policy (in ``out_dir``) made again on its own test episodes,
+    on one torch thread, as :func:`~mcs.experiments.run_job` made it."""
+    with _one_torch_thread():
+        return evaluate(load_record_policy(record, out_dir), ScenarioConfig.from_dict(record["config"]),
+                        episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
 
 
 def reevaluation_check(record: dict, out_dir: Path | str) -> Comparison:
     """:func:`reevaluate` held against the record's evaluation (:func:`mcs.kernels.compare_evaluation`:
-    bitwise on the record's kernels, else within :data:`mcs.kernels.REEVALUATION_RTOL`)."""
-    again = reevaluate(record, out_dir)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the kernels as they evaluated
-    try:
-        here = machine_info()
-    finally:
-        torch.set_num_threads(threads)
+    bitwise on the record's kernels, else within :data:`mcs.kernels.REEVALUATION_RTOL`), the machine
+    read with the one thread it evaluated on."""
+    with _one_torch_thread():
+        again, here = reevaluate(record, out_dir), machine_info()
     return compare_evaluation(again, record["evaluation"], record["machine"], here)
 
 
@@ -141,7 +146,8 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
         record = read_record(path)
     except OSError as exc:
         raise ValueError(f"cannot read result file {path}: {exc}") from exc
-    again, curves, _ = run_job(job_from_record(record), out_dir=path.parent)
+    job = job_from_record(record)
+    again, curves, _ = run_job(job, out_dir=path.parent)
     stored_curves = record.get("curves", {})
 
     def summary(r: dict) -> dict:
@@ -152,7 +158,7 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
     identical_curves = curves.keys() == stored_curves.keys() and all(  # stored as float32
         np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves)
     comparison = compare_retraining(again["evaluation"], record, identical_curves, seed_means(path), again["machine"])
-    stored = "policy" in record and policy_committed(job_from_record(record))
+    stored = "policy" in record and policy_committed(job)
     reevaluation = reevaluation_check(record, path.parent) if stored else None
     report = {
         "job": record["job"],
