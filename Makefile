@@ -2,9 +2,10 @@
 # installed into .venv from requirements.txt on first use.
 #
 #   make book       build the book into _build/html (fails on any Sphinx warning)
-#   make test       the whole suite: ruff, unit tests, nbval, the same kernel-sensitive tests and
-#                   notebooks under forced lower kernels (make kernels), the book build, the browser
-#                   checks (installs Debian's chromium first when /usr/bin/chromium is missing)
+#   make test       the whole suite: ruff, import-linter (the wings, README "Layout"), unit tests,
+#                   nbval, the same kernel-sensitive tests and notebooks under forced lower kernels
+#                   (make kernels), the book build, the browser checks (installs Debian's chromium
+#                   first when /usr/bin/chromium is missing)
 #   make notebooks  re-execute every notebook in notebooks/ in place (fresh kernel, no timing data in
 #                   the notebooks) and rewrite the execution-status page book/execution_status.md
 #                   (+ .json); NOTEBOOKS="notebooks/02_channel.ipynb ..." runs only those
@@ -40,7 +41,7 @@ NBVAL_FLAGS := --nbval --nbval-current-env --nbval-cell-timeout=1800 \
 
 help:
 	@echo "make book       build the book into $(BOOK_HTML) (warnings are errors)"
-	@echo "make test       ruff + unit tests + nbval + forced kernels + book build + browser checks"
+	@echo "make test       ruff + import-linter + unit tests + nbval + forced kernels + book build + browser checks"
 	@echo "make notebooks  re-execute every notebook in notebooks/ in place and rewrite the"
 	@echo "                execution-status page (NOTEBOOKS=\"notebooks/NN_x.ipynb ...\": only those)"
 	@echo "make lab        JupyterLab on notebooks/ with the project's kernel (LAB_PORT=8888 LAB_IP=localhost)"
@@ -86,6 +87,7 @@ notebooks: $(INSTALLED)
 
 lint: $(INSTALLED)
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 
 # Unit tests: everything in tests/. tests/test_book.py skips itself here (MCS_BOOK_HTML is unset).
 unit: $(INSTALLED)
@@ -95,8 +97,8 @@ nbval: $(INSTALLED)
 	$(BIN)/pytest $(XDIST_FLAGS) $(NBVAL_FLAGS) notebooks
 
 # The kernel-sensitive tests and every notebook again with torch, MKL, oneDNN and NumPy forced to each lower
-# kernel level (mcs.machine.FORCED_ENVIRONMENTS; `python -m mcs kernels --force LEVEL` prints the variables),
-# so that a run on any CPU checks the comparisons of mcs.kernels on kernels other than its own. A level
+# kernel level (mcs.core.machine.FORCED_ENVIRONMENTS; `python -m mcs kernels --force LEVEL` prints the variables),
+# so that a run on any CPU checks the comparisons of mcs.core.kernels on kernels other than its own. A level
 # that runs the kernels make unit and make nbval ran (avx2 on a CPU without AVX-512) is left to them.
 KERNEL_LEVELS ?= avx2 default
 KERNEL_TESTS := tests/test_kernels.py tests/test_committed_results.py tests/test_reproduce.py

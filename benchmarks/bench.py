@@ -1,17 +1,17 @@
 """Benchmarks, run as scripts: ``python -m benchmarks.bench env`` (and further subcommands).
 
 ``env``: environment-steps per second (num_envs x slots stepped / wall time) of
-:class:`~mcs.vector_env.VectorUAVMCS` for ``num_envs`` in {1, 16, 64, 256} at the paper scenario,
-and the same for the PettingZoo view (:class:`~mcs.pettingzoo_env.UAVMCSEnv`; one instance per
+:class:`~mcs.envs.vector_env.VectorUAVMCS` for ``num_envs`` in {1, 16, 64, 256} at the paper scenario,
+and the same for the PettingZoo view (:class:`~mcs.envs.pettingzoo_env.UAVMCSEnv`; one instance per
 environment, stepped one after another, since a PettingZoo env holds one network). Actions are
 drawn uniformly in [-1, 1] before the clock starts, so the table measures the environment only.
 Measure on one core: ``OMP_NUM_THREADS=1 python -m benchmarks.bench env``.
 
-``sb3``: the two ways to give SB3 PPO its 8 parallel copies of :class:`~mcs.centralized_env.CentralizedEnv`,
+``sb3``: the two ways to give SB3 PPO its 8 parallel copies of :class:`~mcs.envs.centralized_env.CentralizedEnv`,
 side by side in one run: SB3's ``DummyVecEnv`` of 8 ``CentralizedEnv`` objects (stepped one by one
-in Python) against :class:`~mcs.sb3_baseline.CentralizedVecEnv` (one ``VectorUAVMCS(num_envs=8)``).
+in Python) against :class:`~mcs.baselines.sb3.CentralizedVecEnv` (one ``VectorUAVMCS(num_envs=8)``).
 It times random-action stepping alone, then whole PPO training runs of the same model
-(:func:`~mcs.sb3_baseline.build_ppo`, one torch thread) on each, and prints the ratios.
+(:func:`~mcs.baselines.sb3.build_ppo`, one torch thread) on each, and prints the ratios.
 
 Each subcommand is one function (``bench_env``) plus one ``_add_*_parser`` that registers it in
 :func:`build_parser`; a new benchmark adds its own pair.
@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mcs.config import ScenarioConfig
+from mcs.model.config import ScenarioConfig
 
 DEFAULT_NUM_ENVS = (1, 16, 64, 256)
 
 
 def _time_vector(cfg: ScenarioConfig, num_envs: int, episodes: int, seed: int) -> float:
     """Environment-steps per second of VectorUAVMCS over ``episodes`` episodes (resets included)."""
-    from mcs.vector_env import VectorUAVMCS
+    from mcs.envs.vector_env import VectorUAVMCS
 
     env = VectorUAVMCS(cfg, num_envs=num_envs, seed=seed)
     rng = np.random.default_rng(seed)
@@ -54,7 +54,7 @@ def _time_vector(cfg: ScenarioConfig, num_envs: int, episodes: int, seed: int) -
 
 def _time_pettingzoo(cfg: ScenarioConfig, num_envs: int, episodes: int, seed: int) -> float:
     """Environment-steps per second of ``num_envs`` UAVMCSEnv instances stepped one after another."""
-    from mcs.pettingzoo_env import UAVMCSEnv
+    from mcs.envs.pettingzoo_env import UAVMCSEnv
 
     envs = [UAVMCSEnv(cfg, seed=seed + i) for i in range(num_envs)]
     agents = envs[0].possible_agents
@@ -116,8 +116,8 @@ def _sb3_envs(cfg: ScenarioConfig, num_envs: int, seed: int) -> dict:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from mcs.centralized_env import CentralizedEnv
-    from mcs.sb3_baseline import CentralizedVecEnv
+    from mcs.baselines.sb3 import CentralizedVecEnv
+    from mcs.envs.centralized_env import CentralizedEnv
 
     return {
         "DummyVecEnv": make_vec_env(CentralizedEnv, n_envs=num_envs, seed=seed, env_kwargs={"cfg": cfg},
@@ -136,7 +136,7 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
     import torch
 
     from benchmarks.bench_train import say
-    from mcs.sb3_baseline import build_ppo
+    from mcs.baselines.sb3 import build_ppo
 
     torch.set_num_threads(1)
     cfg = ScenarioConfig() if cfg is None else cfg

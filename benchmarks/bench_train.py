@@ -13,11 +13,11 @@ Timing:
    CKAN against CNN and against the parameter-matched MLP head (``cnn-kanmatched``); then the
    networks' own benchmark (:func:`benchmarks.networks_bench.bench_networks`, batch 320);
 3. environment steps per second of a whole CKAN-HAPPO training run and of SB3 ``PPO`` on
-   :class:`mcs.centralized_env.CentralizedEnv` for the same number of environment steps, with
+   :class:`mcs.envs.centralized_env.CentralizedEnv` for the same number of environment steps, with
    the ratio (and SB3's mean-action evaluation).
 
 4. Learning report (``--report``, long: every variant x ``--seeds`` seeds at the figures' budget):
-mean-action evaluation on held-out seeds (:data:`mcs.evaluate.EVAL_SEED`) of the trained policy
+mean-action evaluation on held-out seeds (:data:`mcs.envs.evaluate.EVAL_SEED`) of the trained policy
 against the untrained policy, the random policy, the heuristic and SB3 PPO; the violation rate; and
 the convergence check (averaged over windows of 200 episodes, the processed-Mbit training curve
 changes by less than 2% over the last 20% of training). Its runs are jobs (:func:`learning_jobs`)
@@ -36,8 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mcs.config import ScenarioConfig
-from mcs.convergence import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, convergence_change
+from mcs.analysis.convergence import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, convergence_change
 from mcs.experiments import (
     BUDGETS,
     DEFAULT_RESULTS_DIR,
@@ -48,6 +47,7 @@ from mcs.experiments import (
     run_job,
     write_report,
 )
+from mcs.model.config import ScenarioConfig
 
 VARIANTS = ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo")
 DEFAULT_OUT = DEFAULT_RESULTS_DIR / "bench_train.json"
@@ -63,7 +63,7 @@ def say(lines: list[str], text: str = "") -> None:
 
 def time_iterations(algo: str, cfg: ScenarioConfig | None = None, iterations: int = 3, seed: int = 0) -> dict:
     """Seconds per training iteration (after one warm-up iteration): wall, CPU, rollout and update."""
-    from mcs.train import TrainingRun
+    from mcs.agents.train import TrainingRun
 
     run = TrainingRun(algo, cfg, episodes=10**9, seed=seed)
     run.step()
@@ -82,10 +82,10 @@ def time_iterations(algo: str, cfg: ScenarioConfig | None = None, iterations: in
 
 def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict:
     """Microseconds of one actor training step at the update's batch sizes (fastest of ``rounds``)."""
-    from mcs.happo import HAPPOConfig
-    from mcs.layout import ObsLayout
-    from mcs.networks import make_actor
-    from mcs.policy import user_input_features
+    from mcs.agents.happo import HAPPOConfig
+    from mcs.agents.networks import make_actor
+    from mcs.agents.policy import user_input_features
+    from mcs.model.layout import ObsLayout
 
     cfg = ScenarioConfig() if cfg is None else cfg
     config = HAPPOConfig()
@@ -125,7 +125,7 @@ def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict
 
 def env_steps_per_second(algo: str = "ckan-happo", episodes: int = 320, seed: int = 0) -> dict:
     """Environment steps per second of a whole (short) training run."""
-    from mcs.train import train
+    from mcs.agents.train import train
 
     cfg = ScenarioConfig()
     start = time.perf_counter()
@@ -137,8 +137,8 @@ def env_steps_per_second(algo: str = "ckan-happo", episodes: int = 320, seed: in
 
 def sb3_run(env_steps: int, seed: int = 0, evaluate_policy: bool = False) -> dict:
     """SB3 PPO on CentralizedEnv for ``env_steps`` steps: its speed (and evaluation)."""
-    from mcs.evaluate import evaluate
-    from mcs.sb3_baseline import train_sb3_ppo
+    from mcs.baselines.sb3 import train_sb3_ppo
+    from mcs.envs.evaluate import evaluate
 
     start = time.perf_counter()
     policy = train_sb3_ppo(None, total_env_steps=env_steps, seed=seed)
@@ -153,7 +153,7 @@ def sb3_run(env_steps: int, seed: int = 0, evaluate_policy: bool = False) -> dic
 def benchmark_budget(name: str, episodes: int) -> Budget:
     """The figures' budget (its evaluation episodes) with ``episodes`` training episodes in the
     trainer's default number of environments: the budget of a benchmark's training runs."""
-    from mcs.happo import HAPPOConfig
+    from mcs.agents.happo import HAPPOConfig
 
     return dataclasses.replace(BUDGETS["paper"], name=name, episodes=episodes, num_envs=HAPPOConfig().num_envs)
 
@@ -167,8 +167,8 @@ def learning_jobs(variants: tuple[str, ...], seeds: int, episodes: int) -> list[
 def learning_run(job: Job) -> dict:
     """Train and score one run on the validation episodes (:func:`mcs.experiments.run_job`), and
     score its untrained policy (the same seed's initial networks) on the same episodes."""
-    from mcs.evaluate import evaluate
-    from mcs.train import TrainingRun
+    from mcs.agents.train import TrainingRun
+    from mcs.envs.evaluate import evaluate
 
     record, curves, _ = run_job(job, splits=("validation",))
     untrained = TrainingRun(job.method, job.config(), episodes=job.spec.episodes, seed=job.seed,
@@ -246,8 +246,8 @@ def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds:
                 episodes: int | None = None, variants: tuple[str, ...] = VARIANTS, out: Path | None = DEFAULT_OUT,
                 sb3_steps: int | None = None) -> dict:
     """Run the benchmark (see the module docstring); print it, write it to ``out`` (JSON + .txt), return it."""
-    from mcs.happo import HAPPOConfig
-    from mcs.train import PAPER_EPISODES
+    from mcs.agents.happo import HAPPOConfig
+    from mcs.agents.train import PAPER_EPISODES
 
     episodes = PAPER_EPISODES if episodes is None else episodes
     previous_threads = torch.get_num_threads()
@@ -290,8 +290,8 @@ def _happo_speed(runs: list[dict], episodes: int, cfg: ScenarioConfig) -> dict |
 
 def _baselines(sb3: dict) -> dict:
     """The heuristic's, the random policy's and SB3 PPO's processed data and violation rate."""
-    from mcs.evaluate import RandomPolicy, evaluate
-    from mcs.heuristic import heuristic_policy
+    from mcs.baselines.heuristic import heuristic_policy
+    from mcs.envs.evaluate import RandomPolicy, evaluate
 
     out = {}
     for name, policy in (("heuristic", heuristic_policy(None)), ("random", RandomPolicy(None, seed=0))):

@@ -2,11 +2,11 @@
 
 Every committed record with a stored policy (``book/results/runs/``) is evaluated again on its own
 test episodes, one torch thread, as ``run_job`` evaluated it, under this machine's own kernels and
-under each forced lower level of :data:`mcs.machine.FORCED_ENVIRONMENTS` (each in a process of its
+under each forced lower level of :data:`mcs.core.machine.FORCED_ENVIRONMENTS` (each in a process of its
 own, since the kernels are chosen when torch and NumPy load). Per level it reports the kernels that ran
-(:func:`mcs.kernels.kernel_info`), how many evaluations came out bitwise identical, and the largest
+(:func:`mcs.core.kernels.kernel_info`), how many evaluations came out bitwise identical, and the largest
 relative difference of any number of an evaluation from its record, per kind of policy: the measurement
-behind :data:`mcs.kernels.REEVALUATION_RTOL`. ``--limit N`` takes the first N records of each kind.
+behind :data:`mcs.core.kernels.REEVALUATION_RTOL`. ``--limit N`` takes the first N records of each kind.
 
 Results go to ``book/results/kernel_drift.json`` and ``.txt`` (:func:`mcs.experiments.write_report`);
 the reproducibility page reads them.
@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from mcs.machine import FORCED_ENVIRONMENTS, forced_environment
+from mcs.core.machine import FORCED_ENVIRONMENTS, forced_environment
 
 OUT = Path("book/results/kernel_drift.json")
 
@@ -29,8 +29,8 @@ def _measure(limit: int | None) -> dict:
     """This process's kernels and, per kind of policy, what re-evaluating its records gave."""
     import torch
 
+    from mcs.core.kernels import kernel_info, relative_difference
     from mcs.experiments import RUNS_DIR, job_from_record, load_results, policy_committed, reevaluate
-    from mcs.kernels import kernel_info, relative_difference
 
     torch.set_num_threads(1)
     kinds: dict[str, dict] = {}

@@ -2,7 +2,7 @@
 
 One training iteration (32 environments, one episode each: the rollout, then the update) of every
 learned method, on one torch thread, at the paper's scenario and at the large network
-(:data:`mcs.config.LARGE_NETWORK`), and there with the compact state (``compact_state``), each
+(:data:`mcs.model.config.LARGE_NETWORK`), and there with the compact state (``compact_state``), each
 averaged over ``iterations`` iterations after a first one
 that is not timed (:func:`benchmarks.scale.iteration_seconds`), with the critics' part of the update
 and the size of what the critics read (the global state) and hold. The report
@@ -16,11 +16,11 @@ import argparse
 from pathlib import Path
 
 from benchmarks.scale import NUM_ENVS, iteration_seconds
-from mcs.config import LARGE_NETWORK, ScenarioConfig
 from mcs.experiments import BUDGETS, LEARNED_METHODS
+from mcs.model.config import LARGE_NETWORK, ScenarioConfig
 
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "book" / "results" / "bench_large.json"
-# the large network also with the compact state (mcs.layout), which shrinks what every critic reads
+# the large network also with the compact state (mcs.model.layout), which shrinks what every critic reads
 SCENARIOS = {"paper": {}, "large": LARGE_NETWORK, "large-compact": {**LARGE_NETWORK, "compact_state": True}}
 
 
@@ -31,7 +31,7 @@ def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None =
 
     torch.set_num_threads(1)
     spec = BUDGETS["paper"]
-    job_iterations = -(-spec.episodes // spec.num_envs)  # ceil, as mcs.train counts them
+    job_iterations = -(-spec.episodes // spec.num_envs)  # ceil, as mcs.agents.train counts them
     rows = []
     for method in methods:
         for scenario, overrides in SCENARIOS.items():
@@ -55,9 +55,9 @@ def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None =
 def critic_size(cfg: ScenarioConfig) -> dict[str, int]:
     """The global state's length and the per-agent critics' parameters at ``cfg`` (the trainer's
     defaults: one critic per agent, each reading the whole state)."""
-    from mcs.happo import HAPPOConfig
-    from mcs.happo.critics import StackedCritics
-    from mcs.layout import ObsLayout
+    from mcs.agents.happo import HAPPOConfig
+    from mcs.agents.happo.critics import StackedCritics
+    from mcs.model.layout import ObsLayout
 
     state_dim = ObsLayout.from_config(cfg).state_dim
     critics = StackedCritics(cfg.num_users + cfg.num_uavs, state_dim, HAPPOConfig().critic_hidden)

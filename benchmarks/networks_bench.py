@@ -4,10 +4,10 @@
 Adam step of a PPO-style surrogate ``-mean(log_prob * advantage)``) at batch 320 for the four actor
 kinds at the user (obs 20 -> act 7) and UAV (obs 76 -> act 43) sizes, the KAN head alone against
 the parameter-matched MLP head, the KAN layer's three basis implementations, and a rollout-sized
-forward of many actors with :class:`~mcs.networks.BatchedActors` against a Python loop.
+forward of many actors with :class:`~mcs.agents.networks.BatchedActors` against a Python loop.
 
 Timing: every candidate of a table runs in interleaved rounds and the fastest round counts (the
-machine is shared; the minimum is the least disturbed estimate, :func:`mcs.timing.time_interleaved`).
+machine is shared; the minimum is the least disturbed estimate, :func:`mcs.core.timing.time_interleaved`).
 ``python -m benchmarks.networks_bench`` runs it; ``python -m benchmarks.bench train`` calls it too.
 """
 
@@ -18,10 +18,8 @@ from collections.abc import Callable
 
 import torch
 
-from mcs.config import ScenarioConfig
-from mcs.kan import KANLayer
-from mcs.layout import ObsLayout
-from mcs.networks import (
+from mcs.agents.kan import KANLayer
+from mcs.agents.networks import (
     ACTOR_KINDS,
     MLP,
     ActorConfig,
@@ -31,7 +29,9 @@ from mcs.networks import (
     kan_matched_hidden,
     make_actor,
 )
-from mcs.timing import time_interleaved
+from mcs.core.timing import time_interleaved
+from mcs.model.config import ScenarioConfig
+from mcs.model.layout import ObsLayout
 
 _PAPER = ObsLayout.from_config(ScenarioConfig())  # K = 20, U = 5
 USER_SHAPE = (_PAPER.user_obs_dim, _PAPER.user_action_dim)  # (20, 7)

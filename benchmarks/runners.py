@@ -3,7 +3,7 @@
 Runs the same smoke sweep (``python -m mcs reproduce --budget smoke --figure 5`` for the heuristic, the
 random policy, MLP- and CKAN-HAPPO) into a fresh folder three times, side by side in one run: one
 runner alone, then two runners started together on one folder, then one alone again (so that a
-drift of the machine shows). The two runners share the jobs through their claims (``mcs.claims``):
+drift of the machine shows). The two runners share the jobs through their claims (``mcs.experiments.claims``):
 the report gives the wall time of each case and how many jobs each runner ran, which must add up to
 the sweep's jobs.
 """

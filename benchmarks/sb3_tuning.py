@@ -1,8 +1,8 @@
 """The tuning record of the SB3 PPO baseline: ``python -m benchmarks.bench sb3-tune``.
 
 HAPPO's configuration was chosen from about ten training runs of MLP-HAPPO (seed 0, 4000 episodes,
-the list in the :class:`mcs.happo.HAPPOConfig` docstring). The SB3 baseline gets the same budget:
-:data:`SB3_CANDIDATES` holds eleven configurations of :func:`mcs.sb3_baseline.train_sb3_ppo` (the
+the list in the :class:`mcs.agents.happo.HAPPOConfig` docstring). The SB3 baseline gets the same budget:
+:data:`SB3_CANDIDATES` holds eleven configurations of :func:`mcs.baselines.sb3.train_sb3_ppo` (the
 default and ten one-change variants of it), each trained for the environment steps of 4000
 episodes at seed 0 and evaluated like every run of the project (mean action, the figures' number of
 held-out episodes, validation episodes only). The report says which is best; the figures use the default.
@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 
 from benchmarks.bench_train import benchmark_budget
-from mcs.config import ScenarioConfig
 from mcs.experiments import Job, make_job, run_all, run_job, write_report
+from mcs.model.config import ScenarioConfig
 
 # name -> keyword arguments of train_sb3_ppo on top of its defaults
 SB3_CANDIDATES: dict[str, dict] = {
@@ -40,7 +40,7 @@ TUNING_EPISODES = 4000
 
 
 def _candidate_kwargs(name: str) -> dict:
-    from mcs.sb3_baseline import DEFAULT_LOG_STD_INIT
+    from mcs.baselines.sb3 import DEFAULT_LOG_STD_INIT
 
     kwargs = dict(SB3_CANDIDATES[name])
     if "policy_kwargs" in kwargs:  # on top of the default policy_kwargs, which train_sb3_ppo would replace

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcs.config import ScenarioConfig, at_paper_density
+from mcs.model.config import ScenarioConfig, at_paper_density
 
 USERS = (20, 50, 100, 200)
 UAVS = (5, 10, 20)
@@ -39,7 +39,7 @@ def scaled_scenario(num_users: int, num_uavs: int) -> ScenarioConfig:
 
 def env_steps_per_second(cfg: ScenarioConfig, episodes: int, seed: int = 0) -> float:
     """Environment-steps per second of VectorUAVMCS(num_envs=32) over ``episodes`` episodes each."""
-    from mcs.vector_env import VectorUAVMCS
+    from mcs.envs.vector_env import VectorUAVMCS
 
     env = VectorUAVMCS(cfg, num_envs=NUM_ENVS, seed=seed)
     rng = np.random.default_rng(seed)
@@ -58,7 +58,7 @@ def iteration_seconds(cfg: ScenarioConfig, iterations: int, seed: int = 0,
                       method: str = "ckan-happo") -> dict[str, float]:
     """Mean seconds of the rollout, of the update and of the critics' part of the update
     (``critic_s``) of one iteration of ``method`` (the first untimed)."""
-    from mcs.train import TrainingRun
+    from mcs.agents.train import TrainingRun
 
     run = TrainingRun(method, cfg, episodes=(iterations + 1) * NUM_ENVS, seed=seed, num_envs=NUM_ENVS)
     run.step()  # warm-up: allocations and first-call costs
@@ -110,7 +110,7 @@ def draw(rows: list[dict], out: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from mcs.atomic import write_atomic
+    from mcs.core.atomic import write_atomic
 
     base = rows[0]
     fig = Figure(figsize=(7.5, 4.2), dpi=100)

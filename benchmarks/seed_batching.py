@@ -1,7 +1,7 @@
 """Seed batching on a CPU core: ``python -m benchmarks.seed_batching [--out FILE.json]``.
 
 Training S runs of one method in one process pays off only if one network call for all S copies (the
-copies' parameters stacked, ``torch.func.vmap`` over ``functional_call``, as ``mcs.networks.BatchedActors``
+copies' parameters stacked, ``torch.func.vmap`` over ``functional_call``, as ``mcs.agents.networks.BatchedActors``
 does for the rollouts) is much cheaper than S calls. This benchmark measures exactly that, side by side
 in one run on one torch thread: for each actor kind of the figures, at the sizes the figures' runs train, at the rollout's and at the update's
 batch sizes of the default scenario, one forward-and-backward pass of the actors' log-probability for
@@ -20,9 +20,9 @@ from pathlib import Path
 import torch
 from torch.func import functional_call, grad, stack_module_state, vmap
 
-from mcs.happo import HAPPOConfig
-from mcs.networks import make_actor
-from mcs.timing import time_interleaved
+from mcs.agents.happo import HAPPOConfig
+from mcs.agents.networks import make_actor
+from mcs.core.timing import time_interleaved
 
 COPIES = 5
 # (agent type, observation size, action size, rollout batch, update batch) of the default scenario:

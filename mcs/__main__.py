@@ -1,7 +1,7 @@
 """Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``, then
 ``python -m mcs evaluate DIR``, ``python -m mcs compare DIR ... --heuristic --random``,
 ``python -m mcs plot DIR ... --out curves.png`` and ``python -m mcs render DIR --out episode.gif``
-(:mod:`mcs.runs`, :mod:`mcs.render`); ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
+(:mod:`mcs.reports.runs`, :mod:`mcs.envs.render`); ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
 ``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its file.
 
 ``train`` writes into ``DIR``:
@@ -11,7 +11,7 @@
 - ``checkpoint.pt``: everything needed to continue exactly (weights, optimiser states, normalisation
   statistics, the generators of numpy, torch and the environments, the iteration and the curves),
   written every ``--checkpoint-every`` iterations, at the end and on Ctrl-C;
-- ``policy.pt``: the trained policy at the end (``mcs.policy.load_policy``).
+- ``policy.pt``: the trained policy at the end (``mcs.agents.policy.load_policy``).
 
 At the end ``train`` prints the trained policy's evaluation beside the heuristic's and random's
 (``--no-summary`` skips it).
@@ -20,7 +20,7 @@ Run again with the same ``DIR`` and it resumes from ``checkpoint.pt`` (a larger 
 on); the result equals that of an uninterrupted run. A checkpoint that cannot be read or belongs to
 another run is refused with the file, the reason and the way on; ``--restart`` starts over and keeps
 the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
-:class:`~mcs.happo.HAPPOConfig` or :class:`~mcs.config.ScenarioConfig` field (value parsed as JSON,
+:class:`~mcs.agents.happo.HAPPOConfig` or :class:`~mcs.model.config.ScenarioConfig` field (value parsed as JSON,
 else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
 configurations have, such as ``user_relative_features``, is refused without one).
 """
@@ -34,13 +34,25 @@ import sys
 from pathlib import Path
 
 import torch
+from tqdm.auto import tqdm
 
-from mcs.atomic import save_torch_atomic, write_json_atomic
-from mcs.config import ScenarioConfig
-from mcs.happo import HAPPOConfig
-from mcs.kernels import describe, kernel_difference, level_changes_kernels
-from mcs.machine import FORCED_ENVIRONMENTS
-from mcs.overrides import parse_overrides, parse_scenario
+from mcs.agents.happo import HAPPOConfig
+from mcs.agents.train import ALGORITHMS, PAPER_EPISODES, TrainingRun
+from mcs.core.atomic import save_torch_atomic, write_json_atomic
+from mcs.core.kernels import describe, kernel_difference, level_changes_kernels
+from mcs.core.machine import FORCED_ENVIRONMENTS
+from mcs.envs.evaluate import scenario_for
+from mcs.envs.render import episode_trace, save_trajectories
+from mcs.experiments import (
+    add_reproduce_arguments,
+    add_rerun_arguments,
+    cmd_reproduce,
+    cmd_rerun,
+    machine_info,
+)
+from mcs.experiments.overrides import parse_overrides, parse_scenario
+from mcs.model.config import ScenarioConfig
+from mcs.reports.runs import compare, load_run, plot_runs
 
 PRESETS = {"default": HAPPOConfig, "harl": HAPPOConfig.harl, "paper": HAPPOConfig.paper}
 
@@ -91,9 +103,6 @@ def write_outputs(out: Path, run) -> None:
 
 
 def cmd_train(args) -> int:
-    from tqdm.auto import tqdm
-
-    from mcs.train import TrainingRun
 
     happo_overrides, scenario_overrides = parse_overrides(args.set or [])
     torch.set_num_threads(args.threads)
@@ -130,33 +139,23 @@ def cmd_train(args) -> int:
     write_outputs(out, run)
     run.result().policy.save(out / "policy.pt")
     if not args.no_summary:
-        from mcs.runs import compare
-
         print(compare([out], episodes=args.eval_episodes))
     return 0
 
 
 def cmd_evaluate(args) -> int:
-    from mcs.runs import compare
-
     print(compare([args.run], heuristic=False, random=False, episodes=args.episodes, seed=args.seed,
                   overrides=parse_scenario(args.scenario or [])))
     return 0
 
 
 def cmd_plot(args) -> int:
-    from mcs.runs import plot_runs
-
     plot_runs(args.runs, args.out, key=args.key, window=args.window)
     print(f"wrote {args.out}")
     return 0
 
 
 def cmd_render(args) -> int:
-    from mcs.evaluate import scenario_for
-    from mcs.render import episode_trace, save_trajectories
-    from mcs.runs import load_run
-
     policy = load_run(args.run)
     trace = episode_trace(policy, scenario_for(policy, None, parse_scenario(args.scenario or [])), seed=args.seed)
     save_trajectories(trace, args.out)
@@ -165,16 +164,12 @@ def cmd_render(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from mcs.runs import compare
-
     print(compare(args.runs, heuristic=args.heuristic, random=args.random, episodes=args.episodes, seed=args.seed,
                   overrides=parse_scenario(args.scenario or [])))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from mcs.train import ALGORITHMS, PAPER_EPISODES
-
     parser = argparse.ArgumentParser(prog="python -m mcs", description="CKAN-HAPPO for UAV-assisted crowdsensing")
     commands = parser.add_subparsers(dest="command", required=True)
     train = commands.add_parser("train", help="train a HAPPO variant (resumable)",
@@ -234,8 +229,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_reproduce_parser(commands) -> None:
     """``reproduce``: the paper's experiments as resumable jobs (:mod:`mcs.experiments`)."""
-    from mcs.experiments import add_reproduce_arguments, cmd_reproduce
-
     parser = commands.add_parser("reproduce", help="run the figures' experiments (resumable)")
     add_reproduce_arguments(parser)
     parser.set_defaults(func=cmd_reproduce)
@@ -243,8 +236,6 @@ def _add_reproduce_parser(commands) -> None:
 
 def _add_rerun_parser(commands) -> None:
     """``rerun``: one committed job again from its result file, compared with it."""
-    from mcs.experiments import add_rerun_arguments, cmd_rerun
-
     parser = commands.add_parser("rerun", help="rerun the job of one result file and compare its evaluation")
     add_rerun_arguments(parser)
     parser.set_defaults(func=cmd_rerun)
@@ -268,7 +259,6 @@ def cmd_kernels(args) -> int:
         if not args.only_if_other or level_changes_kernels(args.force):
             print(" ".join(f"{name}={value}" for name, value in FORCED_ENVIRONMENTS[args.force].items()))
         return 0
-    from mcs.experiments import machine_info  # the experiments load on demand, as for the other commands
 
     torch.set_num_threads(1)  # as the records were made
     here = machine_info()
@@ -291,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:  # a read-only or full folder (mcs.atomic names it)
+    except OSError as exc:  # a read-only or full folder (mcs.core.atomic names it)
         print(f"error: {exc}", file=sys.stderr)
         return 1
 

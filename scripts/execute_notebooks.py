@@ -59,8 +59,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 def _load_mcs_module(name: str):
-    """``mcs/<name>.py`` by its path: importing the ``mcs`` package would import torch (seconds)."""
-    spec = importlib.util.spec_from_file_location(f"_mcs_{name}", REPO_ROOT / "mcs" / f"{name}.py")
+    """``mcs/core/<name>.py`` by its path: importing the ``mcs`` package would import torch (seconds)."""
+    spec = importlib.util.spec_from_file_location(f"_mcs_{name}", REPO_ROOT / "mcs" / "core" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -303,14 +303,14 @@ def notebook_title(nb: nbformat.NotebookNode) -> str:
 
 
 # Run in the project's Python, which has torch: this script itself stays without it.
-KERNELS_SCRIPT = ("import json; from mcs.kernels import kernel_info; info = kernel_info(); "
+KERNELS_SCRIPT = ("import json; from mcs.core.kernels import kernel_info; info = kernel_info(); "
                   "print(json.dumps({'torch': info['torch_cpu_capability'], 'numpy': info['numpy_dispatch']}))")
 
 
 @functools.cache  # the same for every notebook of one run
 def machine() -> dict:
     """The CPU model, the number of cores, the system and the kernels torch and NumPy run on it
-    (:func:`mcs.kernels.kernel_info`: PyTorch's CPU capability and NumPy's dispatched feature groups)."""
+    (:func:`mcs.core.kernels.kernel_info`: PyTorch's CPU capability and NumPy's dispatched feature groups)."""
     done = subprocess.run([sys.executable, "-c", KERNELS_SCRIPT], capture_output=True, text=True, check=True,
                           cwd=REPO_ROOT)
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "system": f"{platform.system()} {platform.machine()}",

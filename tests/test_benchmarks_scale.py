@@ -28,7 +28,7 @@ def test_the_benchmark_writes_its_report_and_figure(tmp_path):
 
 
 def test_the_critics_part_and_size_are_those_of_the_trainer():
-    from mcs.train import TrainingRun
+    from mcs.agents.train import TrainingRun
 
     cfg = scaled_scenario(6, 2).replace(num_slots=4)
     times = iteration_seconds(cfg, iterations=1)

@@ -1,15 +1,21 @@
-"""mcs.bounds: the per-episode upper bound on the processed data of any policy."""
+"""mcs.analysis.bounds: the per-episode upper bound on the processed data of any policy."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from mcs.bounds import episode_streams, episode_upper_bound, slot_bounds, uav_energy_can_bind, upper_bounds
-from mcs.config import ScenarioConfig
-from mcs.evaluate import EVAL_SEED, ConstantPolicy, RandomPolicy, evaluate
-from mcs.heuristic import HeuristicPolicy, xi_to_raw
-from mcs.vector_env import BITS_PER_MBIT, VectorUAVMCS
+from mcs.analysis.bounds import (
+    episode_streams,
+    episode_upper_bound,
+    slot_bounds,
+    uav_energy_can_bind,
+    upper_bounds,
+)
+from mcs.baselines.heuristic import HeuristicPolicy, xi_to_raw
+from mcs.envs.evaluate import EVAL_SEED, ConstantPolicy, RandomPolicy, evaluate
+from mcs.envs.vector_env import BITS_PER_MBIT, VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig()
 FAST = {"depth": 2, "search_points": 4, "search_iterations": 5}  # coarser, still valid
@@ -165,7 +171,7 @@ def test_bad_arguments_raise_value_error_naming_them(call, name):
 
 
 def test_relaxation_rate_helpers_are_certified():
-    from mcs.relaxation import _bandwidth_lower, _offload_bound, _rate
+    from mcs.analysis.relaxation import _bandwidth_lower, _offload_bound, _rate
 
     snr = np.array([1e6, 1e8, 1e10])  # S = p |g|^2 / N0 (Hz)
     band = np.array([0.0, 1e6, 1e6])

@@ -1,4 +1,4 @@
-"""Tests of mcs.centralized_env.CentralizedEnv: Gymnasium/SB3 checkers, team reward, and PPO learning on it."""
+"""Tests of mcs.envs.centralized_env.CentralizedEnv: Gymnasium/SB3 checkers, team reward, and PPO learning on it."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from mcs.centralized_env import ENV_ID, CentralizedEnv
-from mcs.config import ScenarioConfig
-from mcs.vector_env import VIOLATION_NAMES, VectorUAVMCS
+from mcs.envs.centralized_env import ENV_ID, CentralizedEnv
+from mcs.envs.vector_env import VIOLATION_NAMES, VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 SMALL = ScenarioConfig(num_users=4, num_uavs=2, num_slots=6)
 

@@ -1,4 +1,4 @@
-"""Distances, large-scale gain, Rician fading and the uplink rate (mcs.channel)."""
+"""Distances, large-scale gain, Rician fading and the uplink rate (mcs.model.channel)."""
 
 import math
 
@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from mcs.channel import large_scale_gain, link_distance, rician_power_gain, uplink_rate
-from mcs.config import ScenarioConfig
+from mcs.model.channel import large_scale_gain, link_distance, rician_power_gain, uplink_rate
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig()
 P_W = 0.2  # p_k

@@ -10,16 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcs import comparisons, report
-from mcs.comparisons import (
-    complete_points,
-    holm_verdicts,
-    network_claims,
-    relative_scores,
-    scenario_pairs,
-    sweep_claims,
-)
-from mcs.config import ScenarioConfig
+from mcs.analysis.stats import iqm, probability_of_improvement_ci, stratified_bootstrap_ci
 from mcs.experiments import (
     BUDGETS,
     LARGE_METHODS,
@@ -29,9 +20,18 @@ from mcs.experiments import (
     large_study_points,
     load_results,
 )
-from mcs.plotting import point_stats, select_records
-from mcs.stats import iqm, probability_of_improvement_ci, stratified_bootstrap_ci
-from mcs.table import label
+from mcs.experiments.methods import label
+from mcs.model.config import ScenarioConfig
+from mcs.reports import comparisons, report
+from mcs.reports.comparisons import (
+    complete_points,
+    holm_verdicts,
+    network_claims,
+    relative_scores,
+    scenario_pairs,
+    sweep_claims,
+)
+from mcs.reports.plotting import point_stats, select_records
 
 BUDGET = BUDGETS["paper"]
 FIG5 = BUDGET.fig5_num_uavs

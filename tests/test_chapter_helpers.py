@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcs.channel import rate_at
-from mcs.config import ScenarioConfig
-from mcs.energy import flight_power, top_speed
-from mcs.mobility import clipped_speed_stationary, uav_reach_m
+from mcs.model.channel import rate_at
+from mcs.model.config import ScenarioConfig
+from mcs.model.energy import flight_power, top_speed
+from mcs.model.mobility import clipped_speed_stationary, uav_reach_m
 
 CFG = ScenarioConfig()
 

@@ -1,7 +1,7 @@
 """The results chapters read as a book: short visible cells, the paper's figures told apart from the
 book's, and no reference to documents outside the book.
 
-Chapters 9, 10 and 11 call ``mcs.plotting``, ``mcs.report`` and ``mcs.comparisons``; a code cell that is longer than
+Chapters 9, 10 and 11 call ``mcs.reports.plotting``, ``mcs.reports.report`` and ``mcs.reports.comparisons``; a code cell that is longer than
 ``MAX_LINES`` lines must be tagged ``hide-input`` (the page then shows its output with a "show code"
 toggle), so the reader never scrolls through plotting or table-formatting code.
 """
@@ -42,7 +42,7 @@ def test_figure_cells_are_hidden_named_and_short(name):
     for cell in figures:
         assert "hide-input" in cell["metadata"].get("tags", []), cell["metadata"]["mystnb"]["figure"]["name"]
         assert cell["metadata"]["mystnb"]["figure"]["name"].startswith("fig-ch")
-        assert len(source(cell).splitlines()) <= 5  # a call of mcs.plotting, not plotting code
+        assert len(source(cell).splitlines()) <= 5  # a call of mcs.reports.plotting, not plotting code
 
 
 @pytest.mark.parametrize("name", CHAPTERS)

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcs.cluster import parse_scheduler
 from mcs.experiments import all_jobs, is_done, load_results, reproduce, run_job
+from mcs.experiments.cluster import parse_scheduler
 from mcs.experiments.run import checkpoint_path
 
 DASK = Path(sys.executable).parent / "dask"
@@ -104,7 +104,7 @@ def test_a_worker_killed_mid_sweep_costs_only_its_job(tmp_path):
 @pytest.mark.slow
 def test_a_cluster_run_and_a_local_run_on_one_folder_run_every_job_once(tmp_path):
     """Two terminals: one sends the sweep to a Dask cluster, the other runs it in the local pool. The
-    claims (mcs.claims) keep them apart: between them every job ran, and none twice."""
+    claims (mcs.experiments.claims) keep them apart: between them every job ran, and none twice."""
     methods = ("heuristic", "random", "mlp-happo")
     command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
                "--out", str(tmp_path)] + [arg for m in methods for arg in ("--method", m)]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from mcs.core.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 from mcs.experiments import (
     ANALYSIS_METHODS,
     DEFAULT_RESULTS_DIR,
@@ -17,7 +18,6 @@ from mcs.experiments import (
     policy_committed,
     reevaluation_check,
 )
-from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_every_trained_job_stores_its_policy(records):
 
 def test_a_sample_of_stored_policies_reevaluates_to_its_record(records):
     """The first record (by job name) of every kind of policy, on its own test episodes: bitwise on the
-    kernels that made it, within the tolerance of :mod:`mcs.kernels` on others (or where the record does
+    kernels that made it, within the tolerance of :mod:`mcs.core.kernels` on others (or where the record does
     not name its kernels)."""
     sample: dict[str, dict] = {}
     for record in records:

@@ -1,4 +1,4 @@
-"""mcs.comparisons on synthetic records: pairing by seed, Holm's verdicts, the tables' numbers."""
+"""mcs.reports.comparisons on synthetic records: pairing by seed, Holm's verdicts, the tables' numbers."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mcs.comparisons import (
+from mcs.reports.comparisons import (
     Arm,
     aggregate_table,
     comparison_table,
@@ -225,7 +225,7 @@ def test_optimality_table_divides_by_the_bound_and_the_oracles():
 
 
 def test_claims_cover_both_metrics_and_the_validation_split():
-    from mcs.comparisons import ablation_pairs, claims
+    from mcs.reports.comparisons import ablation_pairs, claims
 
     records = []
     for s in range(3):
@@ -245,7 +245,7 @@ def test_claims_cover_both_metrics_and_the_validation_split():
 
 
 def test_scenario_pairs_contrast_a_scenario_change_with_the_default_seed_by_seed():
-    from mcs.comparisons import claims, scenario_pairs
+    from mcs.reports.comparisons import claims, scenario_pairs
 
     compact = {"compact_state": True}
     records = [_record("mlp-happo", s, 100.0 * s + 5.0) for s in range(5)]
@@ -259,7 +259,7 @@ def test_scenario_pairs_contrast_a_scenario_change_with_the_default_seed_by_seed
 
 
 def test_network_claims_compare_per_user_and_pair_by_seed():
-    from mcs.comparisons import network_claims
+    from mcs.reports.comparisons import network_claims
 
     small, large = {"compact_state": True}, {"num_users": 100, "num_uavs": 20, "compact_state": True}
     points = {"K=20, U=5": small, "K=100, U=20": large}
@@ -287,7 +287,7 @@ def test_network_claims_compare_per_user_and_pair_by_seed():
 
 
 def test_bound_check_oracle_and_parameter_tables():
-    from mcs.comparisons import Arm, bound_check, oracle_table, parameter_table
+    from mcs.reports.comparisons import Arm, bound_check, oracle_table, parameter_table
 
     config = {"num_users": 20, "sensing_rate_bps": [1.0, 2.0]}
     records = []
@@ -317,8 +317,8 @@ def test_bound_check_oracle_and_parameter_tables():
 
 
 def test_metric_names_have_one_source():
-    from mcs import comparisons, plotting
-    from mcs.comparisons import metric_label
+    from mcs.reports import comparisons, plotting
+    from mcs.reports.comparisons import metric_label
 
     assert comparisons.METRICS == {"processed_mbit_mean": "processed", "objective_mbit_mean": "objective"}
     assert list(plotting.METRIC_AXES) == list(comparisons.METRICS)
@@ -327,7 +327,7 @@ def test_metric_names_have_one_source():
 
 
 def test_sweep_arm_names_the_default_point_with_no_overrides():
-    from mcs.comparisons import sweep_arm
+    from mcs.reports.comparisons import sweep_arm
 
     assert sweep_arm("ckan-happo", "num_uavs", 2) == Arm("ckan-happo", scenario={"num_uavs": 2})
     assert sweep_arm("heuristic", "num_uavs", 5) == Arm("heuristic", scenario={})

@@ -1,4 +1,4 @@
-"""Data per slot (mcs.computing) and energy and flight power (mcs.energy) against hand values."""
+"""Data per slot (mcs.model.computing) and energy and flight power (mcs.model.energy) against hand values."""
 
 import math
 
@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mcs.computing import local_bits, offloaded_bits, sensed_bits, uav_computed_bits
-from mcs.config import ScenarioConfig
-from mcs.energy import (
+from mcs.model.computing import local_bits, offloaded_bits, sensed_bits, uav_computed_bits
+from mcs.model.config import ScenarioConfig
+from mcs.model.energy import (
     flight_power,
     flight_power_high_speed_limit,
     flight_power_paper,

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from mcs import validation
-from mcs.config import ScenarioConfig, db_to_linear, dbm_to_watt
+from mcs.core import validation
+from mcs.model.config import ScenarioConfig, db_to_linear, dbm_to_watt
 
 # the default scenario, value by value: the paper's values, and the book's
 # (book: Modelling decisions, 'Constants taken from a source' and 'Chosen constants of the default scenario')
@@ -211,8 +211,8 @@ def test_replace_validates():
 
 
 def test_from_dict_names_the_class_and_the_unknown_fields():
-    from mcs.happo import HAPPOConfig
-    from mcs.networks import ActorConfig
+    from mcs.agents.happo import HAPPOConfig
+    from mcs.agents.networks import ActorConfig
 
     for cls in (ScenarioConfig, HAPPOConfig, ActorConfig):
         with pytest.raises(ValueError, match=rf"{cls.__name__} has no field\(s\) \['bogus'\]"):
@@ -225,7 +225,7 @@ def test_from_dict_names_the_class_and_the_unknown_fields():
 def test_implausible_values_warn_and_list_everything_that_looks_wrong():
     import warnings
 
-    from mcs.config import ImplausibleScenarioWarning
+    from mcs.model.config import ImplausibleScenarioWarning
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")

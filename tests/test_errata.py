@@ -9,7 +9,7 @@ file agree:
   number without an entry fails, and so does an entry whose text is on neither page.
 - The tables of the decisions page name a default in their second column
   (``ScenarioConfig.min_separation_m``, ``HAPPOConfig.gamma_users``, ``ActorConfig.kan_grid_size``,
-  ``mcs.vector_env.XI_EPS``); the value column must print exactly that default, and every field of
+  ``mcs.envs.vector_env.XI_EPS``); the value column must print exactly that default, and every field of
   ``ScenarioConfig`` that the page describes as a choice or a source is in a table.
 - The boxes "Measured with an earlier prototype" quote training results of a prototype that is not
   in the repository, so their numbers cannot be recomputed: they stay on the decisions page (none on
@@ -31,13 +31,20 @@ import numpy as np
 import pytest
 import torch
 
-import mcs.slot as slot
-import mcs.vector_env as vector_env
-from mcs.buffer import compute_gae
-from mcs.channel import large_scale_gain, rician_power_gain, uplink_rate
-from mcs.computing import local_bits, offloaded_bits, sensed_bits, uav_computed_bits
-from mcs.config import ScenarioConfig
-from mcs.energy import (
+import mcs.envs.vector_env as vector_env
+import mcs.model.slot as slot
+from mcs.agents.buffer import compute_gae
+from mcs.agents.happo import HAPPOConfig
+from mcs.agents.kan import KANLayer
+from mcs.agents.networks import ActorConfig, make_actor
+from mcs.agents.train import ALGORITHMS, TrainingRun
+from mcs.baselines.heuristic import heuristic_policy
+from mcs.envs.evaluate import evaluate
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.channel import large_scale_gain, rician_power_gain, uplink_rate
+from mcs.model.computing import local_bits, offloaded_bits, sensed_bits, uav_computed_bits
+from mcs.model.config import ScenarioConfig
+from mcs.model.energy import (
     flight_power,
     flight_power_high_speed_limit,
     flight_power_paper,
@@ -45,14 +52,7 @@ from mcs.energy import (
     sensing_energy,
     transmit_energy,
 )
-from mcs.evaluate import evaluate
-from mcs.happo import HAPPOConfig
-from mcs.heuristic import heuristic_policy
-from mcs.kan import KANLayer
-from mcs.networks import ActorConfig, make_actor
-from mcs.theorem1 import local_cpu_bounds, optimal_local_cpu
-from mcs.train import ALGORITHMS, TrainingRun
-from mcs.vector_env import VectorUAVMCS
+from mcs.model.theorem1 import local_cpu_bounds, optimal_local_cpu
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PAGE = REPO_ROOT / "book" / "errata.md"
@@ -135,7 +135,7 @@ GAE_NEXT_VALUES = np.array([GAE_VALUES[1], GAE_VALUES[2], 0.0])  # the episode e
 
 
 def gae_package() -> np.ndarray:
-    """``mcs.buffer.compute_gae`` on the page's three-slot example (T = 3, E = 1, one head)."""
+    """``mcs.agents.buffer.compute_gae`` on the page's three-slot example (T = 3, E = 1, one head)."""
     shape = (3, 1, 1)
     done = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).reshape(3, 1)
     advantages, _ = compute_gae(
@@ -158,7 +158,7 @@ def separation_penalty_book(distance_m: float, cfg: ScenarioConfig) -> float:
 @functools.lru_cache(maxsize=None)
 def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
     """Group -> (parameters of one actor network, number of networks), built exactly as every committed
-    run builds them: ``mcs.train.TrainingRun`` (``HAPPOConfig()`` with its ``actor_overrides``, the users'
+    run builds them: ``mcs.agents.train.TrainingRun`` (``HAPPOConfig()`` with its ``actor_overrides``, the users'
     relative features, the sharing of ``share_actor_types``) for the default scenario. Nothing is trained."""
     run = TrainingRun(algo, episodes=1, seed=0, num_envs=1, **overrides)
     return {name: (group.networks[0].num_parameters(), len(group.networks))
@@ -169,7 +169,7 @@ def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
 def theorem1_active_bounds() -> dict:
     """Which bound of Theorem 1 decides f_k* in every user-slot of the heuristic's 64 held-out evaluation
     episodes (default scenario, its grid-searched fixed partition, seeds from EVAL_SEED): the inputs of
-    every call of Theorem 1 in ``VectorUAVMCS.step`` (``mcs.slot.slot_outcome``) are recorded and classified with
+    every call of Theorem 1 in ``VectorUAVMCS.step`` (``mcs.model.slot.slot_outcome``) are recorded and classified with
     ``local_cpu_bounds``."""
     policy = heuristic_policy(None)
     calls = []
@@ -457,7 +457,7 @@ def test_theorem1_shares_setting_as_the_page_says():
     assert shares["scheduled"] == 1.0, "the page says every user-slot of the heuristic is scheduled"
     assert math.isclose(sum(shares["share"].values()), 1.0)
     assert shares["over_budget"] == shares["violation_rate_user_energy"]  # over budget even at f = 0
-    assert "on 64 validation episodes from `mcs.evaluate.EVAL_SEED`" in " ".join(decisions_text().split())
+    assert "on 64 validation episodes from `mcs.envs.evaluate.EVAL_SEED`" in " ".join(decisions_text().split())
 
 
 def test_reference_user_bounds_bind_as_the_page_says():
@@ -542,7 +542,7 @@ def test_unscheduled_user_earns_local_computing_only_under_the_paper_reward():
 def default_value(owner: str, name: str):
     objects = {
         "ScenarioConfig": ScenarioConfig(), "HAPPOConfig": HAPPOConfig(), "ActorConfig": ActorConfig(),
-        "mcs.vector_env": vector_env,
+        "mcs.envs.vector_env": vector_env,
     }
     assert hasattr(objects[owner], name), f"{owner} has no {name}"
     return getattr(objects[owner], name)

@@ -1,12 +1,11 @@
-"""mcs.evaluate: the numbers equal a manual loop, the violation rate's definition, argument checks."""
+"""mcs.envs.evaluate: the numbers equal a manual loop, the violation rate's definition, argument checks."""
 
 import math
 
 import numpy as np
 import pytest
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import (
+from mcs.envs.evaluate import (
     EVAL_SEED,
     ConstantPolicy,
     Policy,
@@ -16,7 +15,8 @@ from mcs.evaluate import (
     evaluate,
     play,
 )
-from mcs.vector_env import VectorUAVMCS
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig()
 K, U, N = CFG.num_users, CFG.num_uavs, CFG.num_slots
@@ -103,7 +103,7 @@ def test_ci95_is_the_t_interval():
         confidence_half_width(result["processed_mbit_episodes"]), rel=1e-15)
 
 
-@pytest.mark.filterwarnings("ignore::mcs.config.ImplausibleScenarioWarning")  # a 10 m area on purpose
+@pytest.mark.filterwarnings("ignore::mcs.model.config.ImplausibleScenarioWarning")  # a 10 m area on purpose
 def test_violation_rates_of_a_hand_constructed_case():
     """A 10 m x 10 m area at one altitude: every pair of UAVs is closer than d_min = 50 m, always.
 
@@ -207,9 +207,9 @@ def test_constant_policy_broadcasts_and_checks():
 
 
 def test_a_policy_is_evaluated_in_its_own_scenario_unless_told_otherwise():
-    from mcs.evaluate import policy_scenario
-    from mcs.heuristic import HeuristicPolicy
-    from mcs.train import train
+    from mcs.agents.train import train
+    from mcs.baselines.heuristic import HeuristicPolicy
+    from mcs.envs.evaluate import policy_scenario
 
     wide = ScenarioConfig(area_x_m=3000.0, area_y_m=3000.0)
     heuristic = HeuristicPolicy(wide, xi=(0.45, 0.3))
@@ -226,8 +226,8 @@ def test_a_policy_is_evaluated_in_its_own_scenario_unless_told_otherwise():
 
 
 def test_scenario_for_applies_overrides_to_the_scenario_it_chooses():
-    from mcs.evaluate import scenario_for
-    from mcs.heuristic import HeuristicPolicy
+    from mcs.baselines.heuristic import HeuristicPolicy
+    from mcs.envs.evaluate import scenario_for
 
     wide = ScenarioConfig(area_x_m=3000.0, area_y_m=3000.0)
     heuristic = HeuristicPolicy(wide, xi=(0.45, 0.3))

@@ -10,11 +10,11 @@ import hashlib
 import numpy as np
 import pytest
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import RandomPolicy
-from mcs.happo import HAPPOConfig, ignored_settings
-from mcs.train import TrainingRun
-from mcs.vector_env import VectorUAVMCS
+from mcs.agents.happo import HAPPOConfig, ignored_settings
+from mcs.agents.train import TrainingRun
+from mcs.envs.evaluate import RandomPolicy
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 # small, and rough enough that every constraint and every penalty is met in a random episode:
 # UAVs that reach their top speed, leave the small area, come close and run out of energy

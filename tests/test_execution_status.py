@@ -23,7 +23,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from mcs.kernels import kernel_info
+from mcs.core.kernels import kernel_info
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = REPO_ROOT / "scripts" / "execute_notebooks.py"

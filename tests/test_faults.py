@@ -18,13 +18,12 @@ import numpy as np
 import pytest
 import torch
 
-from mcs import claims
 from mcs.__main__ import main
-from mcs.atomic import write_json_atomic
-from mcs.experiments import all_jobs, is_done, load_results, make_job, reproduce, run_job
+from mcs.agents.train import TrainingRun
+from mcs.core.atomic import write_json_atomic
+from mcs.experiments import all_jobs, claims, is_done, load_results, make_job, reproduce, run_job
+from mcs.experiments.records import REQUIRED
 from mcs.experiments.run import checkpoint_path
-from mcs.records import REQUIRED
-from mcs.train import TrainingRun
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["--set", "scenario.num_users=3", "--set", "scenario.num_uavs=2", "--set", "scenario.num_slots=5"]
@@ -264,7 +263,7 @@ def test_a_claim_is_exclusive_until_its_process_is_gone_or_it_is_too_old(tmp_pat
 
 RACER = """
 import json, sys, time
-from mcs import claims
+from mcs.experiments import claims
 folder, start, rounds, gap = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 won = []
 for r in range(rounds):
@@ -284,7 +283,7 @@ def test_runners_racing_for_a_stale_claim_take_it_over_once(tmp_path):
     for r in range(rounds):
         claims.claim_path(tmp_path, f"job{r}").write_text(
             json.dumps({"host": os.uname().nodename, "pid": dead.pid, "since": time.time()}))
-    start = time.time() + 3.0  # every racer has imported mcs.claims by then
+    start = time.time() + 3.0  # every racer has imported mcs.experiments.claims by then
     racers = [subprocess.Popen([sys.executable, "-c", RACER, str(tmp_path), str(start), str(rounds), str(gap)],
                                cwd=REPO, stdout=subprocess.PIPE, text=True) for _ in range(6)]
     won = np.array([json.loads(racer.communicate(timeout=120)[0]) for racer in racers])
@@ -338,7 +337,7 @@ def test_two_runners_on_one_folder_run_every_job_once(tmp_path):
 
 WRITER = """
 import sys
-from mcs.atomic import write_json_atomic
+from mcs.core.atomic import write_json_atomic
 path, n = sys.argv[1], 0
 while True:
     write_json_atomic(path, {"version": n % 2, "payload": [n % 2] * 200_000})

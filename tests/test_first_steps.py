@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 import mcs
-from mcs.table import interval_to_its_precision
+from mcs.reports.table import interval_to_its_precision
 
 pytestmark = pytest.mark.slow  # runs the README's script: a training run and its evaluation
 

@@ -1,9 +1,9 @@
-"""GAE (mcs.buffer.compute_gae) against hand-computed examples."""
+"""GAE (mcs.agents.buffer.compute_gae) against hand-computed examples."""
 
 import pytest
 import torch
 
-from mcs.buffer import compute_gae
+from mcs.agents.buffer import compute_gae
 
 
 def column(values):

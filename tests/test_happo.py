@@ -11,13 +11,13 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from toy_envs import TargetEnv  # noqa: E402
 
-from mcs.config import ScenarioConfig  # noqa: E402
-from mcs.evaluate import evaluate  # noqa: E402
-from mcs.happo import HAPPOConfig, HAPPOTrainer, StackedCritics  # noqa: E402
-from mcs.multiagent import PettingZooVecEnv, UAVMCSVecEnv  # noqa: E402
-from mcs.pettingzoo_env import UAVMCSEnv  # noqa: E402
-from mcs.policy import load_policy  # noqa: E402
-from mcs.train import TrainingRun, make_config, train  # noqa: E402
+from mcs.agents.happo import HAPPOConfig, HAPPOTrainer, StackedCritics  # noqa: E402
+from mcs.agents.policy import load_policy  # noqa: E402
+from mcs.agents.train import TrainingRun, make_config, train  # noqa: E402
+from mcs.envs.evaluate import evaluate  # noqa: E402
+from mcs.envs.multiagent import PettingZooVecEnv, UAVMCSVecEnv  # noqa: E402
+from mcs.envs.pettingzoo_env import UAVMCSEnv  # noqa: E402
+from mcs.model.config import ScenarioConfig  # noqa: E402
 
 TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=5)
 
@@ -234,7 +234,7 @@ def test_config_validation_and_presets():
 
 
 def test_running_mean_std_update_equals_the_statistics_of_all_rows():
-    from mcs.policy import RunningMeanStd
+    from mcs.agents.policy import RunningMeanStd
 
     rng = np.random.default_rng(3)
     rows = rng.normal(2.0, 3.0, (3, 50, 4))
@@ -256,7 +256,7 @@ def test_running_mean_std_update_equals_the_statistics_of_all_rows():
 
 
 def test_value_norm_round_trip_and_debiased_statistics():
-    from mcs.happo import ValueNorm
+    from mcs.agents.happo import ValueNorm
 
     norm = ValueNorm(2, beta=0.9)
     batch = torch.tensor([[1.0, 10.0], [3.0, 30.0]])

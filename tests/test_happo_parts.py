@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from mcs.config import ScenarioConfig
-from mcs.happo import HAPPOConfig, HAPPOTrainer, TypeSettings, ValueNorm
-from mcs.multiagent import UAVMCSVecEnv
-from mcs.policy import RunningMeanStd
+from mcs.agents.happo import HAPPOConfig, HAPPOTrainer, TypeSettings, ValueNorm
+from mcs.agents.policy import RunningMeanStd
+from mcs.envs.multiagent import UAVMCSVecEnv
+from mcs.model.config import ScenarioConfig
 
 TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=5)
 

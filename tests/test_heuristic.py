@@ -1,18 +1,18 @@
-"""mcs.heuristic: nearest-UAV association, equal splits, centroid-seeking UAVs, the grid search."""
+"""mcs.baselines.heuristic: nearest-UAV association, equal splits, centroid-seeking UAVs, the grid search."""
 
 import numpy as np
 import pytest
 
-from mcs.channel import link_distance
-from mcs.config import ScenarioConfig
-from mcs.evaluate import EVAL_SEED, ConstantPolicy, RandomPolicy, evaluate
-from mcs.heuristic import (
+from mcs.baselines.heuristic import (
     HeuristicPolicy,
     grid_search_partition,
     heuristic_policy,
     xi_to_raw,
 )
-from mcs.vector_env import XI_EPS, VectorUAVMCS
+from mcs.envs.evaluate import EVAL_SEED, ConstantPolicy, RandomPolicy, evaluate
+from mcs.envs.vector_env import XI_EPS, VectorUAVMCS
+from mcs.model.channel import link_distance
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig()
 K, U, N = CFG.num_users, CFG.num_uavs, CFG.num_slots

@@ -1,4 +1,4 @@
-"""The KAN layer and its B-spline bases (mcs/kan.py; book: Modelling decisions, 'The networks')."""
+"""The KAN layer and its B-spline bases (mcs/agents/kan.py; book: Modelling decisions, 'The networks')."""
 
 import math
 
@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch.func import functional_call, grad, stack_module_state, vmap
 
-from mcs.kan import (
+from mcs.agents.kan import (
     KANLayer,
     bspline_basis,
     bspline_basis_closed_form,

@@ -1,4 +1,4 @@
-"""mcs.kan_functions: the edges sum to the layer, the lines are exact B-spline lines, the fits and
+"""mcs.reports.kan_functions: the edges sum to the layer, the lines are exact B-spline lines, the fits and
 the linearised policy do what they say."""
 
 from __future__ import annotations
@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from mcs.config import ScenarioConfig
-from mcs.happo import HAPPOConfig, HAPPOTrainer
-from mcs.kan import KANLayer, bspline_basis_closed_form
-from mcs.kan_functions import (
+from mcs.agents.happo import HAPPOConfig, HAPPOTrainer
+from mcs.agents.kan import KANLayer, bspline_basis_closed_form
+from mcs.envs.multiagent import UAVMCSVecEnv
+from mcs.model.config import ScenarioConfig
+from mcs.reports.kan_functions import (
     edge_functions,
     greville_abscissae,
     group_layer,
@@ -18,7 +19,6 @@ from mcs.kan_functions import (
     linear_fits,
     linearised,
 )
-from mcs.multiagent import UAVMCSVecEnv
 
 TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=4)
 
@@ -88,7 +88,7 @@ def test_plot_kan_edges_draws_one_line_per_input():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mcs.plotting import plot_kan_edges
+    from mcs.reports.plotting import plot_kan_edges
 
     layer = _layer()
     inputs = np.random.default_rng(1).uniform(-0.8, 0.8, (300, 4))
@@ -100,9 +100,9 @@ def test_plot_kan_edges_draws_one_line_per_input():
 
 
 def test_linearisation_study_scores_the_lines_on_the_test_episodes(tmp_path):
-    from mcs.evaluate import evaluate
-    from mcs.kan_functions import linearisation_study
-    from mcs.records import policy_entry
+    from mcs.envs.evaluate import evaluate
+    from mcs.experiments.records import policy_entry
+    from mcs.reports.kan_functions import linearisation_study
 
     config = HAPPOConfig(actor_kind="ckan", num_envs=2)
     policy = HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=2, seed=0), config, seed=0).snapshot()

@@ -1,4 +1,4 @@
-"""mcs.kernels: what records say of their kernels, how a number is held against a committed one, and
+"""mcs.core.kernels: what records say of their kernels, how a number is held against a committed one, and
 that every test that does so goes through it."""
 
 from __future__ import annotations
@@ -16,8 +16,7 @@ import pytest
 import torch
 from scipy import stats
 
-from mcs.experiments import machine_info
-from mcs.kernels import (
+from mcs.core.kernels import (
     REEVALUATION_RTOL,
     UNKNOWN,
     compare_evaluation,
@@ -29,13 +28,14 @@ from mcs.kernels import (
     prediction_interval,
     relative_difference,
 )
-from mcs.machine import (
+from mcs.core.machine import (
     FORCED_ENVIRONMENTS,
     FORCING_VARIABLES,
     KERNEL_CPU_FLAGS,
     cpu_flags,
     forced_environment,
 )
+from mcs.experiments import machine_info
 
 TESTS = Path(__file__).resolve().parent
 EVALUATION = {"processed_mbit_mean": 1010.1305772834501, "processed_mbit_ci95": float("nan"), "episodes": 64,
@@ -63,7 +63,7 @@ def test_kernel_info_names_what_decides_the_kernels():
 
 def _kernel_info_in(env: dict) -> dict:
     """:func:`kernel_info` of a fresh process with the environment ``env``."""
-    script = "from mcs.kernels import kernel_info; import json; print(json.dumps(kernel_info()))"
+    script = "from mcs.core.kernels import kernel_info; import json; print(json.dumps(kernel_info()))"
     done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout)
 
@@ -164,7 +164,7 @@ def test_a_retraining_on_other_kernels_is_held_to_the_seed_spread():
 
 
 # Kernel-sensitive tests: they compute a number again (RECOMPUTING) and hold it against a record read back
-# (READING). Each must judge it with mcs.kernels (JUDGING), never with == on a record's evaluation.
+# (READING). Each must judge it with mcs.core.kernels (JUDGING), never with == on a record's evaluation.
 RECOMPUTING = {"evaluate", "evaluate_policy", "reevaluate", "run_job", "rerun_check", "reevaluation_check", "train",
                "train_happo", "reproduce"}
 READING = {"load_results", "read_record", "load_record_policy", "load_report"}
@@ -209,7 +209,7 @@ def test_every_kernel_sensitive_test_goes_through_the_one_helper():
     found = kernel_sensitive_tests()
     assert "test_committed_results.py::test_a_sample_of_stored_policies_reevaluates_to_its_record" in found
     for name, function in found.items():
-        assert _names(function)[0] & JUDGING, f"{name} compares with a committed record without mcs.kernels"
+        assert _names(function)[0] & JUDGING, f"{name} compares with a committed record without mcs.core.kernels"
         assert not _compares_an_evaluation_with_eq(function), f"{name} compares a committed evaluation with =="
 
 

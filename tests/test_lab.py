@@ -51,11 +51,11 @@ import numpy as np
 import pytest
 from chromium_browser import CHROMIUM_ARGS, launched
 
-from mcs.channel import large_scale_gain, uplink_rate
-from mcs.computing import offloaded_bits, sensed_bits
-from mcs.config import ScenarioConfig
-from mcs.energy import sensing_energy, transmit_energy
-from mcs.theorem1 import local_cpu_bounds
+from mcs.model.channel import large_scale_gain, uplink_rate
+from mcs.model.computing import offloaded_bits, sensed_bits
+from mcs.model.config import ScenarioConfig
+from mcs.model.energy import sensing_energy, transmit_energy
+from mcs.model.theorem1 import local_cpu_bounds
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHOTS = REPO_ROOT / "_build" / "screenshots" / "lab"

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from mcs.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
 from mcs.experiments import (
     BUDGETS,
     EXTRA_FIGURES,
@@ -28,6 +27,7 @@ from mcs.experiments import (
     policy_committed,
     run_job,
 )
+from mcs.model.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -110,7 +110,7 @@ def test_reproduce_runs_the_large_figure_only_when_named(tmp_path):
 def test_the_critics_take_most_of_the_update_at_the_large_network():
     """Chapter 10 says so of every learned method, from the committed benchmark."""
     from mcs.experiments import LEARNED_METHODS, load_report
-    from mcs.layout import ObsLayout
+    from mcs.model.layout import ObsLayout
 
     rows = load_report("bench_large.json")["rows"]
     large = [row for row in rows if row["scenario"] == "large"]
@@ -151,7 +151,7 @@ def test_only_the_learned_policies_of_the_large_network_stay_out_of_the_reposito
 
 
 def test_a_large_network_record_without_its_policy_loads_and_says_how_to_get_it(tmp_path):
-    from mcs.records import load_record_policy, write_record
+    from mcs.experiments.records import load_record_policy, write_record
 
     small, large = large_study_points("smoke").values()
     for scenario in (small, large):

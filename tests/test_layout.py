@@ -1,10 +1,14 @@
-"""mcs.layout: the one description of the observations, the state and the actions, and its readers."""
+"""mcs.model.layout: the one description of the observations, the state and the actions, and its readers."""
 
 import numpy as np
 import pytest
 
-from mcs.config import ScenarioConfig
-from mcs.layout import (
+from mcs.agents.policy import UserRelativeFeatures, user_input_features
+from mcs.agents.train import TrainingRun
+from mcs.baselines.sb3 import joint_observation
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.config import ScenarioConfig
+from mcs.model.layout import (
     USER_BUDGET,
     USER_POSITION,
     USER_SENSING_RATE,
@@ -13,10 +17,6 @@ from mcs.layout import (
     user_relative_features,
     user_uav_positions,
 )
-from mcs.policy import UserRelativeFeatures, user_input_features
-from mcs.sb3_baseline import joint_observation
-from mcs.train import TrainingRun
-from mcs.vector_env import VectorUAVMCS
 
 VARIANTS = [
     ScenarioConfig(num_users=3, num_uavs=2),

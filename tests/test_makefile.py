@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from test_kernels import kernel_sensitive_tests
 
-from mcs.machine import FORCED_ENVIRONMENTS
+from mcs.core.machine import FORCED_ENVIRONMENTS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""Gauss-Markov users with reflection and UAV kinematics (mcs.mobility;
+"""Gauss-Markov users with reflection and UAV kinematics (mcs.model.mobility;
 book: Modelling decisions, 'Clamps at the limits of the flight space')."""
 
 import math
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mcs.config import ScenarioConfig
-from mcs.mobility import gauss_markov_stationary_speed, gauss_markov_step, uav_kinematics_step
+from mcs.model.config import ScenarioConfig
+from mcs.model.mobility import gauss_markov_stationary_speed, gauss_markov_step, uav_kinematics_step
 
 CFG = ScenarioConfig()
 QUIET = ScenarioConfig(gm_speed_noise_mps=0.0, gm_direction_noise_rad=0.0)  # deterministic motion

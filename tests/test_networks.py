@@ -1,4 +1,4 @@
-"""Actors, critics and BatchedActors (mcs/networks/; book: Modelling decisions, 'The networks')."""
+"""Actors, critics and BatchedActors (mcs/agents/networks/; book: Modelling decisions, 'The networks')."""
 
 import math
 
@@ -6,10 +6,8 @@ import pytest
 import torch
 from torch import nn
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import evaluate
-from mcs.happo import HAPPOConfig
-from mcs.networks import (
+from mcs.agents.happo import HAPPOConfig
+from mcs.agents.networks import (
     ACTOR_KINDS,
     MLP,
     ActorConfig,
@@ -21,8 +19,10 @@ from mcs.networks import (
     make_actor,
     register_actor_kind,
 )
-from mcs.policy import load_policy
-from mcs.train import train as train_happo
+from mcs.agents.policy import load_policy
+from mcs.agents.train import train as train_happo
+from mcs.envs.evaluate import evaluate
+from mcs.model.config import ScenarioConfig
 
 USER = (20, 7)  # paper scenario: user obs 5 + 3U, action 2 + U (U = 5)
 UAV = (76, 43)  # UAV obs 3U + 1 + 3K, action 3 + 2K (K = 20)

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcs.config import ScenarioConfig
-from mcs.pettingzoo_env import UAVMCSEnv
-from mcs.vector_env import VectorUAVMCS
+from mcs.envs.pettingzoo_env import UAVMCSEnv
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 PAGE = Path(__file__).resolve().parent.parent / "book" / "notation.md"
 

@@ -1,4 +1,4 @@
-"""mcs.oracles: the rules replay the UAV trajectories exactly, predict what the environment computes,
+"""mcs.analysis.oracles: the rules replay the UAV trajectories exactly, predict what the environment computes,
 are optimal where they claim to be (brute force), and stay below the upper bound."""
 
 from __future__ import annotations
@@ -6,11 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcs.bounds import upper_bounds
-from mcs.config import ScenarioConfig
-from mcs.evaluate import RandomPolicy, evaluate
-from mcs.heuristic import HeuristicPolicy
-from mcs.oracles import (
+from mcs.analysis.bounds import upper_bounds
+from mcs.analysis.oracles import (
     ObservedRule,
     best_partition,
     fit_rules,
@@ -21,7 +18,10 @@ from mcs.oracles import (
     slot_state,
     slot_values,
 )
-from mcs.vector_env import XI_EPS, VectorUAVMCS
+from mcs.baselines.heuristic import HeuristicPolicy
+from mcs.envs.evaluate import RandomPolicy, evaluate
+from mcs.envs.vector_env import XI_EPS, VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig()
 SMALL = ScenarioConfig(num_users=3, num_uavs=2, num_slots=3)

@@ -1,4 +1,4 @@
-"""Tests of mcs.pettingzoo_env.UAVMCSEnv: the PettingZoo API and that it is a view of VectorUAVMCS."""
+"""Tests of mcs.envs.pettingzoo_env.UAVMCSEnv: the PettingZoo API and that it is a view of VectorUAVMCS."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pytest
 from gymnasium.spaces import Box
 from pettingzoo.test import parallel_api_test
 
-from mcs.config import ScenarioConfig
-from mcs.pettingzoo_env import UAVMCSEnv
-from mcs.vector_env import VIOLATION_NAMES, VectorUAVMCS
+from mcs.envs.pettingzoo_env import UAVMCSEnv
+from mcs.envs.vector_env import VIOLATION_NAMES, VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 SMALL = ScenarioConfig(num_users=4, num_uavs=2, num_slots=6)
 

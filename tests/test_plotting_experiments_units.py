@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from mcs.analysis.stats import mean_ci95
 from mcs.experiments import (
     BUDGETS,
     FIG5_NUM_UAVS,
@@ -19,9 +20,8 @@ from mcs.experiments import (
     make_job,
     write_json_atomic,
 )
-from mcs.plotting import moving_average, point_stats, record_bars
-from mcs.records import record_path
-from mcs.stats import mean_ci95
+from mcs.experiments.records import record_path
+from mcs.reports.plotting import moving_average, point_stats, record_bars
 
 
 def test_figure_jobs_count_and_shared_default_scenario():
@@ -194,7 +194,7 @@ def test_ablation_jobs_and_records_stay_out_of_the_figures():
 
 
 def test_select_records_matches_overrides_exactly():
-    from mcs.plotting import select_records
+    from mcs.reports.plotting import select_records
 
     shared = dict(_record("ckan-happo", {}, 5.0), trainer={"critic": "shared"}, seed=1)
     plain1 = dict(_record("ckan-happo", {}, 900.0), trainer={}, seed=1)
@@ -211,7 +211,7 @@ def test_select_records_matches_overrides_exactly():
 
 
 def test_evaluation_summary_mean_and_interval():
-    from mcs.plotting import evaluation_summary
+    from mcs.reports.plotting import evaluation_summary
 
     records = [dict(_record("random", {}, m, v), seed=s) for s, (m, v) in enumerate([(1.0, 0.1), (3.0, 0.3)])]
     out = evaluation_summary(records)
@@ -224,7 +224,7 @@ def test_evaluation_summary_mean_and_interval():
 
 
 def test_contrast_ci95_welch_by_hand():
-    from mcs.stats import contrast_ci95
+    from mcs.analysis.stats import contrast_ci95
 
     a, b = [1.0, 2.0, 3.0], [4.0, 6.0]  # var 1 (n 3) and var 2 (n 2)
     out = contrast_ci95([a, b], [1.0, -1.0])
@@ -249,7 +249,7 @@ def test_contrast_ci95_welch_by_hand():
 
 def test_job_status_groups_done_and_missing(tmp_path):
     from mcs.experiments import load_results
-    from mcs.plotting import job_status
+    from mcs.reports.plotting import job_status
 
     jobs = figure_jobs("3", "smoke")
     done = [j for j in jobs if j.method == "ckan-happo" and j.seed == 0]

@@ -1,4 +1,4 @@
-"""Tests of mcs.render: the scene drawing and the rgb_array render modes."""
+"""Tests of mcs.envs.render: the scene drawing and the rgb_array render modes."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import pytest
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
-from mcs.config import ScenarioConfig
-from mcs.pettingzoo_env import UAVMCSEnv
-from mcs.render import draw_env, draw_scene, render_env, render_rgb_array
-from mcs.vector_env import VectorUAVMCS
+from mcs.envs.pettingzoo_env import UAVMCSEnv
+from mcs.envs.render import draw_env, draw_scene, render_env, render_rgb_array
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig(num_users=5, num_uavs=2)
 USERS = np.array([[100.0, 100.0], [900.0, 900.0], [500.0, 500.0], [200.0, 800.0], [800.0, 200.0]])

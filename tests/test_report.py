@@ -1,5 +1,5 @@
-"""Unit tests of ``mcs.report`` (the tables and verdicts of chapters 9 and 10) and of the figure
-functions of ``mcs.plotting`` that those chapters call, on small synthetic records."""
+"""Unit tests of ``mcs.reports.report`` (the tables and verdicts of chapters 9 and 10) and of the figure
+functions of ``mcs.reports.plotting`` that those chapters call, on small synthetic records."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy import stats  # noqa: E402
 
-from mcs import plotting, report  # noqa: E402
 from mcs.experiments import ABLATIONS, BUDGETS, figure_jobs, load_report  # noqa: E402
-from mcs.table import interval_to_its_precision  # noqa: E402
+from mcs.reports import plotting, report  # noqa: E402
+from mcs.reports.table import interval_to_its_precision  # noqa: E402
 
 PM = report.PM
 

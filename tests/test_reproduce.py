@@ -11,7 +11,9 @@ from pathlib import Path
 import pytest
 from torch.backends.cpu import get_cpu_capability as torch_cpu_capability
 
-from mcs.comparisons import violation_type_table
+from mcs.core.kernels import REEVALUATION_RTOL, kernel_info, prediction_interval
+from mcs.core.machine import forced_environment
+from mcs.core.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
 from mcs.experiments import (
     ANALYSIS_METHODS,
     BUDGETS,
@@ -24,11 +26,9 @@ from mcs.experiments import (
     reevaluation_check,
     seed_means,
 )
-from mcs.kernels import REEVALUATION_RTOL, kernel_info, prediction_interval
-from mcs.machine import forced_environment
-from mcs.plotting import plot_processed_vs, plot_reward_curves
-from mcs.records import record_path
-from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
+from mcs.experiments.records import record_path
+from mcs.reports.comparisons import violation_type_table
+from mcs.reports.plotting import plot_processed_vs, plot_reward_curves
 
 REPO = Path(__file__).resolve().parent.parent
 REQUIRED_KEYS = {"commit", "config", "seed", "seeds", "budget", "method", "wall_s", "machine", "policy",

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from mcs.core.kernels import REEVALUATION_RTOL
+from mcs.core.machine import FORCED_ENVIRONMENTS
 from mcs.experiments import (
     DEFAULT_RESULTS_DIR,
     EXTRA_FIGURES,
@@ -27,15 +29,13 @@ from mcs.experiments import (
     load_results,
 )
 from mcs.experiments.cli import rerun_lines
-from mcs.kernels import REEVALUATION_RTOL
-from mcs.machine import FORCED_ENVIRONMENTS
-from mcs.plotting import METHOD_LABELS
+from mcs.experiments.methods import METHODS as REGISTERED
 
 PAGE = Path(__file__).resolve().parent.parent / "book" / "reproducibility.md"
 CHECKS = DEFAULT_RESULTS_DIR / "checks"
 RERUN_JOB = "paper__mlp-happo__default__f9065f__seed0"
 RERUN_OTHER_FILE = f"rerun_{RERUN_JOB}.avx2.json"  # the same job rerun on other kernels
-LABELS = {**METHOD_LABELS, "cnnmatched-happo": "CNN + matched MLP head", "sb3-ppo": "SB3 PPO",
+LABELS = {**{name: method.label for name, method in REGISTERED.items()}, "sb3-ppo": "SB3 PPO",
           "ckan-users+heuristic-uavs": "CKAN users + heuristic UAVs",
           "heuristic-users+ckan-uavs": "heuristic users + CKAN UAVs", "upper-bound": "upper bound",
           "oracles": "oracles"}
@@ -256,9 +256,9 @@ def test_the_seed_batching_paragraph_is_the_committed_benchmark(flat):
 
 
 def test_the_policies_left_out_are_the_large_networks_and_would_overflow_the_budget(flat):
-    from mcs.config import ScenarioConfig
+    from mcs.agents.train import TrainingRun
     from mcs.experiments import LEARNED_METHODS, figure_jobs, large_study_points, policy_committed
-    from mcs.train import TrainingRun
+    from mcs.model.config import ScenarioConfig
 
     cfg = ScenarioConfig(**large_study_points("paper")["K=100, U=20"])
     parameters = {m: sum(TrainingRun(m, cfg, episodes=32, seed=0, num_envs=1).result().policy.num_parameters().values())

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from mcs.config import ScenarioConfig
-from mcs.evaluate import evaluate
-from mcs.runs import compare, load_run, run_label
-from mcs.table import interval_to_its_precision
+from mcs.envs.evaluate import evaluate
+from mcs.model.config import ScenarioConfig
+from mcs.reports.runs import compare, load_run, run_label
+from mcs.reports.table import interval_to_its_precision
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--set", "num_users=3", "--set", "num_uavs=2", "--set", "num_slots=5"]
@@ -79,7 +79,7 @@ def test_every_command_shows_its_defaults():
 def test_plot_and_render_write_their_pictures(trained, tmp_path):
     from PIL import Image
 
-    from mcs.render import episode_trace
+    from mcs.envs.render import episode_trace
 
     out, _ = trained
     plotted = mcs("plot", str(out), str(out), "--out", str(tmp_path / "curves.png"), "--window", "2")

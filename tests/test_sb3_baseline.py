@@ -1,13 +1,13 @@
-"""mcs.sb3_baseline: SB3 PPO on CentralizedEnv behind the policy protocol."""
+"""mcs.baselines.sb3: SB3 PPO on CentralizedEnv behind the policy protocol."""
 
 import numpy as np
 import pytest
 
-from mcs.centralized_env import CentralizedEnv
-from mcs.config import ScenarioConfig
-from mcs.evaluate import RandomPolicy, evaluate
-from mcs.sb3_baseline import CentralizedVecEnv, SB3Policy, joint_observation, train_sb3_ppo
-from mcs.vector_env import VectorUAVMCS
+from mcs.baselines.sb3 import CentralizedVecEnv, SB3Policy, joint_observation, train_sb3_ppo
+from mcs.envs.centralized_env import CentralizedEnv
+from mcs.envs.evaluate import RandomPolicy, evaluate
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.model.config import ScenarioConfig
 
 CFG = ScenarioConfig()
 K, U, N = CFG.num_users, CFG.num_uavs, CFG.num_slots
@@ -196,7 +196,7 @@ def test_sb3_tuning_candidates_and_report(tmp_path):
     import json
 
     from benchmarks.sb3_tuning import SB3_CANDIDATES, _candidate_kwargs, tune_sb3
-    from mcs.sb3_baseline import DEFAULT_LOG_STD_INIT
+    from mcs.baselines.sb3 import DEFAULT_LOG_STD_INIT
 
     assert len(SB3_CANDIDATES) == 11 and SB3_CANDIDATES["default"] == {}
     assert _candidate_kwargs("hidden layers 256 x 256")["policy_kwargs"] == {

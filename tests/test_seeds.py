@@ -2,9 +2,7 @@
 
 import pytest
 
-from mcs.evaluate import EVAL_SEED, batch_seeds
-from mcs.experiments import make_job
-from mcs.seeds import (
+from mcs.core.seeds import (
     SEED_RANGES,
     TEST_SEED,
     TEST_SEEDS,
@@ -13,6 +11,8 @@ from mcs.seeds import (
     VALIDATION_SEEDS,
     check_seeds,
 )
+from mcs.envs.evaluate import EVAL_SEED, batch_seeds
+from mcs.experiments import make_job
 
 
 def test_ranges_are_disjoint_and_ordered():

@@ -114,7 +114,7 @@ def offending_lines(text: str) -> list[str]:
 
 def test_the_scan_sees_the_repository():
     names = {path.relative_to(REPO_ROOT).as_posix() for path in scanned_files()}
-    for expected in ("mcs/vector_env.py", "book/decisions.md", "book/errata.md", "tests/test_errata.py",
+    for expected in ("mcs/envs/vector_env.py", "book/decisions.md", "book/errata.md", "tests/test_errata.py",
                      "notebooks/06_pomdp_environment.ipynb", "README.md", "_toc.yml"):
         assert expected in names, f"{expected} is not scanned"
 

@@ -1,4 +1,4 @@
-"""Unit tests of ``mcs.stats``: each statistic against SciPy, a value worked by hand or a brute-force
+"""Unit tests of ``mcs.analysis.stats``: each statistic against SciPy, a value worked by hand or a brute-force
 reference, plus the properties that define it and the errors on bad input."""
 
 from __future__ import annotations
@@ -11,8 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from mcs import comparisons, plotting, report
-from mcs.stats import (
+from mcs.analysis.stats import (
     BootstrapInterval,
     PairedContrast,
     contrast_ci95,
@@ -24,6 +23,7 @@ from mcs.stats import (
     probability_of_improvement_ci,
     stratified_bootstrap_ci,
 )
+from mcs.reports import comparisons, plotting, report
 
 # --------------------------------------------------------------------------- the moved functions
 

@@ -1,4 +1,4 @@
-"""Theorem 1 (mcs.theorem1) against hand values and a brute-force maximiser on random instances.
+"""Theorem 1 (mcs.model.theorem1) against hand values and a brute-force maximiser on random instances.
 
 The problem of user k in one slot, with everything but its CPU frequency f fixed:
 
@@ -21,10 +21,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mcs.computing import local_bits, offloaded_bits, sensed_bits
-from mcs.config import ScenarioConfig
-from mcs.energy import local_cpu_energy, sensing_energy, transmit_energy
-from mcs.theorem1 import BOUND_NAMES, local_cpu_bounds, optimal_local_cpu
+from mcs.model.computing import local_bits, offloaded_bits, sensed_bits
+from mcs.model.config import ScenarioConfig
+from mcs.model.energy import local_cpu_energy, sensing_energy, transmit_energy
+from mcs.model.theorem1 import BOUND_NAMES, local_cpu_bounds, optimal_local_cpu
 
 # the arguments of Theorem 1 in order; an instance of the brute force carries kappa and slot_s itself,
 # the theorem reads them from its scenario

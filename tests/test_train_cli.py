@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from mcs.__main__ import build_parser
-from mcs.config import ScenarioConfig
-from mcs.overrides import parse_overrides
-from mcs.policy import load_policy
-from mcs.train import PAPER_EPISODES
-from mcs.vector_env import VectorUAVMCS
+from mcs.agents.policy import load_policy
+from mcs.agents.train import PAPER_EPISODES
+from mcs.envs.vector_env import VectorUAVMCS
+from mcs.experiments.overrides import parse_overrides
+from mcs.model.config import ScenarioConfig
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--set", "num_users=3", "--set", "num_uavs=2", "--set", "num_slots=5"]

@@ -1,4 +1,4 @@
-"""mcs.validation: fields declare their rule once; a bad value names the class, the field, what is
+"""mcs.core.validation: fields declare their rule once; a bad value names the class, the field, what is
 allowed and the value; a bool is never an int or a number."""
 
 import dataclasses
@@ -8,11 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from mcs import validation
-from mcs.config import ScenarioConfig
-from mcs.happo import HAPPOConfig
-from mcs.networks import ActorConfig
-from mcs.validation import (
+from mcs.agents.happo import HAPPOConfig
+from mcs.agents.networks import ActorConfig
+from mcs.core import validation
+from mcs.core.validation import (
     checked,
     choice,
     flag,
@@ -23,6 +22,7 @@ from mcs.validation import (
     probability,
     validate,
 )
+from mcs.model.config import ScenarioConfig
 
 
 @dataclass(frozen=True)

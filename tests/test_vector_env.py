@@ -1,5 +1,5 @@
-"""Tests of mcs.vector_env.VectorUAVMCS: action mapping, constraints, metric, rewards, seeding, errors,
-and of the stages of a slot (mcs.slot) one by one."""
+"""Tests of mcs.envs.vector_env.VectorUAVMCS: action mapping, constraints, metric, rewards, seeding, errors,
+and of the stages of a slot (mcs.model.slot) one by one."""
 
 from __future__ import annotations
 
@@ -9,15 +9,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-import mcs.slot as stages
-from mcs.channel import large_scale_gain, link_distance, uplink_rate
-from mcs.computing import local_bits
-from mcs.config import ScenarioConfig
-from mcs.energy import flight_power
-from mcs.layout import ObsLayout
-from mcs.mobility import gauss_markov_step
-from mcs.theorem1 import optimal_local_cpu
-from mcs.vector_env import VIOLATION_NAMES, XI_EPS, VectorStep, VectorUAVMCS
+import mcs.model.slot as stages
+from mcs.envs.vector_env import VIOLATION_NAMES, XI_EPS, VectorStep, VectorUAVMCS
+from mcs.model.channel import large_scale_gain, link_distance, uplink_rate
+from mcs.model.computing import local_bits
+from mcs.model.config import ScenarioConfig
+from mcs.model.energy import flight_power
+from mcs.model.layout import ObsLayout
+from mcs.model.mobility import gauss_markov_step
+from mcs.model.theorem1 import optimal_local_cpu
 
 SMALL = ScenarioConfig(num_users=4, num_uavs=2, num_slots=5)
 B, F_UAV = SMALL.bandwidth_hz, SMALL.uav_cpu_hz
@@ -527,7 +527,7 @@ def test_wrong_shapes_name_the_array_and_expected_shape():
         env.step(user, uav[..., :-1])
 
 
-# ---------------------------------------------------------------- the stages of a slot (mcs.slot), one by one
+# ---------------------------------------------------------------- the stages of a slot (mcs.model.slot), one by one
 def hand_env(cfg: ScenarioConfig = SMALL, seed: int = 0) -> VectorUAVMCS:
     """A reset single environment with user k at (100 + 200 k, 500) and the UAVs parked at rest."""
     env = VectorUAVMCS(cfg, num_envs=1, seed=seed)

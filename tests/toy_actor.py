@@ -1,9 +1,9 @@
 """A reader's own actor kind, in a module of its own: one linear layer from the observation to the
-mean. Importing this module registers it as ``"toy-linear"`` (:func:`mcs.networks.register_actor_kind`)."""
+mean. Importing this module registers it as ``"toy-linear"`` (:func:`mcs.agents.networks.register_actor_kind`)."""
 
 from torch import nn
 
-from mcs.networks import register_actor_kind
+from mcs.agents.networks import register_actor_kind
 
 
 @register_actor_kind("toy-linear")

@@ -1,9 +1,13 @@
 """The paper's experiments as independent, resumable jobs (book: Modelling decisions, 'Figures and intervals').
 
 A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out,
-with the trained policy and the training curves beside it (:mod:`mcs.records`). The modules:
+with the trained policy and the training curves beside it (:mod:`mcs.experiments.records`). The modules:
 
-- :mod:`~mcs.experiments.jobs`: the methods, the budgets, :class:`Job` and the figures' job lists;
+- :mod:`~mcs.experiments.methods`: the registry of methods (:class:`Method`, :func:`register_method`) and
+  of stored policies' kinds; the experiments' own methods register themselves in
+  :mod:`~mcs.experiments.happo_methods`, :mod:`~mcs.experiments.baseline_methods` and
+  :mod:`~mcs.experiments.derived_methods`, imported here;
+- :mod:`~mcs.experiments.jobs`: the figures' methods, the budgets, :class:`Job` and the figures' job lists;
 - :mod:`~mcs.experiments.run`: one job, trained and evaluated (:func:`run_job`);
 - :mod:`~mcs.experiments.reproduction`: lists of jobs, here or in worker processes (:func:`run_all`),
   and the resumable reproduction (:func:`reproduce`);
@@ -20,21 +24,19 @@ upper bound of a point's test episodes, the oracles on stored policies' UAV traj
 ``bound`` or ``oracles`` instead of ``policy``, ``validation`` and ``evaluation``.
 """
 
-from mcs.atomic import write_json_atomic  # importable from here as before
+from mcs.core.atomic import write_json_atomic  # importable from here as before
+from mcs.experiments import baseline_methods, derived_methods, happo_methods  # noqa: F401  (they register)
 from mcs.experiments.cli import add_reproduce_arguments, add_rerun_arguments, cmd_reproduce, cmd_rerun
 from mcs.experiments.jobs import (
     ABLATIONS,
-    ALL_METHODS,
     ANALYSIS_METHODS,
     BASELINE_METHODS,
     BUDGETS,
     CONTROL_METHODS,
-    DEPENDENT_METHODS,
     EXTRA_FIGURES,
     FIG5_NUM_UAVS,
     FIG6_UAV_CPU_HZ,
     FIGURES,
-    HAPPO_METHODS,
     LARGE_METHODS,
     LARGE_NETWORKS,
     LARGE_STUDY_STATE,
@@ -42,8 +44,6 @@ from mcs.experiments.jobs import (
     METHODS,
     MIXED_METHODS,
     ORACLE_SOURCES,
-    TRAINED_METHODS,
-    TRAINING_SEEDED_METHODS,
     Budget,
     Job,
     all_jobs,
@@ -56,6 +56,14 @@ from mcs.experiments.jobs import (
     scenario_overrides,
     sources,
     sweep_points,
+)
+from mcs.experiments.methods import (
+    Method,
+    PolicyKind,
+    Trained,
+    get_method,
+    register_method,
+    register_policy_kind,
 )
 from mcs.experiments.provenance import git_commit, machine_info, write_report
 from mcs.experiments.reproduction import is_done, jobs_to_run, reproduce, run_all
@@ -73,15 +81,15 @@ from mcs.experiments.results import (
     rerun_check,
     seed_means,
 )
-from mcs.experiments.run import SPLITS, run_job, train_policy
+from mcs.experiments.run import SPLITS, JobContext, run_job
 
 __all__ = [
-    "ABLATIONS", "ALL_METHODS", "ANALYSIS_METHODS", "BASELINE_METHODS", "BUDGETS", "CONTROL_METHODS",
-    "DEFAULT_RESULTS_DIR", "DEPENDENT_METHODS", "EXTRA_FIGURES", "FIG5_NUM_UAVS", "FIG6_UAV_CPU_HZ", "FIGURES", "HAPPO_METHODS",
+    "ABLATIONS", "ANALYSIS_METHODS", "BASELINE_METHODS", "BUDGETS", "CONTROL_METHODS",
+    "DEFAULT_RESULTS_DIR", "EXTRA_FIGURES", "FIG5_NUM_UAVS", "FIG6_UAV_CPU_HZ", "FIGURES", "HAPPO_METHODS",
     "LARGE_METHODS", "LARGE_NETWORKS", "LARGE_STUDY_STATE", "LEARNED_METHODS", "METHODS", "MIXED_METHODS", "ORACLE_SOURCES", "PARTS", "RERUN_KEYS", "RUNS_DIR", "SPLITS",
-    "TRAINED_METHODS", "TRAINING_SEEDED_METHODS", "Budget", "Job", "add_reproduce_arguments",
+    "Budget", "Job", "JobContext", "Method", "PolicyKind", "Trained", "add_reproduce_arguments",
     "add_rerun_arguments", "all_jobs", "cmd_reproduce", "cmd_rerun", "compute_time", "cost_by_part",
-    "figure_jobs", "git_commit", "large_study_points", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
-    "machine_info", "make_job", "mixed_sources", "policy_committed", "reevaluate", "reevaluation_check", "reproduce", "rerun_check", "run_all", "run_job",
-    "scenario_overrides", "seed_means", "sources", "sweep_points", "train_policy", "write_json_atomic", "write_report",
+    "figure_jobs", "get_method", "git_commit", "large_study_points", "is_done", "job_from_record", "jobs_to_run", "load_report", "load_results",
+    "machine_info", "make_job", "mixed_sources", "policy_committed", "reevaluate", "reevaluation_check", "register_method", "register_policy_kind", "reproduce", "rerun_check", "run_all", "run_job",
+    "scenario_overrides", "seed_means", "sources", "sweep_points", "write_json_atomic", "write_report",
 ]

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mcs.experiments.jobs import ALL_METHODS, BUDGETS, EXTRA_FIGURES, FIGURES, all_jobs
+from mcs.experiments.jobs import BUDGETS, EXTRA_FIGURES, FIGURES, all_jobs
+from mcs.experiments.methods import METHODS
+from mcs.experiments.overrides import parse_scenario
 from mcs.experiments.reproduction import is_done, reproduce
 from mcs.experiments.results import RUNS_DIR, rerun_check
 from mcs.experiments.run import CHECKPOINT_EVERY_S
-from mcs.overrides import parse_scenario
 
 
 def add_reproduce_arguments(parser) -> None:
@@ -21,7 +22,7 @@ def add_reproduce_arguments(parser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--budget", default="paper", choices=tuple(BUDGETS))
     parser.add_argument("--out", type=Path, default=RUNS_DIR, help="result folder")
-    parser.add_argument("--method", action="append", choices=ALL_METHODS, dest="methods",
+    parser.add_argument("--method", action="append", choices=tuple(METHODS), dest="methods",
                         help="run only this method's jobs (repeatable; default: every method)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     parser.add_argument("--scheduler", default=None, metavar="local:N|tcp://HOST:PORT",
@@ -71,8 +72,8 @@ def rerun_lines(report: dict) -> list[str]:
 
 def cmd_rerun(args) -> int:
     """Exit status 0 when the rerun, and the stored policy evaluated again, agree with the record under
-    the comparisons its kernels allow (:mod:`mcs.kernels`: bitwise on the same kernels, else within the
-    spread over the job's seeds, and within :data:`~mcs.kernels.REEVALUATION_RTOL`), else 1."""
+    the comparisons its kernels allow (:mod:`mcs.core.kernels`: bitwise on the same kernels, else within the
+    spread over the job's seeds, and within :data:`~mcs.core.kernels.REEVALUATION_RTOL`), else 1."""
     report = rerun_check(args.result, args.out)
     print("\n".join(rerun_lines(report)))
     checks = [report["comparison"]] + ([report["reevaluation"]] if report["reevaluation"] is not None else [])

@@ -1,4 +1,5 @@
-"""What the experiments are: the methods, the figures' job lists and the budgets.
+"""What the experiments are: the figures' methods and job lists, and the budgets. What each method
+is and does is registered in :mod:`mcs.experiments.methods`.
 
 A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out
 (:func:`mcs.experiments.run_job`). Figures expand into jobs; jobs shared by several figures (the
@@ -11,9 +12,10 @@ import dataclasses
 import hashlib
 from dataclasses import dataclass
 
-from mcs.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
-from mcs.seeds import check_seeds
-from mcs.train import PAPER_EPISODES
+from mcs.agents.train import PAPER_EPISODES
+from mcs.core.seeds import check_seeds
+from mcs.experiments.methods import METHODS as METHOD_REGISTRY
+from mcs.model.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
 
 LEARNED_METHODS = ("ckan-happo", "cnn-happo", "mlp-happo")
 BASELINE_METHODS = ("random", "heuristic", "sb3-ppo")
@@ -31,13 +33,6 @@ MIXED_METHODS = {
 # oracles on the UAV trajectories of each of ORACLE_SOURCES' stored policies of the same seed.
 ANALYSIS_METHODS = ("upper-bound", "oracles")
 ORACLE_SOURCES = ("heuristic",) + LEARNED_METHODS
-ALL_METHODS = METHODS + CONTROL_METHODS + tuple(MIXED_METHODS) + ANALYSIS_METHODS
-# jobs that read other jobs' stored policies: `reproduce` runs them after the others
-DEPENDENT_METHODS = tuple(MIXED_METHODS) + ("oracles",)
-HAPPO_METHODS = LEARNED_METHODS + CONTROL_METHODS  # trained by mcs.train: the ones with trainer overrides
-TRAINED_METHODS = HAPPO_METHODS + ("sb3-ppo",)  # the methods that train a policy of their own
-# whose record depends on a training seed: those that train, and those that read trained policies
-TRAINING_SEEDED_METHODS = TRAINED_METHODS + DEPENDENT_METHODS
 # In the order `reproduce` runs them: the curves and chapter 9's studies first, then the sweeps.
 FIGURES = ("3", "4", "ablations", "5", "6", "optimality")
 # Figures that run only when asked for by name (`--figure large`), never in the default list.
@@ -65,7 +60,7 @@ ABLATIONS = {
 # for Fig. 6 swaps the two counts; book: Modelling decisions, "Figures and intervals").
 FIG5_NUM_UAVS = (1, 2, 3, 4, 5, 6)
 FIG6_UAV_CPU_HZ = (2e9, 4e9, 6e9, 8e9, 10e9)
-# The scenario of the large network per budget: five times the paper's (mcs.config.LARGE_NETWORK),
+# The scenario of the large network per budget: five times the paper's (mcs.model.config.LARGE_NETWORK),
 # and in the smoke budget a network only a little larger than the paper's, with the same 5 users
 # per UAV and the same rule for the area, so that the pipeline runs in a test.
 LARGE_NETWORKS = {"paper": LARGE_NETWORK, "smoke": at_paper_density(30, 6)}
@@ -103,7 +98,7 @@ class Job:
 
     ``budget`` names one of :data:`BUDGETS`, or is a :class:`Budget` of its own (a benchmark's
     runs, never written as records of the reproduction). ``trainer`` holds HAPPOConfig overrides for
-    a HAPPO method, keyword arguments of :func:`mcs.sb3_baseline.train_sb3_ppo` for SB3 PPO.
+    a HAPPO method, keyword arguments of :func:`mcs.baselines.sb3.train_sb3_ppo` for SB3 PPO.
     """
 
     method: str
@@ -113,9 +108,9 @@ class Job:
     trainer: tuple[tuple[str, object], ...] = ()  # trainer overrides, sorted by name
 
     def __post_init__(self) -> None:
-        if self.method not in ALL_METHODS:
-            raise ValueError(f"Job.method must be one of {ALL_METHODS}, got {self.method!r}")
-        if self.trainer and self.method not in TRAINED_METHODS:
+        if self.method not in METHOD_REGISTRY:
+            raise ValueError(f"Job.method must be one of {tuple(METHOD_REGISTRY)}, got {self.method!r}")
+        if self.trainer and not METHOD_REGISTRY[self.method].overrides:
             raise ValueError(f"Job.trainer overrides need a method that trains, got {self.method!r}")
         if not isinstance(self.budget, Budget) and self.budget not in BUDGETS:
             raise ValueError(f"Job.budget must be one of {tuple(BUDGETS)} or a Budget, got {self.budget!r}")
@@ -256,25 +251,21 @@ def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
     """The union of the figures' jobs, each once, in a stable order (the default scenario's first, the
     jobs that load other jobs' policies last); only ``methods``' jobs if given; every job starting
     from the scenario ``base`` (:func:`figure_jobs`)."""
-    if methods is not None and (not methods or any(m not in ALL_METHODS for m in methods)):
-        raise ValueError(f"methods must be a non-empty selection of {ALL_METHODS}, got {methods!r}")
+    if methods is not None and (not methods or any(m not in METHOD_REGISTRY for m in methods)):
+        raise ValueError(f"methods must be a non-empty selection of {tuple(METHOD_REGISTRY)}, got {methods!r}")
     start = scenario_overrides(base or {})
     seen: dict[str, Job] = {}
     for figure in figures:
         for job in figure_jobs(figure, budget, seeds, base=base):
             if methods is None or job.method in methods:
                 seen.setdefault(job.name, job)
-    return sorted(seen.values(), key=lambda job: (job.method in DEPENDENT_METHODS, dict(job.scenario) != start))
+    return sorted(seen.values(), key=lambda job: (bool(sources(job)), dict(job.scenario) != start))
 
 
 def sources(job: Job) -> list[Job]:
-    """The jobs whose stored policies ``job`` reads (none for a job that trains or evaluates its own)."""
-    scenario = dict(job.scenario)
-    if job.method in MIXED_METHODS:
-        return list(mixed_sources(job).values())
-    if job.method == "oracles":
-        return [make_job(m, job.seed, job.budget, **scenario) for m in ORACLE_SOURCES]
-    return []
+    """The jobs whose stored policies ``job`` reads (none for a job that trains or evaluates its own;
+    :attr:`mcs.experiments.methods.Method.sources`)."""
+    return list(METHOD_REGISTRY[job.method].source_jobs(job).values())
 
 
 def mixed_sources(job: Job) -> dict[str, Job]:

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mcs.atomic import write_json_atomic, write_text_atomic
-from mcs.kernels import kernel_info
-from mcs.machine import cpu_model
+from mcs.core.atomic import write_json_atomic, write_text_atomic
+from mcs.core.kernels import kernel_info
+from mcs.core.machine import cpu_model
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # mcs/experiments/ -> the repository
 
@@ -31,7 +31,7 @@ def git_commit() -> str:
 
 
 def machine_info() -> dict:
-    """The CPU, the system, the versions and what decides the kernels (:func:`mcs.kernels.kernel_info`)."""
+    """The CPU, the system, the versions and what decides the kernels (:func:`mcs.core.kernels.kernel_info`)."""
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "platform": platform.platform(),
             "python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__,
             "kernels": kernel_info()}

@@ -3,25 +3,29 @@
 
 Every file is written atomically (temporary file + ``os.replace``) and the record last, so a run
 killed at any point (even ``kill -9``) leaves only complete jobs, and a rerun skips every job whose
-record exists. Runners that share a folder share its jobs through their claims (:mod:`mcs.claims`).
+record exists. Runners that share a folder share its jobs through their claims (:mod:`mcs.experiments.claims`).
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import socket
 import uuid
 from collections.abc import Callable
 from pathlib import Path
 
-from mcs import claims
-from mcs.atomic import write_text_atomic
-from mcs.experiments.jobs import DEPENDENT_METHODS, FIGURES, Job, all_jobs, sources
+from tqdm.auto import tqdm
+
+from mcs.core.atomic import write_text_atomic
+from mcs.core.validation import check, check_int, number_rule
+from mcs.experiments import claims
+from mcs.experiments.cluster import parse_scheduler, run_jobs
+from mcs.experiments.jobs import FIGURES, Job, all_jobs, sources
 from mcs.experiments.provenance import git_commit
+from mcs.experiments.records import read_record, record_path, write_record
 from mcs.experiments.results import RUNS_DIR
 from mcs.experiments.run import CHECKPOINT_EVERY_S, checkpoint_path, run_job
-from mcs.records import read_record, record_path, write_record
-from mcs.validation import check, check_int, number_rule
 
 
 def _indexed(task: tuple[Callable, int, object]) -> tuple[int, object]:
@@ -44,7 +48,6 @@ def run_all(work: Callable, items: list, processes: int = 1, done: Callable[[obj
             results[index] = work(item)
             done(results[index])
         return results
-    import multiprocessing as mp
 
     with mp.get_context("spawn").Pool(processes, maxtasksperchild=1 if fresh_workers else None) as pool:
         for index, result in pool.imap_unordered(_indexed, [(work, i, item) for i, item in enumerate(items)]):
@@ -63,7 +66,7 @@ def check_writable(out_dir: Path) -> None:
 
 
 def is_done(out_dir: Path, job: Job) -> bool:
-    """A job is done when its record exists and is complete (:func:`mcs.records.read_record`)."""
+    """A job is done when its record exists and is complete (:func:`mcs.experiments.records.read_record`)."""
     path = record_path(out_dir, job.name)
     if not path.is_file():
         return False
@@ -121,10 +124,8 @@ def _check_counts(jobs, seeds) -> None:
 def _run_independent(todo: list[Job], out_dir: Path, commit: str, jobs: int, scheduler: str | None,
                      tick: Callable, checkpoint_every_s: float, shared_folder: bool) -> list[str | None]:
     """The jobs of ``todo`` that read no other job's policy, on the cluster or in ``jobs`` processes."""
-    work = [job for job in todo if job.method not in DEPENDENT_METHODS]
+    work = [job for job in todo if not sources(job)]
     if scheduler is not None:
-        from mcs.cluster import run_jobs
-
         return run_jobs(work, out_dir, commit, scheduler, lambda name: tick(),
                         checkpoint_every_s if shared_folder else None)
     return run_all(_run_and_write, [(job, str(out_dir), commit, checkpoint_every_s) for job in work], jobs,
@@ -136,7 +137,7 @@ def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) 
     records; returns what ran (None for a job another runner holds) and the names still waiting."""
     done, waiting = [], []
     for job in todo:
-        if job.method in DEPENDENT_METHODS:
+        if sources(job):
             if all(is_done(out_dir, source) for source in sources(job)):
                 done.append(_run_and_write((job, str(out_dir), commit, CHECKPOINT_EVERY_S)))
             else:
@@ -156,24 +157,22 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     between machines or to rerun one method after a change to it; ``base`` (ScenarioConfig fields) runs the
     whole pipeline on another scenario (``--set`` on the command line); ``scheduler`` (``"local:N"`` or a
     ``tcp://`` address) runs the jobs on a Dask cluster instead of ``jobs`` local processes
-    (:mod:`mcs.cluster`). A HAPPO job run here saves its training state in ``out_dir`` at most every
+    (:mod:`mcs.experiments.cluster`). A HAPPO job run here saves its training state in ``out_dir`` at most every
     ``checkpoint_every_s`` seconds, and a later call goes on from it (:func:`run_job`); on a cluster it
     does so only with ``shared_folder`` (the workers see ``out_dir`` at the same path), and a job that is
-    cut off otherwise starts again. The jobs that read other jobs' stored policies (:data:`DEPENDENT_METHODS`)
+    cut off otherwise starts again. The jobs that read other jobs' stored policies (:func:`mcs.experiments.sources`)
     run last, in this process, each once all its sources (:func:`sources`) have records; the others
     wait for a later call. Returns the names of the jobs run now.
     """
     _check_counts(jobs, seeds)
     check("checkpoint_every_s", checkpoint_every_s, number_rule(0.0))
     if scheduler is not None:  # the cluster's module only when a cluster is asked for
-        from mcs.cluster import parse_scheduler
 
         parse_scheduler(scheduler)  # a bad address fails before any work
     out_dir = Path(out_dir)
     planned = all_jobs(tuple(figures), budget, seeds, methods, base)
     check_writable(out_dir)
     todo = jobs_to_run(out_dir, planned)
-    from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
     commit = git_commit()  # the code the workers import now

@@ -12,16 +12,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mcs import records
-from mcs.atomic import write_json_atomic
-from mcs.config import ScenarioConfig
-from mcs.evaluate import evaluate
+from mcs.core.atomic import write_json_atomic
+from mcs.core.kernels import Comparison, compare_evaluation, compare_retraining
+from mcs.core.validation import check_int
+from mcs.envs.evaluate import evaluate
+from mcs.experiments import records
 from mcs.experiments.jobs import figure_jobs, job_from_record, policy_committed
 from mcs.experiments.provenance import REPO_ROOT, machine_info
+from mcs.experiments.records import load_record_policy, read_record
 from mcs.experiments.run import run_job
-from mcs.kernels import Comparison, compare_evaluation, compare_retraining
-from mcs.records import load_record_policy, read_record
-from mcs.validation import check_int
+from mcs.model.config import ScenarioConfig
 
 DEFAULT_RESULTS_DIR = REPO_ROOT / "book" / "results"
 RUNS_DIR = DEFAULT_RESULTS_DIR / "runs"  # the records of `python -m mcs reproduce`, with their policies
@@ -29,7 +29,7 @@ RUNS_DIR = DEFAULT_RESULTS_DIR / "runs"  # the records of `python -m mcs reprodu
 
 def load_results(out_dir: Path | str = RUNS_DIR, budget: str | None = None) -> list[dict]:
     """Every result record under ``out_dir`` (optionally of one budget), sorted by job name, with
-    its curves (:func:`mcs.records.load_results`)."""
+    its curves (:func:`mcs.experiments.records.load_results`)."""
     return records.load_results(out_dir, budget)
 
 
@@ -121,8 +121,8 @@ def reevaluate(record: dict, out_dir: Path | str) -> dict:
 
 
 def reevaluation_check(record: dict, out_dir: Path | str) -> Comparison:
-    """:func:`reevaluate` held against the record's evaluation (:func:`mcs.kernels.compare_evaluation`:
-    bitwise on the record's kernels, else within :data:`mcs.kernels.REEVALUATION_RTOL`), the machine
+    """:func:`reevaluate` held against the record's evaluation (:func:`mcs.core.kernels.compare_evaluation`:
+    bitwise on the record's kernels, else within :data:`mcs.core.kernels.REEVALUATION_RTOL`), the machine
     read with the one thread it evaluated on."""
     with _one_torch_thread():
         again, here = reevaluate(record, out_dir), machine_info()
@@ -136,7 +136,7 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
     wall time and headline evaluation, ``difference_mbit`` (rerun minus original processed Mbit per
     episode), ``within_noise`` (the difference is inside the original's 95% interval over its
     evaluation episodes), whether the evaluation and the curves are bitwise identical, and
-    ``comparison``, the one that decides (:func:`mcs.kernels.compare_retraining`: bitwise on the
+    ``comparison``, the one that decides (:func:`mcs.core.kernels.compare_retraining`: bitwise on the
     record's kernels, else within the spread over the job's seeds), as ``kind``, ``agrees`` and
     ``statement``; ``reevaluation``, the same for the record's stored policy evaluated again
     (:func:`reevaluation_check`; None where the repository leaves the policy out).

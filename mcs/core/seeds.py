@@ -1,0 +1,38 @@
+"""The three disjoint seed ranges: training streams, validation episodes, test episodes
+(book: Modelling decisions, 'Training, validation and test seeds').
+
+A seed here is the seed of one random stream: a training run of seed ``s`` draws all its
+environments from ``PCG64(s)``, and an evaluation batch of seed ``b`` is
+``VectorUAVMCS(cfg, num_envs, seed=b)`` (:func:`mcs.envs.evaluate.evaluation_batches`, whose seeds
+:func:`mcs.envs.evaluate.batch_seeds` lists).
+
+- **Training** seeds ``0 .. 9 999``: a job of seed ``s`` trains on stream ``s``.
+- **Validation** seeds ``10 000 .. 19 999``: every tuning decision (the trainer's defaults, the SB3
+  tuning, the heuristic's grid search) is scored here, never on a test episode.
+- **Test** seeds ``20 000 .. 29 999``: every number the book reports. Every method at a scenario
+  point, whatever its training seed, is scored on the same test episodes (common random numbers),
+  so two methods compare paired by training seed on identical episodes.
+"""
+
+from __future__ import annotations
+
+from numbers import Integral
+
+TRAINING_SEEDS = range(0, 10_000)
+VALIDATION_SEEDS = range(10_000, 20_000)
+TEST_SEEDS = range(20_000, 30_000)
+VALIDATION_SEED = VALIDATION_SEEDS.start  # the first validation batch
+TEST_SEED = TEST_SEEDS.start  # the first test batch
+SEED_RANGES = {"training": TRAINING_SEEDS, "validation": VALIDATION_SEEDS, "test": TEST_SEEDS}
+
+
+def check_seeds(kind: str, seeds) -> list[int]:
+    """``seeds`` as a list of ints, or ``ValueError`` naming ``kind`` and the first seed outside its range."""
+    if kind not in SEED_RANGES:
+        raise ValueError(f"kind must be one of {tuple(SEED_RANGES)}, got {kind!r}")
+    allowed = SEED_RANGES[kind]
+    seeds = list(seeds)
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, Integral) or seed not in allowed:
+            raise ValueError(f"{kind} seed must be an integer in [{allowed.start}, {allowed.stop}), got {seed!r}")
+    return [int(seed) for seed in seeds]

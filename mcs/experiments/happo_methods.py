@@ -1,0 +1,44 @@
+"""The HAPPO variants as methods of the experiments (:mod:`mcs.experiments.methods`): one per actor kind
+of :data:`mcs.agents.train.ALGORITHMS`, each trained by :class:`mcs.agents.train.TrainingRun` and
+resumable from a checkpoint (:mod:`mcs.experiments.run`), and the stored HAPPO policy (a torch file
+readable with ``weights_only=True``, :func:`mcs.agents.policy.load_policy`).
+"""
+
+from __future__ import annotations
+
+from mcs.agents.policy import HAPPOPolicy, load_policy
+from mcs.agents.train import ALGORITHMS
+from mcs.experiments.methods import Method, PolicyKind, Trained, register_method, register_policy_kind
+from mcs.experiments.run import JobContext, _train_happo
+
+POLICY_SUFFIX = ".policy.pt"
+# name -> (label, short label under the bars or None, plotting style, place in the bar chart)
+VARIANTS = {
+    "ckan-happo": ("CKAN-HAPPO", None, dict(color="C3", marker="o"), 0),
+    "cnn-happo": ("CNN-HAPPO", None, dict(color="C0", marker="s"), 1),
+    "mlp-happo": ("MLP-HAPPO", None, dict(color="C2", marker="^"), 2),
+    # the KAN head against a parameter-matched MLP head: a control run, not a figure method
+    "cnnmatched-happo": ("CNN + matched MLP head", "CNN + matched\nMLP head", dict(color="C1", marker="P"), 3),
+}
+
+
+def train_happo(context: JobContext) -> Trained:
+    """A HAPPO job's run: its curves, its trainer's configuration and, if resumed, the episodes before."""
+    run = _train_happo(context.job, context.cfg, context.spec, context.checkpoint, context.checkpoint_every_s,
+                       context.commit, context.clock)
+    return Trained(run.policy, run.curves, run.trainer_config, run.resumed, stored=run.policy)
+
+
+def _store(policy: HAPPOPolicy, out_dir, name: str) -> dict:
+    file = name + POLICY_SUFFIX
+    policy.save(out_dir / file)
+    return {"file": file, "parameters": policy.num_parameters()}
+
+
+register_policy_kind(PolicyKind("happo", HAPPOPolicy, _store, suffix=POLICY_SUFFIX,
+                                load=lambda entry, cfg, out_dir, load_source: load_policy(out_dir / entry["file"])))
+for _name, (_label, _short, _style, _order) in VARIANTS.items():
+    if _name not in ALGORITHMS:
+        raise ValueError(f"{_name!r} is not an actor kind of mcs.agents.train.ALGORITHMS")
+    register_method(Method(_name, _label, _style, short_label=_short, train=train_happo, seeded=True,
+                           overrides=True, order=_order))
