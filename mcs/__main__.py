@@ -22,7 +22,8 @@ another run is refused with the file, the reason and the way on; ``--restart`` s
 the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
 :class:`~mcs.happo.HAPPOConfig` or :class:`~mcs.config.ScenarioConfig` field (value parsed as JSON,
 else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
-configurations have, such as ``user_relative_features``, is refused without one).
+configurations have, such as ``user_relative_features``, is refused without one); one setting of an
+agent type is ``happo.per_type.<type>.<setting>``, e.g. ``--set happo.per_type.uav.gamma=0.8``.
 """
 
 from __future__ import annotations

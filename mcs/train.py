@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from mcs.config import ScenarioConfig
-from mcs.happo import HAPPOConfig, HAPPOTrainer
+from mcs.happo import HAPPOConfig, HAPPOTrainer, per_type_key
 from mcs.multiagent import UAVMCSVecEnv
 from mcs.policy import HAPPOPolicy, user_input_features
 from mcs.validation import check_int
@@ -66,14 +66,17 @@ class TrainResult:
 
 def make_config(algo: str, num_envs: int | None = None, base: HAPPOConfig | None = None, **overrides) -> HAPPOConfig:
     """The :class:`HAPPOConfig` of ``algo``: ``base`` (default ``HAPPOConfig()``) with its actor kind,
-    ``num_envs`` and ``overrides`` (HAPPOConfig fields). Unknown names raise ``ValueError``."""
+    ``num_envs`` and ``overrides`` (HAPPOConfig fields, and single per-type settings as
+    :meth:`HAPPOConfig.replace` reads them: ``**{"per_type.uav.actor_lr": 3e-4}`` or the older
+    ``actor_lr_uavs=3e-4``). Unknown names raise ``ValueError``."""
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {tuple(ALGORITHMS)}, got {algo!r}")
     base = HAPPOConfig() if base is None else base
     names = {f.name for f in dataclasses.fields(HAPPOConfig)}
-    unknown = sorted(set(overrides) - names)
+    unknown = sorted(name for name in overrides if name not in names and per_type_key(name) is None)
     if unknown:
-        raise ValueError(f"unknown training option(s) {unknown}; HAPPOConfig fields are {sorted(names)}")
+        raise ValueError(f"unknown training option(s) {unknown}; HAPPOConfig fields are {sorted(names)}, and "
+                         "per_type.<agent type>.<setting> one setting of an agent type")
     changes = {"actor_kind": ALGORITHMS[algo], **overrides}
     if num_envs is not None:
         changes["num_envs"] = num_envs
@@ -181,7 +184,8 @@ def train(algo: str, cfg: ScenarioConfig | None = None, episodes: int = PAPER_EP
         progress: show a tqdm bar.
         num_threads: torch threads during training (restored afterwards); ``None`` leaves them.
         config: base :class:`HAPPOConfig` (default ``HAPPOConfig()``); e.g. ``HAPPOConfig.harl()``.
-        **overrides: :class:`HAPPOConfig` fields, e.g. ``actor_lr_uavs=3e-4``.
+        **overrides: :class:`HAPPOConfig` fields, e.g. ``critic="shared"``, and per-type settings
+            (:func:`make_config`), e.g. ``**{"per_type.uav.actor_lr": 3e-4}``.
     """
     previous_threads = torch.get_num_threads()
     if num_threads is not None:

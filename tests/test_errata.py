@@ -8,9 +8,10 @@ file agree:
   ``mcs``. The printed number must be the computed value rounded to the printed digits. A bold
   number without an entry fails, and so does an entry whose text is on neither page.
 - The tables of the decisions page name a default in their second column
-  (``ScenarioConfig.min_separation_m``, ``HAPPOConfig.gamma_users``, ``ActorConfig.kan_grid_size``,
-  ``mcs.vector_env.XI_EPS``); the value column must print exactly that default, and every field of
-  ``ScenarioConfig`` that the page describes as a choice or a source is in a table.
+  (``ScenarioConfig.min_separation_m``, ``HAPPOConfig.per_type.user.gamma``, ``ActorConfig.kan_grid_size``,
+  ``mcs.vector_env.XI_EPS``; a dotted name reads a key of a mapping field); the value column must print
+  exactly that default, and every field of ``ScenarioConfig`` that the page describes as a choice or a
+  source is in a table.
 - The boxes "Measured with an earlier prototype" quote training results of a prototype that is not
   in the repository, so their numbers cannot be recomputed: they stay on the decisions page (none on
   the errata page), contain no bold number, say that the prototype is not in the repository, and
@@ -61,7 +62,7 @@ DECISIONS_PAGE = REPO_ROOT / "book" / "decisions.md"
 BOLD = re.compile(r"\*\*(.+?)\*\*")
 PRINTED_NUMBER = re.compile(r"-?\d+(?:\.(\d+))?")
 TABLE_NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
-DEFAULT_NAME = re.compile(r"^`(ScenarioConfig|HAPPOConfig|ActorConfig|mcs\.vector_env)\.(\w+)`$")
+DEFAULT_NAME = re.compile(r"^`(ScenarioConfig|HAPPOConfig|ActorConfig|mcs\.vector_env)\.(\w+(?:\.\w+)*)`$")
 PROTOTYPE_NOTE = re.compile(
     r"```\{admonition\} Measured with an earlier prototype\n:class: note\n(.*?)\n```", re.DOTALL
 )
@@ -544,8 +545,13 @@ def default_value(owner: str, name: str):
         "ScenarioConfig": ScenarioConfig(), "HAPPOConfig": HAPPOConfig(), "ActorConfig": ActorConfig(),
         "mcs.vector_env": vector_env,
     }
-    assert hasattr(objects[owner], name), f"{owner} has no {name}"
-    return getattr(objects[owner], name)
+    field, *keys = name.split(".")
+    assert hasattr(objects[owner], field), f"{owner} has no {field}"
+    value = getattr(objects[owner], field)
+    for key in keys:  # HAPPOConfig.per_type.user.gamma: keys of a mapping field
+        assert isinstance(value, dict) and key in value, f"{owner}.{name}: no {key!r} in {value!r}"
+        value = value[key]
+    return value
 
 
 def decision_rows(text: str) -> list[tuple[str, str, str]]:
@@ -610,7 +616,7 @@ def test_every_chosen_or_sourced_scenario_field_is_on_the_decisions_page():
 def test_every_trainer_and_actor_field_is_on_the_decisions_page():
     rows = decision_rows(decisions_text())
     for owner, cls in (("HAPPOConfig", HAPPOConfig), ("ActorConfig", ActorConfig)):
-        listed = {name for o, name, _ in rows if o == owner}
+        listed = {name.split(".")[0] for o, name, _ in rows if o == owner}
         fields = {f.name for f in dataclasses.fields(cls)}
         missing = fields - listed
         assert not missing, f"{owner} fields without a row on book/decisions.md: {sorted(missing)}"

@@ -64,15 +64,17 @@ TRAINER_ALTERNATIVES = {
     "actor_kind": "mlp", "actor_overrides": {"cnn_channels": (2,), "std_init_logit": -1.0},
     "share_actor_types": (), "agent_one_hot": True, "user_relative_features": False, "critic": "shared",
     "critic_hidden": (16, 16), "value_norm": False, "value_norm_beta": 0.9, "num_envs": 2, "rollout_length": 3,
-    "normalize_obs": False, "obs_clip": 0.1, "gamma": 0.5, "gamma_users": 0.5, "gamma_uavs": 0.5,
-    "gae_lambda": 0.5, "bootstrap_truncation": True, "actor_lr": 1e-2, "actor_lr_users": 1e-2,
-    "actor_lr_uavs": 1e-2, "critic_lr": 1e-2, "adam_eps": 1e-1, "ppo_epochs": 1, "critic_epochs": 1,
+    "normalize_obs": False, "obs_clip": 0.1, "gamma": 0.5, "gae_lambda": 0.5, "bootstrap_truncation": True,
+    "actor_lr": 1e-2, "per_type": {}, "critic_lr": 1e-2, "adam_eps": 1e-1, "ppo_epochs": 1, "critic_epochs": 1,
     "num_minibatches": 2, "clip_eps": 0.001, "entropy_coef": 0.1, "max_grad_norm": 1e-3,
     "normalize_advantages": False, "sequential_correction": False,
 }
+# ... and for every setting of every agent type of per_type, changed on its own
+PER_TYPE_ALTERNATIVES = {"per_type.user.gamma": 0.5, "per_type.uav.gamma": 0.5, "per_type.user.actor_lr": 1e-2,
+                         "per_type.uav.actor_lr": 1e-2}
 # the environment's agent types (user, uav) each have their own value, so the general one applies to none
-REFUSED = {"gamma": "gamma_uavs = 0.9, gamma_users = 0.0 take effect",
-           "actor_lr": "actor_lr_uavs = 0.0001, actor_lr_users = 0.001 take effect"}
+REFUSED = {"gamma": "per_type.uav.gamma = 0.9, per_type.user.gamma = 0.0 take effect",
+           "actor_lr": "per_type.uav.actor_lr = 0.0001, per_type.user.actor_lr = 0.001 take effect"}
 
 
 def _training_digest(**changes) -> str:
@@ -95,11 +97,13 @@ def default_training() -> str:
 
 def test_the_alternatives_cover_every_trainer_field():
     assert set(TRAINER_ALTERNATIVES) == {f.name for f in dataclasses.fields(HAPPOConfig)}
+    default = HAPPOConfig().per_type
+    assert set(PER_TYPE_ALTERNATIVES) == {f"per_type.{t}.{s}" for t in default for s in default[t]}
 
 
-@pytest.mark.parametrize("name", sorted(TRAINER_ALTERNATIVES))
+@pytest.mark.parametrize("name", sorted(TRAINER_ALTERNATIVES) + sorted(PER_TYPE_ALTERNATIVES))
 def test_every_trainer_field_changes_the_run_or_is_refused(name, default_training):
-    value = TRAINER_ALTERNATIVES[name]
+    value = {**TRAINER_ALTERNATIVES, **PER_TYPE_ALTERNATIVES}[name]
     if name in REFUSED:
         with pytest.raises(ValueError, match=f"HAPPOConfig.{name} = {value} has no effect .*{REFUSED[name]}"):
             _training_digest(**{name: value})
@@ -111,9 +115,17 @@ def test_consistent_presets_and_other_agent_types_are_not_refused():
     groups = ["user", "uav"]
     assert ignored_settings(HAPPOConfig.harl(), groups) == []  # actor_lr equals the per-type values
     assert ignored_settings(HAPPOConfig(gamma=0.5), ["agent[3x2]"]) == []  # a type with no own field
-    shared = ignored_settings(HAPPOConfig(critic="shared", gamma_uavs=0.5), groups)
-    assert shared == ["HAPPOConfig.gamma_uavs = 0.5 has no effect with critic='shared': the shared critic "
+    shared = ignored_settings(HAPPOConfig(critic="shared").with_type_settings("uav", gamma=0.5), groups)
+    assert shared == ["HAPPOConfig.per_type.uav.gamma = 0.5 has no effect with critic='shared': the shared critic "
                       "discounts with gamma = 0.99"]
+    # the default's entries for the book's types do nothing elsewhere, and are no mistake there ...
+    assert ignored_settings(HAPPOConfig(), ["agent", "adversary"]) == []
+    # ... but a changed or added entry for a type the environment lacks is
+    for config in (HAPPOConfig().with_type_settings("user", gamma=0.5), HAPPOConfig(per_type={"scout": {"gamma": 0.0}})):
+        missing = "user" if "scout" not in config.per_type else "scout"
+        assert ignored_settings(config, ["agent"]) == [
+            f"HAPPOConfig.per_type names agent type(s) ['{missing}'] that the environment lacks: its agent types "
+            "are ['agent']"]
     alone = ignored_settings(HAPPOConfig(share_actor_types=(), agent_one_hot=True), groups)
     assert alone and "agent_one_hot" in alone[0]
     assert ignored_settings(HAPPOConfig(value_norm=False, value_norm_beta=0.9), groups) == [

@@ -63,9 +63,9 @@ def test_a_checkpoint_of_another_format_or_run_is_refused_with_the_reason(tmp_pa
     run = tmp_path / "run"
     assert _train(run, "--episodes", "8") == 0
     good = (run / "checkpoint.pt").read_bytes()
-    assert _train(run, "--episodes", "16", "--set", "happo.actor_lr_users=0.01") == 2
+    assert _train(run, "--episodes", "16", "--set", "happo.per_type.user.actor_lr=0.01") == 2
     message = capsys.readouterr().err
-    assert str(run / "checkpoint.pt") in message and "config.actor_lr_users" in message, message
+    assert str(run / "checkpoint.pt") in message and "config.per_type.user.actor_lr" in message, message
     torch.save({"format": "mcs-happo-checkpoint-v0"}, run / "checkpoint.pt")
     assert _train(run, "--episodes", "16") == 2
     message = capsys.readouterr().err

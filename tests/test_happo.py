@@ -9,7 +9,7 @@ import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from toy_envs import TargetEnv  # noqa: E402
+from toy_envs import TYPED_SPACES, TargetEnv  # noqa: E402
 
 from mcs.config import ScenarioConfig  # noqa: E402
 from mcs.evaluate import evaluate  # noqa: E402
@@ -25,7 +25,7 @@ TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=5)
 
 def tiny_trainer(seed=0, **changes):
     """Users share one network (one block), 2 UAVs with their own: 3 agent blocks."""
-    config = HAPPOConfig(actor_kind="mlp", num_envs=4, actor_lr_uavs=1e-3, **changes)
+    config = HAPPOConfig(actor_kind="mlp", num_envs=4, **changes).with_type_settings("uav", actor_lr=1e-3)
     return HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=4, seed=seed), config, seed=seed)
 
 
@@ -119,6 +119,53 @@ def test_one_agent_happo_is_ppo():
     assert not torch.equal(actor.std_logit, torch.ones_like(actor.std_logit))  # the update moved it
 
 
+def _typed_env() -> PettingZooVecEnv:
+    """Four agents of three types with names of their own: scout_0, scout_1, relay_0, base_0."""
+    return PettingZooVecEnv(lambda: TargetEnv(agents=tuple(TYPED_SPACES), spaces=TYPED_SPACES), num_envs=4, seed=1)
+
+
+def _typed_trainer(**per_type_changes) -> HAPPOTrainer:
+    per_type = {"scout": {"gamma": 0.0, "actor_lr": 2e-3}, "relay": {"gamma": 0.5, "actor_lr": 3e-4},
+                "base": {"actor_lr": 7e-4}, **per_type_changes}  # base: the general discount
+    config = HAPPOConfig(actor_kind="mlp", num_envs=4, rollout_length=10, gamma=0.95, actor_lr=1e-3,
+                         per_type=per_type, share_actor_types=("scout",), user_relative_features=False)
+    return HAPPOTrainer(_typed_env(), config, seed=1)
+
+
+def test_settings_per_type_reach_the_agent_types_of_another_environment():
+    trainer = _typed_trainer()
+    assert [g.name for g in trainer.groups] == ["scout", "relay", "base"]
+    # each type's step reaches its blocks' optimisers (the scouts share one network and one block)
+    lrs = [(b.group, b.optimizer.param_groups[0]["lr"]) for b in trainer.blocks]
+    assert lrs == [("scout", 2e-3), ("relay", 3e-4), ("base", 7e-4)]
+    assert trainer.gammas.tolist() == pytest.approx([0.0, 0.0, 0.5, 0.95])  # value heads in agent order
+    trainer.collect()
+    _, returns = trainer.advantages()
+    rewards = trainer.buffer.agent_rewards()
+    torch.testing.assert_close(returns[..., :2], rewards[..., :2])  # discount 0: a scout's return is its reward
+    assert (returns[..., 2:] - rewards[..., 2:]).abs().max() > 0.1  # the others' include later rewards
+    # another discount for the relay changes the relay's returns only (same seed, same rollout)
+    other = _typed_trainer(relay={"gamma": 0.9, "actor_lr": 3e-4})
+    other.collect()
+    torch.testing.assert_close(other.buffer.agent_rewards(), rewards, rtol=0, atol=0)
+    _, other_returns = other.advantages()
+    assert torch.equal(other_returns[..., [0, 1, 3]], returns[..., [0, 1, 3]])
+    assert not torch.allclose(other_returns[..., 2], returns[..., 2])
+    trainer.update()
+    trainer.train_iteration()
+    assert [b.optimizer.param_groups[0]["lr"] for b in trainer.blocks] == [2e-3, 3e-4, 7e-4]
+    # two rollouts of 10 steps in 4 environments: 16 episodes of 5 steps
+    assert all(len(trainer.curves[f"{t}_reward"]) == 16 for t in ("scout", "relay", "base"))
+    # the default's entries for the book's users and UAVs do nothing here and are not refused
+    HAPPOTrainer(_typed_env(), HAPPOConfig(actor_kind="mlp", num_envs=4, rollout_length=5), seed=0)
+
+
+def test_settings_for_an_agent_type_the_environment_lacks_are_refused():
+    with pytest.raises(ValueError, match=r"HAPPOConfig.per_type names agent type\(s\) \['ghost'\] that the "
+                                         r"environment lacks: its agent types are \['base', 'relay', 'scout'\]"):
+        _typed_trainer(ghost={"gamma": 0.5})
+
+
 def test_stacked_critics_equal_separate_networks_and_clip_per_head():
     torch.manual_seed(0)
     critics = StackedCritics(3, 6, (5, 4))
@@ -139,7 +186,7 @@ def test_stacked_critics_equal_separate_networks_and_clip_per_head():
 
 
 def test_same_seed_same_curves_other_seed_other_curves():
-    kwargs = dict(cfg=TINY, episodes=12, num_envs=4, actor_lr_uavs=1e-3)
+    kwargs = {"cfg": TINY, "episodes": 12, "num_envs": 4, "per_type.uav.actor_lr": 1e-3}
     first = train("mlp-happo", seed=5, **kwargs).curves
     again = train("mlp-happo", seed=5, **kwargs).curves
     other = train("mlp-happo", seed=6, **kwargs).curves
@@ -211,8 +258,8 @@ def test_short_ckan_run_on_the_paper_scenario_beats_the_untrained_policy():
 
 
 def test_config_validation_and_presets():
-    with pytest.raises(ValueError, match="gamma_users"):
-        HAPPOConfig(gamma_users=1.5)
+    with pytest.raises(ValueError, match=r"HAPPOConfig.per_type.user.gamma must be a number in \[0, 1\], got 1.5"):
+        HAPPOConfig(per_type={"user": {"gamma": 1.5}})
     with pytest.raises(ValueError, match="critic"):
         HAPPOConfig(critic="central")
     with pytest.raises(ValueError, match="actor_overrides"):

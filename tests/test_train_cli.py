@@ -114,9 +114,9 @@ def test_resume_refuses_a_different_configuration(uninterrupted):
 
 
 def test_parse_overrides():
-    happo, scenario = parse_overrides(["actor_lr_uavs=3e-4", "num_uavs=3", "critic_hidden=[32, 32]",
+    happo, scenario = parse_overrides(["happo.per_type.uav.actor_lr=3e-4", "num_uavs=3", "critic_hidden=[32, 32]",
                                        "scenario.user_energy_budget_j=[0.1, 0.3]", "critic=shared"])
-    assert happo == {"actor_lr_uavs": 3e-4, "critic_hidden": [32, 32], "critic": "shared"}
+    assert happo == {"per_type.uav.actor_lr": 3e-4, "critic_hidden": [32, 32], "critic": "shared"}
     assert scenario == {"num_uavs": 3, "user_energy_budget_j": (0.1, 0.3)}
     with pytest.raises(ValueError, match="no_such_field"):
         parse_overrides(["no_such_field=1"])
@@ -133,6 +133,20 @@ def test_parse_overrides():
         {"user_relative_features": False}, {"user_relative_features": True})
 
 
+def test_parse_overrides_of_the_settings_per_agent_type():
+    happo, _ = parse_overrides(["per_type.scout.gamma=0", "actor_lr_users=1e-2", 'per_type={"uav": {"gamma": 0.5}}'])
+    assert happo == {"per_type.scout.gamma": 0, "actor_lr_users": 1e-2, "per_type": {"uav": {"gamma": 0.5}}}
+    # one setting under two names (the older spelling and the new one) says which
+    with pytest.raises(ValueError, match=r"--set per_type.user.gamma: gamma_users sets the same setting "
+                                         r"\(gamma of agent type 'user'\)"):
+        parse_overrides(["gamma_users=0.1", "happo.per_type.user.gamma=0.2"])
+    with pytest.raises(ValueError, match=r"--set 'per_type.user': one setting per agent type is written "
+                                         r"per_type.<agent type>.<setting>"):
+        parse_overrides(["per_type.user=0.5"])
+    with pytest.raises(ValueError, match=r"--set per_type: a mapping is written as a JSON object"):
+        parse_overrides(["per_type=uav"])
+
+
 def test_train_help_shows_every_default():
     text = " ".join(build_parser()._subparsers._group_actions[0].choices["train"].format_help().split())
     for option, default in (("--episodes", PAPER_EPISODES), ("--seed", 0), ("--num-envs", None), ("--algo", "ckan-happo")):
@@ -142,5 +156,5 @@ def test_train_help_shows_every_default():
 def test_a_setting_with_no_effect_is_refused_by_name(tmp_path):
     result = run(tmp_path / "run", 8, "--set", "gamma=0.5")
     assert result.returncode == 2
-    assert "HAPPOConfig.gamma = 0.5 has no effect" in result.stderr and "gamma_users = 0.0" in result.stderr
+    assert "HAPPOConfig.gamma = 0.5 has no effect" in result.stderr and "per_type.user.gamma = 0.0" in result.stderr
     assert not (tmp_path / "run" / "policy.pt").exists()

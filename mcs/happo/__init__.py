@@ -52,18 +52,20 @@ from mcs.happo.checkpoint import load_trainer_state, trainer_state
 from mcs.happo.config import (
     ACTOR_SIZES,
     CRITIC_MODES,
+    DEFAULT_PER_TYPE,
+    OLDER_SPELLINGS,
+    SETTINGS,
     TUNED_ACTOR,
-    TYPE_FIELDS,
     HAPPOConfig,
     TypeSettings,
     ignored_settings,
-    setting_fields,
+    per_type_key,
 )
 from mcs.happo.critics import StackedCritics, ValueNorm
 from mcs.happo.trainer import AgentBlock, HAPPOTrainer
 
 __all__ = [
-    "ACTOR_SIZES", "CRITIC_MODES", "TUNED_ACTOR", "TYPE_FIELDS", "AgentBlock", "HAPPOConfig", "HAPPOTrainer",
-    "StackedCritics", "TypeSettings", "ValueNorm", "ignored_settings", "load_trainer_state", "setting_fields",
-    "trainer_state",
+    "ACTOR_SIZES", "CRITIC_MODES", "DEFAULT_PER_TYPE", "OLDER_SPELLINGS", "SETTINGS", "TUNED_ACTOR", "AgentBlock",
+    "HAPPOConfig", "HAPPOTrainer", "StackedCritics", "TypeSettings", "ValueNorm", "ignored_settings",
+    "load_trainer_state", "per_type_key", "trainer_state",
 ]
