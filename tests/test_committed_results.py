@@ -17,7 +17,10 @@ from mcs.experiments import (
     policy_committed,
     reevaluation_check,
 )
+from mcs.experiments.jobs import HAPPO_METHODS, make_job
+from mcs.happo import HAPPOConfig, TypeSettings
 from mcs.seeds import TEST_SEEDS, TRAINING_SEEDS, VALIDATION_SEEDS
+from mcs.train import make_config
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +62,25 @@ def test_every_trained_job_stores_its_policy(records):
             assert (RUNS_DIR / entry["file"]).is_file() == policy_committed(job_from_record(record)), record["job"]
         if record["method"].endswith("-happo"):
             assert (RUNS_DIR / record["curves_file"]).is_file(), record["job"]
+
+
+def test_every_trainer_config_reads_back_as_the_config_its_job_trains_with(records):
+    """The records written before HAPPOConfig.per_type hold the older flat names (gamma_users, ...);
+    each reads back as the configuration its job would train with now, and its job keeps its name."""
+    learned = [r for r in records if r["method"] in HAPPO_METHODS]
+    assert learned and any(r["trainer"] for r in learned)
+    for record in learned:
+        job = job_from_record(record)  # the name of the record's job, remade from its overrides
+        config = HAPPOConfig.from_dict(record["trainer_config"])
+        assert config == make_config(job.method, job.spec.num_envs, **dict(job.trainer)), record["job"]
+        old = record["trainer_config"]
+        if "gamma_users" in old:
+            assert config.type_settings(["user", "uav"]) == {
+                "user": TypeSettings(actor_lr=old["actor_lr_users"], gamma=old["gamma_users"]),
+                "uav": TypeSettings(actor_lr=old["actor_lr_uavs"], gamma=old["gamma_uavs"])}, record["job"]
+    # a job asked for with the new spelling is the committed one
+    renamed = make_job("ckan-happo", 0, "paper", trainer={"per_type.user.actor_lr": 3e-4, "per_type.uav.actor_lr": 3e-5})
+    assert any(r["job"] == renamed.name for r in learned), renamed.name
 
 
 def test_a_sample_of_stored_policies_reevaluates_to_its_record(records):

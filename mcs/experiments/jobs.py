@@ -12,6 +12,7 @@ import hashlib
 from dataclasses import dataclass
 
 from mcs.config import LARGE_NETWORK, ScenarioConfig, at_paper_density
+from mcs.happo import OLDER_SPELLINGS, per_type_key
 from mcs.seeds import check_seeds
 from mcs.train import PAPER_EPISODES
 
@@ -50,7 +51,8 @@ LARGE_METHODS = LEARNED_METHODS + ("heuristic", "random")
 # (book: Modelling decisions, "A network five times larger").
 LARGE_STUDY_STATE = {"compact_state": True}
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
-# overrides (HAPPOConfig fields) per study, beside the unchanged default.
+# overrides (HAPPOConfig fields) per study, beside the unchanged default. The per-type learning rates
+# are under their older flat names (mcs.happo.OLDER_SPELLINGS), the names of the jobs (make_job).
 ABLATIONS = {
     "shared-critic": {"critic": "shared"},
     "lr-x0.3": {"actor_lr_users": 3e-4, "actor_lr_uavs": 3e-5},
@@ -160,12 +162,31 @@ def _format_value(value) -> str:
 
 
 def make_job(method: str, seed: int, budget: str | Budget, trainer: dict | None = None, **scenario) -> Job:
-    """A job; list values (as JSON gives them back) become tuples, so a record's fields remake its name."""
+    """A job; list values (as JSON gives them back) become tuples, so a record's fields remake its name.
+    A HAPPO method's per-type settings of users and UAVs are named as :func:`job_trainer` names them."""
     def frozen(items):
         return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in items))
 
     return Job(method=method, scenario=frozen(scenario.items()), seed=seed, budget=budget,
-               trainer=frozen((trainer or {}).items()))
+               trainer=frozen(job_trainer(method, trainer or {}).items()))
+
+
+def job_trainer(method: str, trainer: dict) -> dict:
+    """A HAPPO method's trainer overrides with each per-type setting that has an older flat name
+    (``per_type.uav.actor_lr`` -> ``actor_lr_uavs``, :data:`mcs.happo.OLDER_SPELLINGS`) under that
+    name, the one the jobs of the committed records carry: one training, one job name, whichever
+    spelling asked for it. Other methods' overrides as given."""
+    if method not in HAPPO_METHODS:
+        return dict(trainer)
+    flat = {spelled: name for name, spelled in OLDER_SPELLINGS.items()}
+    out, given = {}, {}
+    for key, value in trainer.items():
+        spelled = per_type_key(key)
+        name = flat.get(spelled, key)
+        if name in out:
+            raise ValueError(f"Job.trainer: {given[name]} and {key} both set {name}; give one of them")
+        out[name], given[name] = value, key
+    return out
 
 
 def figure_jobs(figure: str, budget: str, seeds: int | None = None,
