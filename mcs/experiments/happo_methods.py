@@ -6,6 +6,7 @@ readable with ``weights_only=True``, :func:`mcs.agents.policy.load_policy`).
 
 from __future__ import annotations
 
+from mcs.agents.happo import OLDER_SPELLINGS, per_type_key
 from mcs.agents.policy import HAPPOPolicy, load_policy
 from mcs.agents.train import ALGORITHMS
 from mcs.experiments.methods import Method, PolicyKind, Trained, register_method, register_policy_kind
@@ -29,6 +30,21 @@ def train_happo(context: JobContext) -> Trained:
     return Trained(run.policy, run.curves, run.trainer_config, run.resumed, stored=run.policy)
 
 
+def older_spellings(trainer: dict) -> dict:
+    """HAPPO overrides with each per-type setting that has an older flat name
+    (``per_type.uav.actor_lr`` -> ``actor_lr_uavs``, :data:`mcs.agents.happo.OLDER_SPELLINGS`) under that
+    name, the one the jobs of the committed records carry: one training, one job name, whichever
+    spelling asked for it."""
+    flat = {spelled: name for name, spelled in OLDER_SPELLINGS.items()}
+    out, given = {}, {}
+    for key, value in trainer.items():
+        name = flat.get(per_type_key(key), key)
+        if name in out:
+            raise ValueError(f"Job.trainer: {given[name]} and {key} both set {name}; give one of them")
+        out[name], given[name] = value, key
+    return out
+
+
 def _store(policy: HAPPOPolicy, out_dir, name: str) -> dict:
     file = name + POLICY_SUFFIX
     policy.save(out_dir / file)
@@ -41,4 +57,4 @@ for _name, (_label, _short, _style, _order) in VARIANTS.items():
     if _name not in ALGORITHMS:
         raise ValueError(f"{_name!r} is not an actor kind of mcs.agents.train.ALGORITHMS")
     register_method(Method(_name, _label, _style, short_label=_short, train=train_happo, seeded=True,
-                           overrides=True, order=_order))
+                           overrides=True, spell_overrides=older_spellings, order=_order))

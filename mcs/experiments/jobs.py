@@ -45,7 +45,8 @@ LARGE_METHODS = LEARNED_METHODS + ("heuristic", "random")
 # (book: Modelling decisions, "A network five times larger").
 LARGE_STUDY_STATE = {"compact_state": True}
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
-# overrides (HAPPOConfig fields) per study, beside the unchanged default.
+# overrides (HAPPOConfig fields) per study, beside the unchanged default. The per-type learning rates
+# are under their older flat names (mcs.agents.happo.OLDER_SPELLINGS), the names of the jobs (make_job).
 ABLATIONS = {
     "shared-critic": {"critic": "shared"},
     "lr-x0.3": {"actor_lr_users": 3e-4, "actor_lr_uavs": 3e-5},
@@ -155,12 +156,23 @@ def _format_value(value) -> str:
 
 
 def make_job(method: str, seed: int, budget: str | Budget, trainer: dict | None = None, **scenario) -> Job:
-    """A job; list values (as JSON gives them back) become tuples, so a record's fields remake its name."""
+    """A job; list values (as JSON gives them back) become tuples, so a record's fields remake its name.
+    A HAPPO method's per-type settings of users and UAVs are named as :func:`job_trainer` names them."""
     def frozen(items):
         return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in items))
 
     return Job(method=method, scenario=frozen(scenario.items()), seed=seed, budget=budget,
-               trainer=frozen((trainer or {}).items()))
+               trainer=frozen(job_trainer(method, trainer or {}).items()))
+
+
+def job_trainer(method: str, trainer: dict) -> dict:
+    """``trainer`` as a job of ``method`` names it: spelled by the method's own
+    :attr:`~mcs.experiments.methods.Method.spell_overrides` where it has one (the HAPPO methods' per-type
+    settings under the older flat names the committed jobs carry), as given otherwise."""
+    registered = METHOD_REGISTRY.get(method)
+    if registered is None or registered.spell_overrides is None:
+        return dict(trainer)
+    return registered.spell_overrides(trainer)
 
 
 def figure_jobs(figure: str, budget: str, seeds: int | None = None,

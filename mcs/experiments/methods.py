@@ -43,6 +43,8 @@ class Method:
     ``overrides``: the job may carry trainer overrides (``Job.trainer``). ``fresh_per_split``: the policy
     is made anew before each split it plays (a random policy's draws start again). ``extra_seeds(job,
     spec)``: streams the record names beside its splits' (the heuristic's search episodes).
+    ``spell_overrides(trainer)``: the overrides as the job names them, where one setting has several
+    spellings (one training, one job name).
     ``order``: the place of the method in the default-scenario bar chart (lower first).
     """
 
@@ -58,6 +60,7 @@ class Method:
     overrides: bool = False
     fresh_per_split: bool = False
     extra_seeds: Callable | None = None
+    spell_overrides: Callable | None = None
     order: float = float("inf")
 
     def __post_init__(self) -> None:
