@@ -85,6 +85,11 @@ class ObservationBuilder:
             np.float32
         )
 
+    @property
+    def source_dim(self) -> int:
+        """Entries of one environment's source row."""
+        return self._source_dim
+
     def _user_block(self, source: np.ndarray) -> np.ndarray:
         """(E, K, 5) view of the users' own entries in the source row."""
         K = self.layout.num_users

@@ -36,3 +36,35 @@ def check_seeds(kind: str, seeds) -> list[int]:
         if isinstance(seed, bool) or not isinstance(seed, Integral) or seed not in allowed:
             raise ValueError(f"{kind} seed must be an integer in [{allowed.start}, {allowed.stop}), got {seed!r}")
     return [int(seed) for seed in seeds]
+
+
+def generator_state(rng) -> dict:
+    """The state of the ``numpy`` PCG64 generator ``rng`` as plain ints and strings (what a checkpoint
+    stores: ``torch.load(weights_only=True)`` reads it back, and :func:`restore_generator` continues the
+    stream exactly)."""
+    state = rng.bit_generator.state
+    if state.get("bit_generator") != "PCG64":
+        raise ValueError(f"only PCG64 generators can be saved, got {state.get('bit_generator')!r}")
+    inner = state["state"]
+    return {"bit_generator": "PCG64", "state": {"state": int(inner["state"]), "inc": int(inner["inc"])},
+            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+
+
+def restore_generator(state: dict):
+    """A new ``numpy`` generator in the state :func:`generator_state` gave; ``ValueError`` for anything
+    else."""
+    import numpy as np
+
+    try:
+        inner = state["state"]
+        fields = (inner["state"], inner["inc"], state["has_uint32"], state["uinteger"])
+        valid = state["bit_generator"] == "PCG64" and all(isinstance(v, int) and not isinstance(v, bool)
+                                                           for v in fields)
+    except (KeyError, TypeError):
+        valid = False
+    if not valid:
+        raise ValueError(f"not the state of a PCG64 generator: {state!r}")
+    rng = np.random.Generator(np.random.PCG64())
+    rng.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": fields[0], "inc": fields[1]},
+                               "has_uint32": fields[2], "uinteger": fields[3]}
+    return rng

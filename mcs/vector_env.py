@@ -73,6 +73,7 @@ import numpy as np
 from mcs.config import ScenarioConfig
 from mcs.mobility import gauss_markov_stationary_speed
 from mcs.observation import ObservationBuilder
+from mcs.seeds import generator_state, restore_generator
 from mcs.slot import (  # noqa: F401 -- the constants are part of this module's interface
     ASSOCIATION_THRESHOLD,
     BITS_PER_MBIT,
@@ -89,6 +90,11 @@ from mcs.slot import (  # noqa: F401 -- the constants are part of this module's 
     slot_outcome,
 )
 from mcs.validation import check_int
+
+_USER_ARRAYS = ("sensing_rate_bps", "user_cycles_per_bit", "user_energy_budget_j", "user_mean_direction",
+                "user_speed", "user_direction")
+_UAV_ARRAYS = ("uav_cycles_per_bit", "uav_energy_budget_j")
+_ATTRIBUTES = {"source": "_source", "user_obs": "_user_obs", "uav_obs": "_uav_obs"}  # state name -> attribute
 
 
 @dataclass
@@ -123,6 +129,7 @@ class VectorUAVMCS:
     ``uav_energy_budget_j (E, U)``, ``association (E, K)`` (the previous slot's, -1 = none).
     ``layout`` (:class:`mcs.layout.ObsLayout`) says where everything sits in the observations,
     ``index`` (:class:`mcs.slot.BatchIndex`) holds the batch's index arrays the stages use.
+    :meth:`state_dict` / :meth:`load_state_dict` save and restore the dynamic state (checkpoints).
     """
 
     def __init__(self, cfg: ScenarioConfig | None = None, num_envs: int = 1, seed: int | None = 0):
@@ -184,6 +191,58 @@ class VectorUAVMCS:
         self._needs_reset = False
         self._observe()
         return self._user_obs, self._uav_obs
+
+    # ------------------------------------------------------------------ checkpoints
+    def _state_shapes(self) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+        """Name -> (shape, dtype) of every array an episode changes (what :meth:`state_dict` saves)."""
+        E, K, U, f64 = self.num_envs, self.num_users, self.num_uavs, np.dtype(np.float64)
+        shapes = {"user_position": ((E, K, 2), f64), "uav_position": ((E, U, 3), f64),
+                  "uav_velocity": ((E, U, 3), f64)}
+        shapes.update({name: ((E, K), f64) for name in _USER_ARRAYS})
+        shapes.update({name: ((E, U), f64) for name in _UAV_ARRAYS})
+        shapes["association"] = ((E, K), np.dtype(np.intp))
+        shapes["source"] = ((E, self._observations.source_dim), np.dtype(np.float32))
+        shapes["user_obs"] = ((E, K, self.user_obs_dim), np.dtype(np.float32))
+        shapes["uav_obs"] = ((E, U, self.uav_obs_dim), np.dtype(np.float32))
+        return shapes
+
+    def state_dict(self) -> dict:
+        """The dynamic state, enough to continue exactly from here: ``rng`` (the generator's state,
+        :func:`mcs.seeds.generator_state`), ``slot``, ``needs_reset`` and ``arrays`` (name -> a copy of
+        every per-environment array an episode changes: positions, velocities, speeds, directions, the
+        episode's constants, the association, the observation source row and the observations; empty
+        before the first :meth:`reset`). Plain ints, strings and numpy arrays, no pickled objects."""
+        arrays = {} if self._needs_reset else {name: np.array(getattr(self, _ATTRIBUTES.get(name, name)))
+                                               for name in self._state_shapes()}
+        return {"rng": generator_state(self.rng), "slot": int(self.slot),
+                "needs_reset": bool(self._needs_reset), "arrays": arrays}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of :meth:`state_dict`, on an environment of the same scenario and ``num_envs``; a
+        missing entry or an array of another shape or dtype raises ``ValueError`` naming it (and
+        changes nothing)."""
+        try:
+            rng, slot, needs_reset = state["rng"], state["slot"], state["needs_reset"]
+            arrays = state["arrays"]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"not an environment state (no {exc})") from exc
+        if not isinstance(slot, int) or not 0 <= slot <= self.cfg.num_slots:
+            raise ValueError(f"environment state: slot must be an int in [0, {self.cfg.num_slots}], "
+                             f"got {slot!r}")
+        expected = {} if needs_reset else self._state_shapes()
+        if set(arrays) != set(expected):
+            raise ValueError(f"environment state: arrays {sorted(arrays)}, expected {sorted(expected)}")
+        loaded = {}
+        for name, (shape, dtype) in expected.items():
+            array = np.asarray(arrays[name])
+            if array.shape != shape or array.dtype != dtype:
+                raise ValueError(f"environment state: {name} is {array.dtype}{list(array.shape)}, "
+                                 f"expected {dtype}{list(shape)} (another scenario or num_envs?)")
+            loaded[_ATTRIBUTES.get(name, name)] = array.copy()
+        self.rng = restore_generator(rng)
+        for attribute, array in loaded.items():
+            setattr(self, attribute, array)
+        self.slot, self._needs_reset = slot, bool(needs_reset)
 
     # ------------------------------------------------------------------ observations
     def _observe(self) -> None:

@@ -674,3 +674,59 @@ def test_step_is_the_stages_in_order():
     np.testing.assert_array_equal(result.uav_rewards, uav_rewards)
     np.testing.assert_array_equal(result.info["processed_mbit"], stages.processed_mbit(b.index, d, o, c).sum(axis=1))
     np.testing.assert_array_equal(a.uav_position, motion.uav_position)
+
+
+def test_the_state_dict_round_trips_exactly_and_continues_bitwise():
+    """An environment restored from another's state_dict (into one built with another seed) steps on,
+    across the episode's end and the reset after it, to exactly the arrays the original gives."""
+    cfg = ScenarioConfig(num_users=4, num_uavs=2, num_slots=5, user_relative_features=True,
+                         uav_sees_association=True)
+    original, restored = VectorUAVMCS(cfg, num_envs=3, seed=7), VectorUAVMCS(cfg, num_envs=3, seed=99)
+    assert original.state_dict()["arrays"] == {} and original.state_dict()["needs_reset"]
+    original.reset(seed=7)
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        original.step(*random_actions(original, rng))
+    state = original.state_dict()
+    assert set(state["arrays"]) >= {"user_position", "uav_velocity", "association", "source", "user_obs"}
+    restored.load_state_dict(state)
+    actions = [random_actions(original, rng) for _ in range(2 * cfg.num_slots)]
+    outputs = {id(env): [] for env in (original, restored)}
+    for env in (original, restored):
+        for user, uav in actions:
+            if env.slot == cfg.num_slots:
+                outputs[id(env)].append(env.reset())
+            outputs[id(env)].append(env.step(user, uav))
+    for one, two in zip(outputs[id(original)], outputs[id(restored)], strict=True):
+        if isinstance(one, tuple):
+            for a, b in zip(one, two, strict=True):
+                np.testing.assert_array_equal(a, b, strict=True)
+            continue
+        for field in ("user_obs", "uav_obs", "user_rewards", "uav_rewards", "done"):
+            np.testing.assert_array_equal(getattr(one, field), getattr(two, field), strict=True)
+        for key, value in one.info.items():
+            if isinstance(value, dict):
+                for name in value:
+                    np.testing.assert_array_equal(value[name], two.info[key][name], strict=True)
+            else:
+                np.testing.assert_array_equal(value, two.info[key], strict=True)
+    for name, array in original.state_dict()["arrays"].items():
+        np.testing.assert_array_equal(array, restored.state_dict()["arrays"][name], strict=True)
+    assert original.rng.bit_generator.state == restored.rng.bit_generator.state
+
+
+def test_loading_a_state_of_another_shape_is_refused_and_changes_nothing():
+    env = VectorUAVMCS(SMALL, num_envs=2, seed=0)
+    env.reset()
+    other = VectorUAVMCS(SMALL, num_envs=3, seed=0)
+    other.reset()
+    before = env.state_dict()
+    with pytest.raises(ValueError, match=r"user_position is float64\[3, 4, 2\], expected float64\[2, 4, 2\]"):
+        env.load_state_dict(other.state_dict())
+    with pytest.raises(ValueError, match="not an environment state"):
+        env.load_state_dict({"slot": 0})
+    with pytest.raises(ValueError, match="not the state of a PCG64 generator"):
+        env.load_state_dict({**before, "rng": {"bit_generator": "MT19937"}})
+    after = env.state_dict()
+    assert after["rng"] == before["rng"] and all(np.array_equal(after["arrays"][k], v)
+                                                 for k, v in before["arrays"].items())
