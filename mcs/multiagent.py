@@ -10,14 +10,17 @@ Grouping is what lets the trainer evaluate all agents of a group in one batched 
     (steps of every episode when fixed, else ``None``), ``metric_kinds`` (name -> ``"sum"`` or
     ``"mean"``: how a per-step metric becomes an episode number for the learning curves);
     ``reset(seed) -> (obs, state)`` and ``step(actions) -> MultiAgentStep``, with ``obs`` and
-    ``actions`` dicts keyed by group name; ``get_state() / set_state()`` for exact checkpoints.
+    ``actions`` dicts keyed by group name; ``state_dict() / load_state_dict()`` for exact checkpoints
+    (named numpy arrays, ints and strings, no pickled objects; an adapter that cannot say its state so
+    raises ``NotImplementedError``).
     Environments that end an episode are reset automatically inside ``step``.
 
 Adapters
     :class:`UAVMCSVecEnv`: the fast path over :class:`mcs.vector_env.VectorUAVMCS` (no loop over
     environments or agents; groups ``"user"`` (K agents) and ``"uav"`` (U agents)).
     :class:`PettingZooVecEnv`: any PettingZoo ``ParallelEnv`` with 1-D ``Box`` spaces, sizes free to
-    differ between agents, in ``E`` copies; the global state is ``env.state()`` when the env has one,
+    differ between agents, in ``E`` copies (not checkpointable: an arbitrary env's state has no named
+    arrays); the global state is ``env.state()`` when the env has one,
     else the concatenation of all observations in agent order. Agents are grouped by type (the
     name without a trailing ``_<index>``) and sizes. Actions are in the trainer's units [-1, 1]
     and are mapped affinely onto each agent's ``Box`` bounds (clipped first).
@@ -26,7 +29,6 @@ Adapters
 from __future__ import annotations
 
 import abc
-import pickle
 import re
 from dataclasses import dataclass, field
 from typing import Callable
@@ -91,13 +93,15 @@ class MultiAgentVecEnv(abc.ABC):
     def step(self, actions: dict[str, np.ndarray]) -> MultiAgentStep:
         """Apply ``actions`` (group -> (E, n, act_dim)) and auto-reset the environments that ended."""
 
-    @abc.abstractmethod
-    def get_state(self) -> bytes:
-        """Everything needed to continue exactly from here (checkpoints)."""
+    def state_dict(self) -> dict:
+        """Everything needed to continue exactly from here (checkpoints): a dict of numpy arrays, ints,
+        floats, strings and such dicts, no other objects. ``NotImplementedError`` unless the adapter
+        defines it."""
+        raise NotImplementedError(f"{type(self).__name__} cannot save its environments' state")
 
-    @abc.abstractmethod
-    def set_state(self, blob: bytes) -> None:
-        """Inverse of :meth:`get_state`."""
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of :meth:`state_dict`."""
+        raise NotImplementedError(f"{type(self).__name__} cannot restore its environments' state")
 
     @property
     def num_agents(self) -> int:
@@ -178,11 +182,12 @@ class UAVMCSVecEnv(MultiAgentVecEnv):
             metrics=metrics,
         )
 
-    def get_state(self) -> bytes:
-        return pickle.dumps(self.env.__dict__)
+    def state_dict(self) -> dict:
+        """The environments' state (:meth:`mcs.vector_env.VectorUAVMCS.state_dict`)."""
+        return self.env.state_dict()
 
-    def set_state(self, blob: bytes) -> None:
-        self.env.__dict__.update(pickle.loads(blob))
+    def load_state_dict(self, state: dict) -> None:
+        self.env.load_state_dict(state)
 
 
 _INDEX_SUFFIX = re.compile(r"^(.*?)_?(\d+)$")
@@ -338,10 +343,15 @@ class PettingZooVecEnv(MultiAgentVecEnv):
             metrics={},
         )
 
-    def get_state(self) -> bytes:
-        return pickle.dumps((self.envs, self._obs, self.rng.bit_generator.state))
+    def state_dict(self) -> dict:
+        """Refused (``NotImplementedError``): the state of an arbitrary PettingZoo env is a Python object,
+        which a checkpoint would have to pickle."""
+        raise NotImplementedError(self._not_checkpointable())
 
-    def set_state(self, blob: bytes) -> None:
-        self.envs, self._obs, rng_state = pickle.loads(blob)
-        self.rng = np.random.default_rng()
-        self.rng.bit_generator.state = rng_state
+    def load_state_dict(self, state: dict) -> None:
+        raise NotImplementedError(self._not_checkpointable())
+
+    def _not_checkpointable(self) -> str:
+        return (f"PettingZooVecEnv of {type(self.envs[0]).__name__} cannot be checkpointed: its "
+                "environments' state is a Python object, and checkpoints hold named arrays only (no "
+                "pickles); train it without checkpoints")

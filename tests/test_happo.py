@@ -283,23 +283,46 @@ def test_the_shared_critic_gives_every_agent_the_same_advantage():
     assert per_agent.advantages()[0].shape[-1] == TINY.num_users + TINY.num_uavs
 
 
-def test_pettingzoo_vec_env_state_round_trip_continues_identically():
+def test_checkpointing_a_pettingzoo_vec_env_is_refused_naming_the_env():
+    """Its environments are arbitrary Python objects: a checkpoint would have to pickle them."""
     env = PettingZooVecEnv(lambda: UAVMCSEnv(TINY), num_envs=2, seed=0)
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = [{g.name: rng.uniform(-1, 1, (2, g.size, g.act_dim)).astype(np.float32) for g in env.groups}
-               for _ in range(3)]
-    env.step(actions[0])
-    blob = env.get_state()
-    first = [env.step(a) for a in actions[1:]]
-    env.set_state(blob)
-    second = [env.step(a) for a in actions[1:]]
-    for one, two in zip(first, second, strict=True):
-        for group in one.obs:
-            np.testing.assert_array_equal(one.obs[group], two.obs[group])
-            np.testing.assert_array_equal(one.rewards[group], two.rewards[group])
-        np.testing.assert_array_equal(one.state, two.state)
-        np.testing.assert_array_equal(one.truncated, two.truncated)
+    for call in (env.state_dict, lambda: env.load_state_dict({})):
+        with pytest.raises(NotImplementedError, match="PettingZooVecEnv of UAVMCSEnv cannot be checkpointed"):
+            call()
+    trainer = HAPPOTrainer(env, HAPPOConfig(actor_kind="mlp", num_envs=2, rollout_length=5), seed=0)
+    with pytest.raises(NotImplementedError, match="no pickles"):
+        trainer.state_dict()
+
+
+def test_a_trainer_state_is_tensors_and_plain_values_and_round_trips_exactly(tmp_path):
+    """torch.load(weights_only=True) reads the trainer's state (nothing is unpickled as a Python
+    object), and a trainer loaded from it goes on exactly as the original."""
+    trainer = tiny_trainer(seed=2)
+    trainer.train_iteration()
+    torch.save(trainer.state_dict(), tmp_path / "state.pt")
+    state = torch.load(tmp_path / "state.pt", weights_only=True)
+    assert state["env"]["arrays"]["user_position"].dtype == torch.float64
+    assert state["numpy_rng"]["bit_generator"] == "PCG64"
+
+    def plain(value) -> bool:
+        if isinstance(value, dict):
+            return all(isinstance(k, (str, int)) and plain(v) for k, v in value.items())
+        if isinstance(value, (list, tuple)):
+            return all(plain(v) for v in value)
+        return value is None or isinstance(value, (torch.Tensor, str, int, float, bool))
+
+    assert plain(state)
+    copy_ = tiny_trainer(seed=2)
+    copy_.load_state_dict(state)
+    for one in (trainer, copy_):
+        one.train_iteration()
+    assert copy_.curves == trainer.curves
+    for name, actors in trainer.policy.actors.items():
+        for (key, a), b in zip(actors.state_dict().items(), copy_.policy.actors[name].state_dict().values(),
+                               strict=True):
+            assert torch.equal(a, b), key
+    with pytest.raises(ValueError, match="the trainer state has no numpy_rng"):
+        copy_.load_state_dict({k: v for k, v in state.items() if k != "numpy_rng"})
 
 
 @pytest.mark.parametrize("config", [HAPPOConfig.harl(num_envs=4), HAPPOConfig(normalize_obs=False, num_envs=4)],

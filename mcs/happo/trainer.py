@@ -13,11 +13,12 @@ import torch
 from torch import nn
 
 from mcs.buffer import RolloutBuffer, compute_gae
-from mcs.happo.checkpoint import load_trainer_state, trainer_state
+from mcs.happo.checkpoint import to_arrays, to_tensors
 from mcs.happo.config import HAPPOConfig, ignored_settings
 from mcs.happo.critics import StackedCritics, ValueNorm
 from mcs.multiagent import MultiAgentVecEnv, group_type
 from mcs.policy import GroupActors, HAPPOPolicy, RunningMeanStd
+from mcs.seeds import generator_state, restore_generator
 
 
 @dataclass
@@ -309,10 +310,66 @@ class HAPPOTrainer:
         return self.policy.frozen_copy()
 
     # ------------------------------------------------------------------ checkpoints
+    STATE_KEYS = ("iteration", "actors", "actor_optimizers", "critic", "critic_optimizer", "value_norm",
+                  "obs_norm", "state_norm", "numpy_rng", "torch_generator", "policy_generator", "env", "obs",
+                  "state", "episode_return", "episode_metric", "episode_steps", "curves")
+
     def state_dict(self) -> dict:
-        """Everything needed to continue training exactly (see :mod:`mcs.happo.checkpoint`)."""
-        return trainer_state(self)
+        """Everything needed to continue training exactly: the networks, optimisers and normalisers, the
+        numpy generator (:func:`mcs.seeds.generator_state`) and both torch generators, the environments'
+        state (``env.state_dict()`` as tensors), the observations and state the next step acts on, the
+        unfinished episodes' returns, metrics and lengths, the iteration and the curves. Named tensors,
+        ints, floats, strings and lists only: ``torch.load(weights_only=True)`` reads it back. An
+        environment that cannot say its state (:class:`~mcs.multiagent.PettingZooVecEnv`) raises
+        ``NotImplementedError``."""
+        return {
+            "iteration": self.iteration,
+            "actors": {name: a.state_dict() for name, a in self.policy.actors.items()},
+            "actor_optimizers": [b.optimizer.state_dict() for b in self.blocks],
+            "critic": self.critic.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "value_norm": self.value_norm.state_dict() if self.value_norm is not None else None,
+            "obs_norm": {name: n.state_dict() for name, n in self.policy.obs_norm.items()},
+            "state_norm": self.state_norm.state_dict() if self.state_norm is not None else None,
+            "numpy_rng": generator_state(self.rng),
+            "torch_generator": self.generator.get_state(),
+            "policy_generator": self.policy.generator.get_state(),
+            "env": to_tensors(self.env.state_dict()),
+            "obs": {name: torch.from_numpy(np.array(o)) for name, o in self._obs.items()},
+            "state": torch.from_numpy(np.array(self._state)),
+            "episode_return": {name: torch.from_numpy(r.copy()) for name, r in self._episode_return.items()},
+            "episode_metric": {name: torch.from_numpy(m.copy()) for name, m in self._episode_metric.items()},
+            "episode_steps": torch.from_numpy(self._episode_steps.copy()),
+            "curves": {name: list(values) for name, values in self.curves.items()},
+        }
 
     def load_state_dict(self, state: dict) -> None:
-        """Inverse of :meth:`state_dict` (on a trainer built with the same env kind, config and seed)."""
-        load_trainer_state(self, state)
+        """Inverse of :meth:`state_dict`, on a trainer built with the same env kind, config and seed;
+        ``ValueError`` names the entries a state without all of them lacks."""
+        missing = [key for key in self.STATE_KEYS if key not in state]
+        if missing:
+            raise ValueError(f"the trainer state has no {', '.join(missing)}")
+        self.iteration = int(state["iteration"])
+        for name, actor_state in state["actors"].items():
+            self.policy.actors[name].load_state_dict(actor_state)
+            self.policy.actors[name].refresh()
+        for block, opt_state in zip(self.blocks, state["actor_optimizers"], strict=True):
+            block.optimizer.load_state_dict(opt_state)
+        self.critic.load_state_dict(state["critic"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        if self.value_norm is not None:
+            self.value_norm.load_state_dict(state["value_norm"])
+        for name, norm_state in state["obs_norm"].items():
+            self.policy.obs_norm[name].load_state_dict(norm_state)
+        if self.state_norm is not None:
+            self.state_norm.load_state_dict(state["state_norm"])
+        self.rng = restore_generator(state["numpy_rng"])
+        self.generator.set_state(state["torch_generator"])
+        self.policy.generator.set_state(state["policy_generator"])
+        self.env.load_state_dict(to_arrays(state["env"]))
+        self._obs = {name: o.numpy().copy() for name, o in state["obs"].items()}
+        self._state = state["state"].numpy().copy()
+        self._episode_return = {name: r.numpy().copy() for name, r in state["episode_return"].items()}
+        self._episode_metric = {name: m.numpy().copy() for name, m in state["episode_metric"].items()}
+        self._episode_steps = state["episode_steps"].numpy().copy()
+        self.curves = {name: list(values) for name, values in state["curves"].items()}
