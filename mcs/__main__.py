@@ -9,17 +9,21 @@
 - ``config.json``: the run (algorithm, seed, HAPPO configuration, scenario) and the episode budget;
 - ``curves.json``: the per-episode curves so far (rewrites are atomic: temporary file + ``os.replace``);
 - ``checkpoint.pt``: everything needed to continue exactly (weights, optimiser states, normalisation
-  statistics, the generators of numpy, torch and the environments, the iteration and the curves),
-  written every ``--checkpoint-every`` iterations, at the end and on Ctrl-C;
+  statistics, the generators of numpy, torch and the environments, the iteration and the curves; named
+  tensors only, read with ``torch.load(weights_only=True)``), written every ``--checkpoint-every``
+  iterations, at the end and on Ctrl-C (after the iteration in progress; a second Ctrl-C stops at once);
 - ``policy.pt``: the trained policy at the end (``mcs.policy.load_policy``).
 
 At the end ``train`` prints the trained policy's evaluation beside the heuristic's and random's
 (``--no-summary`` skips it).
 
 Run again with the same ``DIR`` and it resumes from ``checkpoint.pt`` (a larger ``--episodes`` trains
-on); the result equals that of an uninterrupted run. A checkpoint that cannot be read or belongs to
-another run is refused with the file, the reason and the way on; ``--restart`` starts over and keeps
-the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
+on); the result equals that of an uninterrupted run. The rules are those of the experiment runner
+(:mod:`mcs.resume`): a checkpoint that is damaged, not one, or written by an earlier version of mcs is
+moved aside to ``checkpoint.pt.invalid`` with a line that says so, and training starts from the
+beginning; one of another run (other settings, or more episodes than asked for) is refused with the
+file and each setting that differs, and left as it is. ``--restart`` ignores any checkpoint: it starts
+over and keeps the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
 :class:`~mcs.happo.HAPPOConfig` or :class:`~mcs.config.ScenarioConfig` field (value parsed as JSON,
 else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
 configurations have, such as ``user_relative_features``, is refused without one).
@@ -35,7 +39,7 @@ from pathlib import Path
 
 import torch
 
-from mcs.atomic import save_torch_atomic, write_json_atomic
+from mcs.atomic import write_json_atomic
 from mcs.config import ScenarioConfig
 from mcs.happo import HAPPOConfig
 from mcs.kernels import describe, kernel_difference, level_changes_kernels
@@ -45,27 +49,7 @@ from mcs.overrides import parse_overrides, parse_scenario
 PRESETS = {"default": HAPPOConfig, "harl": HAPPOConfig.harl, "paper": HAPPOConfig.paper}
 
 
-def save_checkpoint(path: Path, run) -> None:
-    save_torch_atomic(path, run.state_dict())
-
-
 RUN_FILES = ("checkpoint.pt", "config.json", "curves.json", "policy.pt")  # what a training folder holds
-
-
-def load_checkpoint(path: Path, run) -> None:
-    """Resume ``run`` from the checkpoint ``path``; a file that cannot be read, or that belongs to
-    another run or format, raises ValueError naming the file, the reason and how to go on."""
-    way_on = "rerun with --restart to start over (the old files are kept aside), or train into another folder"
-    try:
-        state = torch.load(path, weights_only=True)
-    except Exception as exc:  # truncated or foreign: torch raises RuntimeError, EOFError, UnpicklingError, ...
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ValueError(f"{path} cannot be read as a checkpoint, it is damaged or not one ({reason}); "
-                         f"{way_on}") from exc
-    try:
-        run.load_state_dict(state)
-    except (ValueError, KeyError, TypeError, RuntimeError, AttributeError) as exc:
-        raise ValueError(f"{path}: {exc}; {way_on}") from exc
 
 
 def set_aside(out: Path) -> Path | None:
@@ -93,6 +77,7 @@ def write_outputs(out: Path, run) -> None:
 def cmd_train(args) -> int:
     from tqdm.auto import tqdm
 
+    from mcs.resume import resume, train_with_checkpoints
     from mcs.train import TrainingRun
 
     happo_overrides, scenario_overrides = parse_overrides(args.set or [])
@@ -105,29 +90,24 @@ def cmd_train(args) -> int:
     checkpoint = out / "checkpoint.pt"
     if args.restart and (kept := set_aside(out)) is not None:
         print(f"starting {out} over; the earlier run's files are in {kept}", file=sys.stderr)
-    if checkpoint.exists():
-        load_checkpoint(checkpoint, run)
+    if resume(run, checkpoint) is not None:
         print(f"resuming {out} from iteration {run.iteration}", file=sys.stderr)
     write_json_atomic(out / "config.json", {**run.describe(), "episodes": args.episodes, "preset": args.preset})
     bar = tqdm(total=run.total_iterations, initial=run.iteration, desc=args.algo, unit="it",
                disable=args.no_progress)
+
+    def stepped(run) -> None:
+        bar.update()
+        bar.set_postfix(mbit=f"{run.trainer.curves['processed_mbit'][-1]:.0f}")
+
     try:
-        while not run.finished:
-            run.step()
-            bar.update()
-            bar.set_postfix(mbit=f"{run.trainer.curves['processed_mbit'][-1]:.0f}")
-            if run.iteration % args.checkpoint_every == 0 and not run.finished:
-                save_checkpoint(checkpoint, run)
-                write_outputs(out, run)
+        train_with_checkpoints(run, checkpoint, every_iterations=args.checkpoint_every, save_at_end=True,
+                               after_step=stepped, after_save=lambda run: write_outputs(out, run))
     except KeyboardInterrupt:
-        save_checkpoint(checkpoint, run)
-        write_outputs(out, run)
         bar.close()
         print(f"interrupted at iteration {run.iteration}; rerun the same command to resume", file=sys.stderr)
         return 130
     bar.close()
-    save_checkpoint(checkpoint, run)
-    write_outputs(out, run)
     run.result().policy.save(out / "policy.pt")
     if not args.no_summary:
         from mcs.runs import compare

@@ -13,8 +13,8 @@ first ``episodes`` episodes. Training environments use seed ``seed`` (evaluation
 comes from ``seed`` and ``torch.set_num_threads(num_threads)`` fixes the order of reductions
 (restored afterwards).
 
-:class:`TrainingRun` is the same computation in steps, with exact checkpoints (the CLI resumes
-interrupted runs from them).
+:class:`TrainingRun` is the same computation in steps, with exact checkpoints; :mod:`mcs.resume`
+saves and resumes them, for the CLI and the experiment runner alike.
 """
 
 from __future__ import annotations
@@ -37,7 +37,14 @@ ALGORITHMS = {"ckan-happo": "ckan", "cnn-happo": "cnn", "mlp-happo": "mlp", "cnn
 # The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
 # measures its cost and whether the runs converge.
 PAPER_EPISODES = 8000
-CHECKPOINT_FORMAT = "mcs-happo-checkpoint-v1"
+# The tag of the checkpoints :meth:`TrainingRun.state_dict` writes (named tensors, no pickled objects);
+# earlier versions of mcs wrote the tags of EARLIER_FORMATS, which :mod:`mcs.resume` sets aside.
+CHECKPOINT_FORMAT = "mcs-happo-checkpoint-v2"
+EARLIER_FORMATS = ("mcs-happo-checkpoint-v1",)
+
+
+class RunMismatch(ValueError):
+    """A sound checkpoint of another run: a setting differs, or it trained more episodes than asked for."""
 
 
 @dataclass
@@ -98,13 +105,15 @@ class TrainingRun:
         self.config = make_config(algo, num_envs, base=config, **overrides)
         self.seed = seed
         self.episodes = episodes
-        features = user_input_features(self.scenario, self.config.user_relative_features)
-        env = UAVMCSVecEnv(self.scenario, num_envs=self.config.num_envs, seed=seed)
-        meta = {"algo": algo, "seed": seed, "config": self.config.to_dict(), "scenario": self.scenario.to_dict()}
-        self.trainer = HAPPOTrainer(env, self.config, seed=seed, features=features, meta=meta)
+        self.trainer = self._new_trainer()
         episodes_per_iteration = self.config.num_envs * self.trainer.rollout_length // self.scenario.num_slots
         self.total_iterations = math.ceil(episodes / max(episodes_per_iteration, 1))
         self.wall_s = 0.0
+
+    def _new_trainer(self) -> HAPPOTrainer:
+        features = user_input_features(self.scenario, self.config.user_relative_features)
+        env = UAVMCSVecEnv(self.scenario, num_envs=self.config.num_envs, seed=self.seed)
+        return HAPPOTrainer(env, self.config, seed=self.seed, features=features, meta=self.describe())
 
     @property
     def iteration(self) -> int:
@@ -137,21 +146,27 @@ class TrainingRun:
                 "scenario": self.scenario.to_dict()}
 
     def state_dict(self) -> dict:
+        """The format tag, :meth:`describe`, the seconds trained and the trainer's exact state
+        (:meth:`mcs.happo.HAPPOTrainer.state_dict`): named tensors and plain values, no pickled objects."""
         return {"format": CHECKPOINT_FORMAT, "run": self.describe(), "wall_s": self.wall_s,
                 "trainer": self.trainer.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
+        """Go on from ``state`` (of :meth:`state_dict`). ``ValueError`` for another format,
+        :class:`RunMismatch` for a checkpoint of another run (a setting differs, or more episodes
+        trained than this run asks for); a state that fails to load leaves the run as it was before."""
         if state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"not a training checkpoint (format {CHECKPOINT_FORMAT})")
         if state["run"] != self.describe():
-            raise ValueError("the checkpoint belongs to a different run: " + "; ".join(run_differences(state["run"],
-                                                                                                     self.describe())))
-        self.trainer.load_state_dict(state["trainer"])
-        self.wall_s = float(state["wall_s"])
-        if self.trainer.episodes_done > self.episodes:
-            raise ValueError(f"the checkpoint has trained {self.trainer.episodes_done} episodes, more than the "
-                             f"{self.episodes} asked for: ask for at least {self.trainer.episodes_done} to go on, "
-                             "or train into another folder")
+            raise RunMismatch("the checkpoint belongs to a different run: "
+                              + "; ".join(run_differences(state["run"], self.describe())))
+        trainer = self._new_trainer()  # a state that fails half-way must not leave a half-loaded run
+        trainer.load_state_dict(state["trainer"])
+        if trainer.episodes_done > self.episodes:
+            done = trainer.episodes_done
+            raise RunMismatch(f"the checkpoint has trained {done} episodes, more than the {self.episodes} "
+                              f"asked for: ask for at least {done} to go on, or train into another folder")
+        self.trainer, self.wall_s = trainer, float(state["wall_s"])
 
 
 def run_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str]:

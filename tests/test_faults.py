@@ -4,6 +4,7 @@ and the reason, and nothing finished is lost or corrupted."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import pickle
@@ -24,7 +25,7 @@ from mcs.atomic import write_json_atomic
 from mcs.experiments import all_jobs, is_done, load_results, make_job, reproduce, run_job
 from mcs.experiments.run import checkpoint_path
 from mcs.records import REQUIRED
-from mcs.train import TrainingRun
+from mcs.train import CHECKPOINT_FORMAT, TrainingRun
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["--set", "scenario.num_users=3", "--set", "scenario.num_uavs=2", "--set", "scenario.num_slots=5"]
@@ -39,39 +40,79 @@ def _train(out: Path, *extra: str) -> int:
 # --------------------------------------------------------------------------- checkpoints
 
 
-def test_a_damaged_checkpoint_names_the_file_and_restart_keeps_it_aside(tmp_path, capsys):
+def _moved_aside(path: Path, problem: str) -> str:
+    """The line both callers print when they set the checkpoint ``path`` aside for ``problem``."""
+    return f"{path}: {problem}; moved aside to {path.name}.invalid, and training starts from the beginning"
+
+
+def _curves(run: Path) -> dict:
+    return json.loads((run / "curves.json").read_text())["curves"]
+
+
+def test_a_damaged_checkpoint_is_moved_aside_with_a_line_and_training_starts_again(tmp_path, capsys):
     run = tmp_path / "run"
     assert _train(run, "--episodes", "8") == 0
-    good = (run / "checkpoint.pt").read_bytes()
+    path, good, fresh = run / "checkpoint.pt", (run / "checkpoint.pt").read_bytes(), _curves(run)
     rng = np.random.default_rng(0)
     for cut in [0, 1, *rng.integers(2, len(good) - 1, 4).tolist()]:  # truncated at random offsets
-        (run / "checkpoint.pt").write_bytes(good[:cut])
+        path.write_bytes(good[:cut])
         capsys.readouterr()
-        assert _train(run, "--episodes", "16") == 2
+        assert _train(run, "--episodes", "8") == 0
         message = capsys.readouterr().err
-        assert str(run / "checkpoint.pt") in message and "cannot be read as a checkpoint" in message, message
-        assert "--restart" in message
-        assert (run / "checkpoint.pt").read_bytes() == good[:cut]  # the damaged file is left as it was
-    assert _train(run, "--episodes", "16", "--restart") == 0
+        assert message.startswith(f"{path}: cannot be read as a checkpoint, it is damaged or not one (") and \
+            message.endswith("); moved aside to checkpoint.pt.invalid, and training starts from the beginning\n")
+        assert "resuming" not in message
+        assert (run / "checkpoint.pt.invalid").read_bytes() == good[:cut]
+        assert _curves(run) == fresh  # trained again from the beginning, to the same curves
+    before = path.read_bytes()
+    assert _train(run, "--episodes", "8", "--restart") == 0  # --restart ignores any checkpoint
     assert "earlier run's files are in" in capsys.readouterr().err
-    kept = run / "set-aside-1"
-    assert (kept / "checkpoint.pt").read_bytes() == good[:cut] and (kept / "curves.json").is_file()
-    assert json.loads((run / "curves.json").read_text())["episodes"] == 16  # the new run, from scratch
+    assert (run / "set-aside-1" / "checkpoint.pt").read_bytes() == before and _curves(run) == fresh
 
 
-def test_a_checkpoint_of_another_format_or_run_is_refused_with_the_reason(tmp_path, capsys):
+def test_a_checkpoint_of_another_run_is_refused_and_one_of_another_format_set_aside(tmp_path, capsys):
     run = tmp_path / "run"
     assert _train(run, "--episodes", "8") == 0
-    good = (run / "checkpoint.pt").read_bytes()
+    path, good = run / "checkpoint.pt", (run / "checkpoint.pt").read_bytes()
     assert _train(run, "--episodes", "16", "--set", "happo.actor_lr_users=0.01") == 2
     message = capsys.readouterr().err
-    assert str(run / "checkpoint.pt") in message and "config.actor_lr_users" in message, message
-    torch.save({"format": "mcs-happo-checkpoint-v0"}, run / "checkpoint.pt")
-    assert _train(run, "--episodes", "16") == 2
-    message = capsys.readouterr().err
-    assert "not a training checkpoint" in message and str(run / "checkpoint.pt") in message
-    (run / "checkpoint.pt").write_bytes(good)
+    assert str(path) in message and "config.actor_lr_users" in message and "--restart" in message, message
+    assert path.read_bytes() == good  # someone's good run: left as it is
+    torch.save({"format": "mcs-happo-checkpoint-v0"}, path)
+    assert _train(run, "--episodes", "8") == 0
+    assert _moved_aside(path, f"not a training checkpoint (format {CHECKPOINT_FORMAT})") in capsys.readouterr().err
+    assert _train(run, "--episodes", "8") == 0
+    path.write_bytes(good)
     assert _train(run, "--episodes", "16") == 0  # the good checkpoint resumes
+    assert "from iteration 2" in capsys.readouterr().err
+
+
+def test_a_new_checkpoint_loads_with_weights_only_and_holds_no_pickled_objects(tmp_path):
+    run = tmp_path / "run"
+    assert _train(run, "--episodes", "8") == 0
+    state = torch.load(run / "checkpoint.pt", weights_only=True)  # would fail on any pickled object
+    assert state["format"] == CHECKPOINT_FORMAT and state["commit"] is None and state["extra"] == {}
+    assert isinstance(state["trainer"]["env"]["arrays"]["uav_velocity"], torch.Tensor)
+
+
+EARLIER = "written by an earlier version of mcs (format mcs-happo-checkpoint-v1), which this version cannot resume"
+PICKLED = ("it holds pickled Python objects (as checkpoints of earlier versions of mcs could), which this "
+           "version does not load")
+
+
+def test_a_checkpoint_of_an_earlier_version_is_set_aside_with_the_reason_by_the_command_line(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert _train(run, "--episodes", "8") == 0
+    path, fresh = run / "checkpoint.pt", _curves(run)
+    state = torch.load(path, weights_only=True)
+    for earlier, problem in (({**state, "format": "mcs-happo-checkpoint-v1"}, EARLIER),
+                             ({**state, "env": np.random.default_rng(0)}, PICKLED)):  # an object needs pickles
+        torch.save(earlier, path)
+        capsys.readouterr()
+        assert _train(run, "--episodes", "8") == 0
+        message = capsys.readouterr().err
+        assert _moved_aside(path, problem) in message and "resuming" not in message, message
+        assert _curves(run) == fresh and (run / "checkpoint.pt.invalid").is_file()
 
 
 # --------------------------------------------------------------------------- a job's checkpoint
@@ -109,8 +150,10 @@ def whole_job():
 def test_an_interrupted_job_goes_on_from_its_checkpoint_to_the_same_record(whole_job, tmp_path, monkeypatch):
     job, whole, whole_curves = whole_job
     checkpoint = _cut_off(job, tmp_path / "job.checkpoint.pt", monkeypatch)
-    saved = torch.load(checkpoint, weights_only=False)
-    assert saved["commit"] == "c0" and saved["run"]["trainer"]["iteration"] == 1 and saved["spent"]["wall_s"] > 0
+    saved = torch.load(checkpoint, weights_only=True)  # named tensors and plain values, no pickled objects
+    assert saved["commit"] == "c0" and saved["trainer"]["iteration"] == 1
+    spent = saved["extra"]["spent"]
+    assert spent["wall_s"] > 0
     record, curves, _ = run_job(job, "c0", checkpoint=checkpoint, checkpoint_every_s=0)
     assert record["resumed"] == {"episodes": 8} and "resumed" not in whole
     for split in ("evaluation", "validation"):
@@ -118,24 +161,59 @@ def test_an_interrupted_job_goes_on_from_its_checkpoint_to_the_same_record(whole
     assert curves.keys() == whole_curves.keys()
     for name, curve in curves.items():
         np.testing.assert_array_equal(curve, whole_curves[name])
-    assert record["wall_s"] >= saved["spent"]["wall_s"] and record["cpu_s"] >= saved["spent"]["cpu_s"]
+    assert record["wall_s"] >= spent["wall_s"] and record["cpu_s"] >= spent["cpu_s"]
 
 
 def test_a_checkpoint_of_other_code_or_damaged_is_not_used(whole_job, tmp_path, monkeypatch, capsys):
     job, whole, _ = whole_job
     checkpoint = _cut_off(job, tmp_path / "job.checkpoint.pt", monkeypatch)
+    good = checkpoint.read_bytes()
+    capsys.readouterr()
     record, _, _ = run_job(job, "c1", checkpoint=checkpoint)  # saved by commit c0: not this code's
     assert "resumed" not in record and record["evaluation"] == whole["evaluation"]
-    assert "saved by commit c0, not c1: the job starts again" in capsys.readouterr().out
-    good = checkpoint.read_bytes()
-    for damaged in (good[: len(good) // 2], b"", pickle.dumps({"format": "something else"})):
+    assert _moved_aside(checkpoint, "saved by commit c0, not c1") in capsys.readouterr().err
+    state = torch.load(io.BytesIO(good), weights_only=True)
+    earlier = {"commit": "c0", "run": {**state, "format": "mcs-happo-checkpoint-v1"}, "spent": state["extra"]}
+    for damaged, problem in ((good[: len(good) // 2], "cannot be read as a checkpoint, it is damaged or not one"),
+                             (b"", "cannot be read as a checkpoint, it is damaged or not one (EOFError)"),
+                             (pickle.dumps({"format": "something else"}), "cannot be read as a checkpoint"),
+                             (_saved({"format": "something else"}), "not a training checkpoint"),
+                             (_saved(earlier), EARLIER),  # the runner's file of the earlier version
+                             (_saved({**state, "env": np.random.default_rng(0)}), PICKLED)):
         checkpoint.write_bytes(damaged)
         record, _, _ = run_job(job, "c0", checkpoint=checkpoint)
         assert "resumed" not in record and record["evaluation"] == whole["evaluation"]
-        assert "moved aside to job.checkpoint.pt.invalid, and the job starts again" in capsys.readouterr().out
+        said = capsys.readouterr().err
+        assert f"{checkpoint}: {problem}" in said and said.strip().endswith(
+            "; moved aside to job.checkpoint.pt.invalid, and training starts from the beginning"), said
         assert (tmp_path / "job.checkpoint.pt.invalid").read_bytes() == damaged and not checkpoint.exists()
     with pytest.raises(ValueError, match="checkpoint_every_s must be a finite number >= 0, got -1"):
         run_job(job, "c0", checkpoint=checkpoint, checkpoint_every_s=-1)
+
+
+def _saved(state) -> bytes:
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    return buffer.getvalue()
+
+
+def test_both_callers_set_a_damaged_checkpoint_aside_with_the_same_line(whole_job, tmp_path, monkeypatch, capsys):
+    job, _, _ = whole_job
+    checkpoint = _cut_off(job, tmp_path / "job" / "checkpoint.pt", monkeypatch)
+    damaged = checkpoint.read_bytes()[:100]
+    checkpoint.write_bytes(damaged)
+    capsys.readouterr()
+    run_job(job, "c0", checkpoint=checkpoint)
+    by_the_runner = capsys.readouterr().err.strip().splitlines()
+    run = tmp_path / "run"
+    assert _train(run, "--episodes", "8") == 0
+    (run / "checkpoint.pt").write_bytes(damaged)
+    capsys.readouterr()
+    assert _train(run, "--episodes", "8") == 0
+    by_the_command_line = [line for line in capsys.readouterr().err.splitlines() if "moved aside" in line]
+    assert len(by_the_runner) == 1 and "moved aside" in by_the_runner[0], by_the_runner
+    assert [line.replace(str(run), "FOLDER") for line in by_the_command_line] == [
+        by_the_runner[0].replace(str(tmp_path / "job"), "FOLDER")]
 
 
 def test_the_runner_resumes_a_cut_off_job_and_removes_its_checkpoint_once_recorded(whole_job, tmp_path,

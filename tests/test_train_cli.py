@@ -101,6 +101,31 @@ def test_killed_run_resumes_from_its_checkpoint_and_matches(tmp_path, uninterrup
         np.testing.assert_array_equal(a, b)
 
 
+def test_ctrl_c_finishes_the_iteration_saves_and_the_resumed_run_matches(tmp_path, uninterrupted):
+    """SIGINT lands wherever it lands, mostly inside an iteration: the run finishes that iteration,
+    saves it, exits with 130, and the run resumed from that checkpoint is the uninterrupted one."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    process = subprocess.Popen(command(tmp_path, 96, "--checkpoint-every", "1"), cwd=ROOT, env=env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and process.poll() is None:
+        path = tmp_path / "curves.json"
+        if path.exists() and json.loads(path.read_text())["iteration"] >= 2:
+            break
+        time.sleep(0.005)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    done = int(re.search(r"interrupted at iteration (\d+)", stderr).group(1))
+    assert json.loads((tmp_path / "curves.json").read_text())["iteration"] == done < 24  # saved at the stop
+    resumed = run(tmp_path, 96)
+    assert resumed.returncode == 0 and f"from iteration {done}" in resumed.stderr, resumed.stderr
+    for name, values in curves(uninterrupted).items():
+        np.testing.assert_array_equal(curves(tmp_path)[name], values, err_msg=name)
+    for a, b in zip(actions(tmp_path), actions(uninterrupted), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_resume_refuses_a_different_configuration(uninterrupted):
     before = (uninterrupted / "checkpoint.pt").read_bytes()
     other = run(uninterrupted, 96, "--set", "clip_eps=0.1")

@@ -8,21 +8,21 @@ validation episodes and on its test episodes, the same for every method and seed
 A HAPPO job given a checkpoint file saves its exact training state there (:class:`mcs.train.TrainingRun`)
 at most every ``checkpoint_every_s`` seconds, and a later call with the same file goes on from it, so an
 interrupted job loses at most that much training and ends with the record an uninterrupted job writes.
-A checkpoint saved by other code (another commit) is not used: the job starts again. SB3 PPO's jobs,
+The rules are those of ``python -m mcs train`` (:mod:`mcs.resume`), with the commit checked as well: a
+checkpoint saved by other code (another commit), damaged, or written by an earlier version of mcs is
+moved aside to ``NAME.invalid`` with a line that says so, and the job starts again. SB3 PPO's jobs,
 shorter, are not checkpointed (its ``learn`` cannot be continued exactly).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
-from mcs.atomic import save_torch_atomic
 from mcs.config import ScenarioConfig
 from mcs.evaluate import MixedPolicy, RandomPolicy, batch_seeds, evaluate
 from mcs.experiments.jobs import (
@@ -52,26 +52,6 @@ def checkpoint_path(out_dir: Path | str, name: str) -> Path:
     return Path(out_dir) / f"{name}{CHECKPOINT_SUFFIX}"
 
 
-def _read_checkpoint(path: Path) -> dict | None:
-    """The saved state of a job; None when the file cannot be read as one, which is then moved aside
-    to ``NAME.invalid`` with a printed line that names it (the job starts again)."""
-    import pickle
-
-    import torch
-
-    try:
-        saved = torch.load(path, weights_only=False)
-        problem = None if isinstance(saved, dict) and {"commit", "run", "spent"} <= set(saved) else "not a job checkpoint"
-    except (OSError, EOFError, RuntimeError, pickle.UnpicklingError) as exc:
-        problem = f"cannot be read: {exc}"
-    if problem is None:
-        return saved
-    target = path.with_name(path.name + ".invalid")
-    os.replace(path, target)
-    print(f"{path.name}: {problem}; moved aside to {target.name}, and the job starts again")
-    return None
-
-
 class _Clock:
     """The wall and CPU seconds a job has spent: this process's, plus its earlier sittings' (``earlier``,
     as a checkpoint saved them)."""
@@ -96,27 +76,23 @@ class HappoRun(NamedTuple):
 
 def _train_happo(job: Job, cfg: ScenarioConfig, spec: Budget, checkpoint: Path | None = None,
                  every_s: float = CHECKPOINT_EVERY_S, commit: str = "", clock: _Clock | None = None) -> HappoRun:
-    """The HAPPO run of ``job``. With a ``checkpoint`` it resumes from the file (if ``commit`` saved it)
-    and saves there, with what ``clock`` says the job has spent."""
+    """The HAPPO run of ``job``. With a ``checkpoint`` it resumes from the file (if ``commit`` saved it,
+    :func:`mcs.resume.resume`) and saves there every ``every_s`` seconds, with what ``clock`` says the
+    job has spent (the entry ``spent``)."""
+    from mcs.resume import resume, train_with_checkpoints
     from mcs.train import TrainingRun
 
     clock = clock or _Clock()
     run = TrainingRun(job.method, cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
                       **dict(job.trainer))
     resumed = None
-    saved = _read_checkpoint(checkpoint) if checkpoint is not None and checkpoint.is_file() else None
-    if saved is not None and saved["commit"] != commit:
-        print(f"{checkpoint.name} was saved by commit {str(saved['commit'])[:10]}, not {commit[:10]}: "
-              "the job starts again")
-    elif saved is not None:
-        run.load_state_dict(saved["run"])
-        resumed, clock.earlier = run.trainer.episodes_done, dict(saved["spent"])
-    last_save = time.monotonic()
-    while not run.finished:
-        run.step()
-        if checkpoint is not None and not run.finished and time.monotonic() - last_save >= every_s:
-            save_torch_atomic(checkpoint, {"commit": commit, "run": run.state_dict(), "spent": clock.spent()})
-            last_save = time.monotonic()
+    saved = resume(run, checkpoint, commit) if checkpoint is not None else None
+    if saved is not None:
+        resumed = run.trainer.episodes_done
+        spent = saved.get("spent") or {}
+        clock.earlier = {key: float(spent.get(key, 0.0)) for key in clock.earlier}
+    train_with_checkpoints(run, checkpoint, commit=commit, every_s=every_s,
+                           extra=lambda: {"spent": clock.spent()})
     result = run.result()
     return HappoRun(result.policy, {k: np.asarray(v) for k, v in result.curves.items()}, result.config.to_dict(),
                     resumed)
