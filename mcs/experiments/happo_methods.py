@@ -1,16 +1,19 @@
 """The HAPPO variants as methods of the experiments (:mod:`mcs.experiments.methods`): one per actor kind
 of :data:`mcs.agents.train.ALGORITHMS`, each trained by :class:`mcs.agents.train.TrainingRun` and
-resumable from a checkpoint (:mod:`mcs.experiments.run`), and the stored HAPPO policy (a torch file
+resumable from a checkpoint (:mod:`mcs.agents.resume`), and the stored HAPPO policy (a torch file
 readable with ``weights_only=True``, :func:`mcs.agents.policy.load_policy`).
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 from mcs.agents.happo import OLDER_SPELLINGS, per_type_key
 from mcs.agents.policy import HAPPOPolicy, load_policy
-from mcs.agents.train import ALGORITHMS
+from mcs.agents.resume import resume, train_with_checkpoints
+from mcs.agents.train import ALGORITHMS, TrainingRun
 from mcs.experiments.methods import Method, PolicyKind, Trained, register_method, register_policy_kind
-from mcs.experiments.run import JobContext, _train_happo
+from mcs.experiments.run import JobContext
 
 POLICY_SUFFIX = ".policy.pt"
 # name -> (label, short label under the bars or None, plotting style, place in the bar chart)
@@ -24,10 +27,24 @@ VARIANTS = {
 
 
 def train_happo(context: JobContext) -> Trained:
-    """A HAPPO job's run: its curves, its trainer's configuration and, if resumed, the episodes before."""
-    run = _train_happo(context.job, context.cfg, context.spec, context.checkpoint, context.checkpoint_every_s,
-                       context.commit, context.clock)
-    return Trained(run.policy, run.curves, run.trainer_config, run.resumed, stored=run.policy)
+    """The HAPPO run of a job (:class:`mcs.agents.train.TrainingRun`). With a checkpoint file it resumes
+    from it (:func:`mcs.agents.resume.resume`, the commit checked) and saves there every
+    ``checkpoint_every_s`` seconds with what the job's clock has spent (the entry ``spent``), so a
+    resumed job's record counts its earlier sittings and says how many episodes they trained."""
+    job, spec, clock, checkpoint = context.job, context.spec, context.clock, context.checkpoint
+    run = TrainingRun(job.method, context.cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
+                      **dict(job.trainer))
+    resumed = None
+    saved = resume(run, checkpoint, context.commit) if checkpoint is not None else None
+    if saved is not None:
+        resumed = run.trainer.episodes_done
+        spent = saved.get("spent") or {}
+        clock.earlier = {key: float(spent.get(key, 0.0)) for key in clock.earlier}
+    train_with_checkpoints(run, checkpoint, commit=context.commit, every_s=context.checkpoint_every_s,
+                           extra=lambda: {"spent": clock.spent()})
+    result = run.result()
+    curves = {k: np.asarray(v) for k, v in result.curves.items()}
+    return Trained(result.policy, curves, result.config.to_dict(), resumed, stored=result.policy)
 
 
 def older_spellings(trainer: dict) -> dict:
