@@ -62,7 +62,8 @@ def _time_pettingzoo(cfg: ScenarioConfig, num_envs: int, episodes: int, seed: in
     slots = cfg.num_slots
     dims = {agent: envs[0].action_space(agent).shape[0] for agent in agents}
     pool = [
-        {agent: rng.uniform(-1.0, 1.0, dims[agent]).astype(np.float32) for agent in agents} for _ in range(slots)
+        {agent: rng.uniform(-1.0, 1.0, dims[agent]).astype(np.float32) for agent in agents}
+        for _ in range(slots)
     ]
     for env in envs:  # warm-up episode
         env.reset()
@@ -93,8 +94,10 @@ def bench_env(
     """
     cfg = ScenarioConfig() if cfg is None else cfg
     threads = os.environ.get("OMP_NUM_THREADS", "unset")
-    print(f"environment benchmark: K={cfg.num_users} users, U={cfg.num_uavs} UAVs, N={cfg.num_slots} slots, "
-          f"OMP_NUM_THREADS={threads}")
+    print(
+        f"environment benchmark: K={cfg.num_users} users, U={cfg.num_uavs} UAVs, N={cfg.num_slots} slots, "
+        f"OMP_NUM_THREADS={threads}"
+    )
     print(f"{'view':<12}{'num_envs':>10}{'env-steps/s':>16}{'slots/s':>12}")
     rows = []
     for n in num_envs:
@@ -120,14 +123,21 @@ def _sb3_envs(cfg: ScenarioConfig, num_envs: int, seed: int) -> dict:
     from mcs.envs.centralized_env import CentralizedEnv
 
     return {
-        "DummyVecEnv": make_vec_env(CentralizedEnv, n_envs=num_envs, seed=seed, env_kwargs={"cfg": cfg},
-                                    vec_env_cls=DummyVecEnv),
+        "DummyVecEnv": make_vec_env(
+            CentralizedEnv, n_envs=num_envs, seed=seed, env_kwargs={"cfg": cfg}, vec_env_cls=DummyVecEnv
+        ),
         "CentralizedVecEnv": CentralizedVecEnv(cfg, num_envs=num_envs, seed=seed),
     }
 
 
-def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_000, seed: int = 0,
-              cfg: ScenarioConfig | None = None, out: Path | str | None = None) -> dict:
+def bench_sb3(
+    num_envs: int = 8,
+    step_episodes: int = 50,
+    train_steps: int = 32_000,
+    seed: int = 0,
+    cfg: ScenarioConfig | None = None,
+    out: Path | str | None = None,
+) -> dict:
     """Print and return env-steps per second of both SB3 environments, stepping and training.
 
     With ``out``, the rows go to that JSON file (with the commit, the machine and the settings) and the
@@ -141,18 +151,25 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
     torch.set_num_threads(1)
     cfg = ScenarioConfig() if cfg is None else cfg
     lines: list[str] = []
-    say(lines, f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
-        f"{num_envs} copies, 1 torch thread")
+    say(
+        lines,
+        f"SB3 environment benchmark: K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}, "
+        f"{num_envs} copies, 1 torch thread",
+    )
     rows: dict = {}
     for name, env in _sb3_envs(cfg, num_envs, seed).items():
         rng = np.random.default_rng(seed)
-        actions = rng.uniform(-1.0, 1.0, (cfg.num_slots, num_envs) + env.action_space.shape).astype(np.float32)
+        actions = rng.uniform(-1.0, 1.0, (cfg.num_slots, num_envs) + env.action_space.shape).astype(
+            np.float32
+        )
         env.reset()
         start = time.perf_counter()
         for _ in range(step_episodes):
             for n in range(cfg.num_slots):  # the VecEnv resets itself at the end of each episode
                 env.step(actions[n])
-        rows[name] = {"step_env_steps_per_s": step_episodes * cfg.num_slots * num_envs / (time.perf_counter() - start)}
+        rows[name] = {
+            "step_env_steps_per_s": step_episodes * cfg.num_slots * num_envs / (time.perf_counter() - start)
+        }
         env.close()
     for name, env in _sb3_envs(cfg, num_envs, seed).items():
         model = build_ppo(env, cfg, seed)
@@ -160,33 +177,51 @@ def bench_sb3(num_envs: int = 8, step_episodes: int = 50, train_steps: int = 32_
         model.learn(total_timesteps=train_steps)
         rows[name]["train_env_steps_per_s"] = model.num_timesteps / (time.perf_counter() - start)
         env.close()
-    for key, label in (("step_env_steps_per_s", "stepping"), ("train_env_steps_per_s", f"PPO training ({train_steps} env-steps)")):
+    for key, label in (
+        ("step_env_steps_per_s", "stepping"),
+        ("train_env_steps_per_s", f"PPO training ({train_steps} env-steps)"),
+    ):
         dummy, vector = rows["DummyVecEnv"][key], rows["CentralizedVecEnv"][key]
-        say(lines, f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
-            f"  ratio {vector / dummy:.2f}x")
+        say(
+            lines,
+            f"  {label:<36} DummyVecEnv {dummy:>9,.0f}  CentralizedVecEnv {vector:>9,.0f} env-steps/s"
+            f"  ratio {vector / dummy:.2f}x",
+        )
     if out is not None:
         from mcs.experiments import write_report
 
-        settings = {"num_envs": num_envs, "step_episodes": step_episodes, "train_steps": train_steps, "seed": seed}
+        settings = {
+            "num_envs": num_envs,
+            "step_episodes": step_episodes,
+            "train_steps": train_steps,
+            "seed": seed,
+        }
         write_report(out, {"settings": settings, "scenario": cfg.to_dict(), "rows": rows}, lines)
     return rows
 
 
 def _add_sb3_parser(subparsers) -> None:
-    parser = subparsers.add_parser("sb3", help="SB3 PPO: DummyVecEnv of CentralizedEnv against CentralizedVecEnv")
+    parser = subparsers.add_parser(
+        "sb3", help="SB3 PPO: DummyVecEnv of CentralizedEnv against CentralizedVecEnv"
+    )
     parser.add_argument("--num-envs", type=int, default=8)
     parser.add_argument("--step-episodes", type=int, default=50, help="episodes of random-action stepping")
     parser.add_argument("--train-steps", type=int, default=32_000, help="env-steps of each PPO training run")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None, help="JSON report (and .txt beside it)")
-    parser.set_defaults(func=lambda args: bench_sb3(args.num_envs, args.step_episodes, args.train_steps, args.seed,
-                                                    None, args.out))
+    parser.set_defaults(
+        func=lambda args: bench_sb3(
+            args.num_envs, args.step_episodes, args.train_steps, args.seed, None, args.out
+        )
+    )
 
 
 def _add_sb3_tune_parser(subparsers) -> None:
     from benchmarks.sb3_tuning import SB3_CANDIDATES, TUNING_EPISODES, tune_sb3
 
-    parser = subparsers.add_parser("sb3-tune", help="the SB3 PPO baseline's tuning runs (benchmarks.sb3_tuning)")
+    parser = subparsers.add_parser(
+        "sb3-tune", help="the SB3 PPO baseline's tuning runs (benchmarks.sb3_tuning)"
+    )
     parser.add_argument("--episodes", type=int, default=TUNING_EPISODES)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2, help="processes")
@@ -196,15 +231,24 @@ def _add_sb3_tune_parser(subparsers) -> None:
 
 
 def _add_env_parser(subparsers) -> None:
-    parser = subparsers.add_parser("env", help="environment-steps per second of the vector and PettingZoo envs")
+    parser = subparsers.add_parser(
+        "env", help="environment-steps per second of the vector and PettingZoo envs"
+    )
     parser.add_argument("--num-envs", type=int, nargs="+", default=list(DEFAULT_NUM_ENVS))
     parser.add_argument("--min-steps", type=int, default=50_000, help="env-steps timed per vector row")
-    parser.add_argument("--pettingzoo-min-steps", type=int, default=5_000, help="env-steps per PettingZoo row")
+    parser.add_argument(
+        "--pettingzoo-min-steps", type=int, default=5_000, help="env-steps per PettingZoo row"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-pettingzoo", action="store_true", help="skip the PettingZoo rows")
     parser.set_defaults(
         func=lambda args: bench_env(
-            tuple(args.num_envs), args.min_steps, args.pettingzoo_min_steps, args.seed, None, not args.no_pettingzoo
+            tuple(args.num_envs),
+            args.min_steps,
+            args.pettingzoo_min_steps,
+            args.seed,
+            None,
+            not args.no_pettingzoo,
         )
     )
 

@@ -74,10 +74,14 @@ def time_iterations(algo: str, cfg: ScenarioConfig | None = None, iterations: in
         wall.append(time.perf_counter() - w)
         cpu.append(time.process_time() - c)
     timings = run.trainer.timings[1:]
-    return {"wall_s": float(np.mean(wall)), "cpu_s": float(np.mean(cpu)),
-            "rollout_s": float(np.mean([t["rollout_s"] for t in timings])),
-            "update_s": float(np.mean([t["update_s"] for t in timings])),
-            "num_envs": run.config.num_envs, "episodes_per_iteration": run.config.num_envs}
+    return {
+        "wall_s": float(np.mean(wall)),
+        "cpu_s": float(np.mean(cpu)),
+        "rollout_s": float(np.mean([t["rollout_s"] for t in timings])),
+        "update_s": float(np.mean([t["update_s"] for t in timings])),
+        "num_envs": run.config.num_envs,
+        "episodes_per_iteration": run.config.num_envs,
+    }
 
 
 def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict:
@@ -93,9 +97,13 @@ def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict
     K, N = cfg.num_users, cfg.num_slots
     layout = ObsLayout.from_config(cfg)
     features = user_input_features(cfg, config.user_relative_features).get("user")
-    user_obs = layout.user_obs_dim + (features.extra_dim if features else 0) + (K if config.agent_one_hot else 0)
-    shapes = {"user (shared network)": (user_obs, layout.user_action_dim, N * config.num_envs * K),
-              "uav (one network)": (layout.uav_obs_dim, layout.uav_action_dim, N * config.num_envs)}
+    user_obs = (
+        layout.user_obs_dim + (features.extra_dim if features else 0) + (K if config.agent_one_hot else 0)
+    )
+    shapes = {
+        "user (shared network)": (user_obs, layout.user_action_dim, N * config.num_envs * K),
+        "uav (one network)": (layout.uav_obs_dim, layout.uav_action_dim, N * config.num_envs),
+    }
     generator = torch.Generator().manual_seed(0)
     out = {}
     for label, (obs_dim, act_dim, batch) in shapes.items():
@@ -117,9 +125,15 @@ def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict
                 best = min(best, time.perf_counter() - start)
             times[kind] = best * 1e6
             params[kind] = actor.num_parameters()
-        out[label] = {"batch": batch, "obs_dim": obs_dim, "act_dim": act_dim, "us": times, "params": params,
-                      "ckan_over_cnn": times["ckan"] / times["cnn"],
-                      "ckan_over_matched": times["ckan"] / times["cnn-kanmatched"]}
+        out[label] = {
+            "batch": batch,
+            "obs_dim": obs_dim,
+            "act_dim": act_dim,
+            "us": times,
+            "params": params,
+            "ckan_over_cnn": times["ckan"] / times["cnn"],
+            "ckan_over_matched": times["ckan"] / times["cnn-kanmatched"],
+        }
     return out
 
 
@@ -131,8 +145,13 @@ def env_steps_per_second(algo: str = "ckan-happo", episodes: int = 320, seed: in
     start = time.perf_counter()
     result = train(algo, cfg, episodes=episodes, seed=seed)
     wall = time.perf_counter() - start
-    return {"episodes": episodes, "env_steps": episodes * cfg.num_slots, "wall_s": wall,
-            "env_steps_per_s": episodes * cfg.num_slots / wall, "train_wall_s": result.wall_s}
+    return {
+        "episodes": episodes,
+        "env_steps": episodes * cfg.num_slots,
+        "wall_s": wall,
+        "env_steps_per_s": episodes * cfg.num_slots / wall,
+        "train_wall_s": result.wall_s,
+    }
 
 
 def sb3_run(env_steps: int, seed: int = 0, evaluate_policy: bool = False) -> dict:
@@ -155,7 +174,9 @@ def benchmark_budget(name: str, episodes: int) -> Budget:
     trainer's default number of environments: the budget of a benchmark's training runs."""
     from mcs.agents.happo import HAPPOConfig
 
-    return dataclasses.replace(BUDGETS["paper"], name=name, episodes=episodes, num_envs=HAPPOConfig().num_envs)
+    return dataclasses.replace(
+        BUDGETS["paper"], name=name, episodes=episodes, num_envs=HAPPOConfig().num_envs
+    )
 
 
 def learning_jobs(variants: tuple[str, ...], seeds: int, episodes: int) -> list[Job]:
@@ -171,22 +192,37 @@ def learning_run(job: Job) -> dict:
     from mcs.envs.evaluate import evaluate
 
     record, curves, _ = run_job(job, splits=("validation",))
-    untrained = TrainingRun(job.method, job.config(), episodes=job.spec.episodes, seed=job.seed,
-                            num_envs=job.spec.num_envs).result().policy
+    untrained = (
+        TrainingRun(
+            job.method, job.config(), episodes=job.spec.episodes, seed=job.seed, num_envs=job.spec.num_envs
+        )
+        .result()
+        .policy
+    )
     before = evaluate(untrained, None, episodes=job.spec.eval_episodes)
     trained, curve, episodes = record["validation"], curves["processed_mbit"], job.spec.episodes
-    return {"algo": job.method, "seed": job.seed, "episodes": episodes, "wall_s": record["wall_s"],
-            "cpu_s": record["cpu_s"], "env_steps_per_s": episodes * ScenarioConfig().num_slots / record["wall_s"],
-            "processed_mbit": trained["processed_mbit_mean"], "processed_mbit_ci95": trained["processed_mbit_ci95"],
-            "violation_rate": trained["violation_rate"], "untrained_mbit": before["processed_mbit_mean"],
-            "untrained_violation_rate": before["violation_rate"],
-            "convergence_change": convergence_change(curve),
-            "final_train_mbit": float(np.mean(curve[-CONVERGENCE_WINDOW:])),
-            "user_reward": float(np.mean(curves["user_reward"][-CONVERGENCE_WINDOW:])),
-            "uav_reward": float(np.mean(curves["uav_reward"][-CONVERGENCE_WINDOW:]))}
+    return {
+        "algo": job.method,
+        "seed": job.seed,
+        "episodes": episodes,
+        "wall_s": record["wall_s"],
+        "cpu_s": record["cpu_s"],
+        "env_steps_per_s": episodes * ScenarioConfig().num_slots / record["wall_s"],
+        "processed_mbit": trained["processed_mbit_mean"],
+        "processed_mbit_ci95": trained["processed_mbit_ci95"],
+        "violation_rate": trained["violation_rate"],
+        "untrained_mbit": before["processed_mbit_mean"],
+        "untrained_violation_rate": before["violation_rate"],
+        "convergence_change": convergence_change(curve),
+        "final_train_mbit": float(np.mean(curve[-CONVERGENCE_WINDOW:])),
+        "user_reward": float(np.mean(curves["user_reward"][-CONVERGENCE_WINDOW:])),
+        "uav_reward": float(np.mean(curves["uav_reward"][-CONVERGENCE_WINDOW:])),
+    }
 
 
-def _iteration_section(lines: list[str], variants: tuple[str, ...], episodes: int, cfg: ScenarioConfig) -> dict:
+def _iteration_section(
+    lines: list[str], variants: tuple[str, ...], episodes: int, cfg: ScenarioConfig
+) -> dict:
     """Section 1: one training iteration of every variant, and what the figures' budget costs at that rate."""
     say(lines, "\n1. one training iteration (rollout of num_envs episodes + update):")
     iteration = {}
@@ -196,14 +232,20 @@ def _iteration_section(lines: list[str], variants: tuple[str, ...], episodes: in
         t["budget_wall_s"] = t["wall_s"] * iterations
         t["budget_cpu_s"] = t["cpu_s"] * iterations
         iteration[algo] = t
-        say(lines, f"  {algo:<18} wall {t['wall_s']:.3f} s (cpu {t['cpu_s']:.3f} s; rollout {t['rollout_s']:.3f}, "
-                    f"update {t['update_s']:.3f}) -> {episodes} episodes: {t['budget_wall_s']:.0f} s wall, "
-                    f"{t['budget_cpu_s']:.0f} s cpu")
+        say(
+            lines,
+            f"  {algo:<18} wall {t['wall_s']:.3f} s (cpu {t['cpu_s']:.3f} s; rollout {t['rollout_s']:.3f}, "
+            f"update {t['update_s']:.3f}) -> {episodes} episodes: {t['budget_wall_s']:.0f} s wall, "
+            f"{t['budget_cpu_s']:.0f} s cpu",
+        )
     ckan = iteration.get("ckan-happo")
     if ckan is not None:
         verdict = "PASS" if ckan["budget_cpu_s"] <= TIME_LIMIT_S else "FAIL"
-        say(lines, f"  CKAN-HAPPO budget run: {ckan['budget_cpu_s']:.0f} CPU-s (bound {TIME_LIMIT_S:.0f} s): "
-                    f"{verdict}")
+        say(
+            lines,
+            f"  CKAN-HAPPO budget run: {ckan['budget_cpu_s']:.0f} CPU-s (bound {TIME_LIMIT_S:.0f} s): "
+            f"{verdict}",
+        )
     return iteration
 
 
@@ -215,36 +257,62 @@ def _actor_section(lines: list[str], results: dict, cfg: ScenarioConfig) -> None
     actors = time_actor_steps(cfg)
     results["actor_steps"] = actors
     for label, row in actors.items():
-        say(lines, f"  {label}, batch {row['batch']}, obs {row['obs_dim']} -> act {row['act_dim']}: "
-             + ", ".join(f"{k} {v:,.0f} us ({row['params'][k]} params)" for k, v in row["us"].items()))
-        say(lines, f"    ckan / cnn {row['ckan_over_cnn']:.2f}x, ckan / parameter-matched MLP head "
-                    f"{row['ckan_over_matched']:.2f}x")
+        say(
+            lines,
+            f"  {label}, batch {row['batch']}, obs {row['obs_dim']} -> act {row['act_dim']}: "
+            + ", ".join(f"{k} {v:,.0f} us ({row['params'][k]} params)" for k, v in row["us"].items()),
+        )
+        say(
+            lines,
+            f"    ckan / cnn {row['ckan_over_cnn']:.2f}x, ckan / parameter-matched MLP head "
+            f"{row['ckan_over_matched']:.2f}x",
+        )
     say(lines, "  networks benchmark (benchmarks.networks_bench, default ActorConfig, batch 320):")
     nets = bench_networks(verbose=False)
     results["networks_bench"] = {"ratios": nets["ratios"], "heads": nets["heads"], "pass": nets["pass"]}
     for key, ratio in nets["ratios"].items():
         heads = nets["heads"][key]
         names = list(heads)
-        say(lines, f"    {key}: ckan / cnn {ratio['ckan']:.2f}x, cnn-kanmatched / cnn "
-                    f"{ratio['cnn-kanmatched']:.2f}x; KAN head / matched MLP head "
-                    f"{heads[names[0]] / heads[names[1]]:.2f}x")
+        say(
+            lines,
+            f"    {key}: ckan / cnn {ratio['ckan']:.2f}x, cnn-kanmatched / cnn "
+            f"{ratio['cnn-kanmatched']:.2f}x; KAN head / matched MLP head "
+            f"{heads[names[0]] / heads[names[1]]:.2f}x",
+        )
 
 
 def _env_steps_section(lines: list[str], happo: dict, sb3: dict, steps: int) -> dict:
     """Section 3: environment steps per second of whole training runs, HAPPO's against SB3's."""
-    out = {"ckan-happo": happo, "sb3-ppo": sb3, "happo_over_sb3": happo["env_steps_per_s"] / sb3["env_steps_per_s"]}
+    out = {
+        "ckan-happo": happo,
+        "sb3-ppo": sb3,
+        "happo_over_sb3": happo["env_steps_per_s"] / sb3["env_steps_per_s"],
+    }
     say(lines, "\n3. environment steps per second of whole training runs:")
     say(lines, f"  CKAN-HAPPO ({happo['episodes']} episodes): {happo['env_steps_per_s']:,.0f} env-steps/s")
-    say(lines, f"  SB3 PPO on CentralizedEnv ({steps} env-steps): {sb3['env_steps_per_s']:,.0f} env-steps/s"
-         + (f", {sb3['processed_mbit']:.1f} Mbit per episode (violations {sb3['violation_rate']:.3f})"
-            if "processed_mbit" in sb3 else ""))
+    say(
+        lines,
+        f"  SB3 PPO on CentralizedEnv ({steps} env-steps): {sb3['env_steps_per_s']:,.0f} env-steps/s"
+        + (
+            f", {sb3['processed_mbit']:.1f} Mbit per episode (violations {sb3['violation_rate']:.3f})"
+            if "processed_mbit" in sb3
+            else ""
+        ),
+    )
     say(lines, f"  ratio HAPPO / SB3: {out['happo_over_sb3']:.2f}x")
     return out
 
 
-def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds: int = 3,
-                episodes: int | None = None, variants: tuple[str, ...] = VARIANTS, out: Path | None = DEFAULT_OUT,
-                sb3_steps: int | None = None) -> dict:
+def bench_train(
+    quick: bool = False,
+    report: bool = False,
+    jobs: int = 1,
+    seeds: int = 3,
+    episodes: int | None = None,
+    variants: tuple[str, ...] = VARIANTS,
+    out: Path | None = DEFAULT_OUT,
+    sb3_steps: int | None = None,
+) -> dict:
     """Run the benchmark (see the module docstring); print it, write it to ``out`` (JSON + .txt), return it."""
     from mcs.agents.happo import HAPPOConfig
     from mcs.agents.train import PAPER_EPISODES
@@ -256,8 +324,11 @@ def bench_train(quick: bool = False, report: bool = False, jobs: int = 1, seeds:
     cfg = ScenarioConfig()
     results: dict = {"budget_episodes": episodes}
     try:
-        say(lines, f"training benchmark: paper scenario (K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}), "
-                    f"1 torch thread, figures' budget {episodes} episodes")
+        say(
+            lines,
+            f"training benchmark: paper scenario (K={cfg.num_users}, U={cfg.num_uavs}, N={cfg.num_slots}), "
+            f"1 torch thread, figures' budget {episodes} episodes",
+        )
         results["iteration"] = _iteration_section(lines, variants, episodes, cfg)
         _actor_section(lines, results, cfg)
         run_episodes = min(episodes, 10 * HAPPOConfig().num_envs) if quick else episodes
@@ -283,9 +354,12 @@ def _happo_speed(runs: list[dict], episodes: int, cfg: ScenarioConfig) -> dict |
     ckan_runs = [r for r in runs if r["algo"] == "ckan-happo"]
     if not ckan_runs:
         return None
-    return {"episodes": episodes, "env_steps": episodes * cfg.num_slots,
-            "env_steps_per_s": float(np.mean([r["env_steps_per_s"] for r in ckan_runs])),
-            "source": "mean over the learning report's CKAN-HAPPO runs"}
+    return {
+        "episodes": episodes,
+        "env_steps": episodes * cfg.num_slots,
+        "env_steps_per_s": float(np.mean([r["env_steps_per_s"] for r in ckan_runs])),
+        "source": "mean over the learning report's CKAN-HAPPO runs",
+    }
 
 
 def _baselines(sb3: dict) -> dict:
@@ -296,7 +370,10 @@ def _baselines(sb3: dict) -> dict:
     out = {}
     for name, policy in (("heuristic", heuristic_policy(None)), ("random", RandomPolicy(None, seed=0))):
         score = evaluate(policy, None, episodes=EVAL_EPISODES)
-        out[name] = {"processed_mbit": score["processed_mbit_mean"], "violation_rate": score["violation_rate"]}
+        out[name] = {
+            "processed_mbit": score["processed_mbit_mean"],
+            "violation_rate": score["violation_rate"],
+        }
     return {**out, "sb3-ppo": sb3}
 
 
@@ -309,34 +386,56 @@ def _variant_summary(rows: list[dict], baselines: dict) -> dict:
         "violations_below_5pct": all(r["violation_rate"] < 0.05 for r in rows),
         "converged": all(abs(r["convergence_change"]) < CONVERGENCE_TOLERANCE for r in rows),
     }
-    return {"processed_mbit_mean": float(mbit.mean()), "processed_mbit_min": float(mbit.min()),
-            "over_heuristic": float(mbit.mean() / baselines["heuristic"]["processed_mbit"]),
-            "violation_rate_mean": float(np.mean([r["violation_rate"] for r in rows])), **checks}
+    return {
+        "processed_mbit_mean": float(mbit.mean()),
+        "processed_mbit_min": float(mbit.min()),
+        "over_heuristic": float(mbit.mean() / baselines["heuristic"]["processed_mbit"]),
+        "violation_rate_mean": float(np.mean([r["violation_rate"] for r in rows])),
+        **checks,
+    }
 
 
 def _learning_report(lines, variants, seeds, episodes, jobs, sb3) -> dict:
     """Section 4: the learning runs, the baselines, a summary per variant and the best variant."""
-    say(lines, f"\n4. learning report: {len(variants)} variants x {seeds} seeds x {episodes} episodes, "
-                f"{jobs} processes; evaluation: {EVAL_EPISODES} held-out episodes, mean actions")
+    say(
+        lines,
+        f"\n4. learning report: {len(variants)} variants x {seeds} seeds x {episodes} episodes, "
+        f"{jobs} processes; evaluation: {EVAL_EPISODES} held-out episodes, mean actions",
+    )
     start = time.perf_counter()
     runs = run_all(learning_run, learning_jobs(variants, seeds, episodes), jobs, fresh_workers=True)
     baselines = _baselines(sb3)
     learning = {"runs": runs, "baselines": baselines, "wall_s": time.perf_counter() - start}
-    say(lines, "  baselines: " + ", ".join(f"{k} {v['processed_mbit']:.1f} Mbit (violations {v['violation_rate']:.3f})"
-                                             for k, v in baselines.items()))
-    say(lines, f"  {'variant':<18}{'seed':>5}{'Mbit':>9}{'untrained':>10}{'viol.':>7}{'x heur.':>8}"
-                f"{'conv.':>8}{'wall s':>8}{'cpu s':>7}")
+    say(
+        lines,
+        "  baselines: "
+        + ", ".join(
+            f"{k} {v['processed_mbit']:.1f} Mbit (violations {v['violation_rate']:.3f})"
+            for k, v in baselines.items()
+        ),
+    )
+    say(
+        lines,
+        f"  {'variant':<18}{'seed':>5}{'Mbit':>9}{'untrained':>10}{'viol.':>7}{'x heur.':>8}"
+        f"{'conv.':>8}{'wall s':>8}{'cpu s':>7}",
+    )
     for r in runs:
-        say(lines, f"  {r['algo']:<18}{r['seed']:>5}{r['processed_mbit']:>9.1f}{r['untrained_mbit']:>10.1f}"
-                    f"{r['violation_rate']:>7.3f}{r['processed_mbit'] / baselines['heuristic']['processed_mbit']:>8.3f}"
-                    f"{r['convergence_change']:>+8.3f}{r['wall_s']:>8.0f}{r['cpu_s']:>7.0f}")
+        say(
+            lines,
+            f"  {r['algo']:<18}{r['seed']:>5}{r['processed_mbit']:>9.1f}{r['untrained_mbit']:>10.1f}"
+            f"{r['violation_rate']:>7.3f}{r['processed_mbit'] / baselines['heuristic']['processed_mbit']:>8.3f}"
+            f"{r['convergence_change']:>+8.3f}{r['wall_s']:>8.0f}{r['cpu_s']:>7.0f}",
+        )
     summary = {algo: _variant_summary([r for r in runs if r["algo"] == algo], baselines) for algo in variants}
     learning["summary"] = summary
     say(lines, "  summary (mean over seeds):")
     for algo, s in summary.items():
         flags = ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in s.items() if isinstance(v, bool))
-        say(lines, f"    {algo:<18} {s['processed_mbit_mean']:.1f} Mbit = {s['over_heuristic']:.3f}x heuristic, "
-                    f"violations {s['violation_rate_mean']:.3f}; {flags}")
+        say(
+            lines,
+            f"    {algo:<18} {s['processed_mbit_mean']:.1f} Mbit = {s['over_heuristic']:.3f}x heuristic, "
+            f"violations {s['violation_rate_mean']:.3f}; {flags}",
+        )
     best = max(summary, key=lambda a: summary[a]["processed_mbit_mean"])
     target = summary[best]["processed_mbit_mean"] >= baselines["heuristic"]["processed_mbit"]
     learning["best"] = {"algo": best, "reaches_heuristic": bool(target)}
@@ -347,13 +446,19 @@ def _learning_report(lines, variants, seeds, episodes, jobs, sb3) -> dict:
 def add_train_parser(subparsers) -> None:
     """Register ``train`` in the ``python -m benchmarks.bench`` parser."""
     parser = subparsers.add_parser("train", help="HAPPO training speed (and, with --report, learning)")
-    parser.add_argument("--quick", action="store_true",
-                        help="timing only, with short runs in section 3 (default: whole-budget runs)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="timing only, with short runs in section 3 (default: whole-budget runs)",
+    )
     parser.add_argument("--report", action="store_true", help="add the learning report (long)")
     parser.add_argument("--jobs", type=int, default=1, help="processes for the learning report")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=None, help="budget (default: the figures')")
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON file (and .txt beside it)")
-    parser.set_defaults(func=lambda args: bench_train(args.quick, args.report, args.jobs, args.seeds, args.episodes,
-                                                      tuple(args.variants), args.out))
+    parser.set_defaults(
+        func=lambda args: bench_train(
+            args.quick, args.report, args.jobs, args.seeds, args.episodes, tuple(args.variants), args.out
+        )
+    )

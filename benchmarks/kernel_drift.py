@@ -38,7 +38,9 @@ def _measure(limit: int | None) -> dict:
         kind = record.get("policy", {}).get("kind")
         if kind is None or not policy_committed(job_from_record(record)):
             continue  # no policy, or one the repository leaves out
-        row = kinds.setdefault(kind, {"records": 0, "bitwise": 0, "largest_relative": 0.0, "largest_job": None})
+        row = kinds.setdefault(
+            kind, {"records": 0, "bitwise": 0, "largest_relative": 0.0, "largest_job": None}
+        )
         if limit is not None and row["records"] >= limit:
             continue
         again = reevaluate(record, RUNS_DIR)
@@ -67,11 +69,15 @@ def bench_kernel_drift(limit: int | None, out: Path) -> list[str]:
     lines = ["Committed evaluations re-evaluated under each kernel level (one torch thread)", ""]
     for level, result in levels.items():
         kernels = result["kernels"]
-        lines.append(f"{level}: torch {kernels['torch_cpu_capability']}, NumPy loops "
-                     f"{'+'.join(kernels['numpy_dispatch']) or 'baseline'}")
+        lines.append(
+            f"{level}: torch {kernels['torch_cpu_capability']}, NumPy loops "
+            f"{'+'.join(kernels['numpy_dispatch']) or 'baseline'}"
+        )
         for kind, row in result["kinds"].items():
-            lines.append(f"  {kind:<10} {row['records']:4d} records, {row['bitwise']:4d} bitwise identical, "
-                         f"largest relative difference {row['largest_relative']:.1e}")
+            lines.append(
+                f"  {kind:<10} {row['records']:4d} records, {row['bitwise']:4d} bitwise identical, "
+                f"largest relative difference {row['largest_relative']:.1e}"
+            )
     worst = max(row["largest_relative"] for result in levels.values() for row in result["kinds"].values())
     lines += ["", f"largest relative difference at any level: {worst:.1e}"]
     write_report(out, {"limit": limit, "levels": levels, "largest_relative": worst}, lines)

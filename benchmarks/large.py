@@ -38,16 +38,31 @@ def bench_large(methods=LEARNED_METHODS, iterations: int = 2, out: Path | None =
             cfg = ScenarioConfig(**overrides)
             times = iteration_seconds(cfg, iterations, method=method)
             seconds = times["rollout_s"] + times["update_s"]
-            rows.append({"method": method, "scenario": scenario, **times, "iteration_s": seconds,
-                         "job_training_hours": seconds * job_iterations / 3600, **critic_size(cfg)})
+            rows.append(
+                {
+                    "method": method,
+                    "scenario": scenario,
+                    **times,
+                    "iteration_s": seconds,
+                    "job_training_hours": seconds * job_iterations / 3600,
+                    **critic_size(cfg),
+                }
+            )
             print(_line(rows[-1]), flush=True)
     if out is not None:
         from mcs.experiments import write_report
 
-        lines = [f"one training iteration ({NUM_ENVS} environments), one torch thread; a paper-budget job trains "
-                 f"{job_iterations} iterations", *map(_line, rows)]
-        settings = {"iterations": iterations, "num_envs": NUM_ENVS, "job_iterations": job_iterations,
-                    "large": LARGE_NETWORK}
+        lines = [
+            f"one training iteration ({NUM_ENVS} environments), one torch thread; a paper-budget job trains "
+            f"{job_iterations} iterations",
+            *map(_line, rows),
+        ]
+        settings = {
+            "iterations": iterations,
+            "num_envs": NUM_ENVS,
+            "job_iterations": job_iterations,
+            "large": LARGE_NETWORK,
+        }
         write_report(out, {"settings": settings, "rows": rows}, lines)
     return rows
 
@@ -65,10 +80,12 @@ def critic_size(cfg: ScenarioConfig) -> dict[str, int]:
 
 
 def _line(row: dict) -> str:
-    return (f"{row['method']:<11} {row['scenario']:<13} iteration {row['iteration_s']:6.2f} s (rollout "
-            f"{row['rollout_s']:5.2f} s, update {row['update_s']:6.2f} s, of it the critics "
-            f"{row['critic_s']:6.2f} s)  one job's training {row['job_training_hours']:5.2f} h; state "
-            f"{row['state_dim']}, critics' parameters {row['critic_parameters']:,}")
+    return (
+        f"{row['method']:<11} {row['scenario']:<13} iteration {row['iteration_s']:6.2f} s (rollout "
+        f"{row['rollout_s']:5.2f} s, update {row['update_s']:6.2f} s, of it the critics "
+        f"{row['critic_s']:6.2f} s)  one job's training {row['job_training_hours']:5.2f} h; state "
+        f"{row['state_dim']}, critics' parameters {row['critic_parameters']:,}"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

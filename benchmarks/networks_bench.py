@@ -61,8 +61,16 @@ def _module_step(module: torch.nn.Module, x: torch.Tensor) -> Callable[[], None]
     return _train_step(module, lambda: module(x).square().mean())
 
 
-def _actor_tables(out: dict, label: str, obs_dim: int, act_dim: int, batch: int, generator: torch.Generator,
-                  timer: Callable[..., dict], say: Callable) -> None:
+def _actor_tables(
+    out: dict,
+    label: str,
+    obs_dim: int,
+    act_dim: int,
+    batch: int,
+    generator: torch.Generator,
+    timer: Callable[..., dict],
+    say: Callable,
+) -> None:
     """At one (obs, act) shape: the actor kinds' training step, the heads alone and the KAN layer's bases."""
     key = f"{label} {obs_dim}->{act_dim}"
     variants = {kind: (kind, ActorConfig()) for kind in ACTOR_KINDS}
@@ -76,8 +84,10 @@ def _actor_tables(out: dict, label: str, obs_dim: int, act_dim: int, batch: int,
     say(f"\nactor {key}:")
     say(f"  {'kind':<26}{'params':>9}{'trunk':>8}{'head':>8}{'us/step':>10}{'x cnn':>8}")
     for name, a in actors.items():
-        say(f"  {name:<26}{a.num_parameters():>9}{a.num_parameters('trunk'):>8}"
-            f"{a.num_parameters('head'):>8}{times[name]:>10.0f}{out['ratios'][key][name]:>8.2f}")
+        say(
+            f"  {name:<26}{a.num_parameters():>9}{a.num_parameters('trunk'):>8}"
+            f"{a.num_parameters('head'):>8}{times[name]:>10.0f}{out['ratios'][key][name]:>8.2f}"
+        )
 
     # the heads alone, on trunk-sized features
     features = 16 * obs_dim
@@ -85,24 +95,36 @@ def _actor_tables(out: dict, label: str, obs_dim: int, act_dim: int, batch: int,
     kan_head = KANHead(features, act_dim)
     hidden = kan_matched_hidden(features, act_dim, kan_head_num_parameters(features, act_dim))
     mlp_head = MLP(features, (hidden,), act_dim)
-    heads = timer({"kan head": _module_step(kan_head, x),
-                   f"matched MLP head (h={hidden})": _module_step(mlp_head, x)})
+    heads = timer(
+        {"kan head": _module_step(kan_head, x), f"matched MLP head (h={hidden})": _module_step(mlp_head, x)}
+    )
     out["heads"][key] = heads
     names = list(heads)
-    say(f"  heads alone (features {features}): {names[0]} {kan_head.num_parameters()} params "
+    say(
+        f"  heads alone (features {features}): {names[0]} {kan_head.num_parameters()} params "
         f"{heads[names[0]]:.0f} us, {names[1]} {mlp_head.num_parameters()} params "
-        f"{heads[names[1]]:.0f} us, ratio {heads[names[0]] / heads[names[1]]:.2f}")
+        f"{heads[names[1]]:.0f} us, ratio {heads[names[0]] / heads[names[1]]:.2f}"
+    )
 
     z = (2.0 * torch.rand(batch, 16, generator=generator) - 1.0).requires_grad_(True)
     layers = {mode: KANLayer(16, act_dim, basis=mode) for mode in ("dense", "gather", "cox-de-boor")}
     kan_times = timer({m: _module_step(layer, z) for m, layer in layers.items()})
     out["kan_layer"][key] = kan_times
-    say("  KAN layer 16->{} alone: ".format(act_dim)
-        + ", ".join(f"{m} {t:.0f} us ({t / kan_times['dense']:.2f}x)" for m, t in kan_times.items()))
+    say(
+        "  KAN layer 16->{} alone: ".format(act_dim)
+        + ", ".join(f"{m} {t:.0f} us ({t / kan_times['dense']:.2f}x)" for m, t in kan_times.items())
+    )
 
 
-def _rollout_table(out: dict, agents: int, batch: int, steps: int, generator: torch.Generator,
-                   timer: Callable[..., dict], say: Callable) -> None:
+def _rollout_table(
+    out: dict,
+    agents: int,
+    batch: int,
+    steps: int,
+    generator: torch.Generator,
+    timer: Callable[..., dict],
+    say: Callable,
+) -> None:
     """A rollout-sized forward of ``agents`` actors: :class:`BatchedActors` against a Python loop."""
     say(f"\nrollout forward (no grad): {agents} actors, batch {batch} each, BatchedActors (vmap) vs a loop")
     obs_dim, act_dim = USER_SHAPE
@@ -117,13 +139,22 @@ def _rollout_table(out: dict, agents: int, batch: int, steps: int, generator: to
 
         times = timer({"batched": lambda b=batched: b(obs), "loop": loop, "refresh": batched.refresh}, steps)
         out["batched"][kind] = times
-        say(f"  {kind:<16} batched {times['batched']:7.0f} us, loop {times['loop']:7.0f} us "
-            f"({times['loop'] / times['batched']:.1f}x faster), refresh {times['refresh']:.0f} us")
+        say(
+            f"  {kind:<16} batched {times['batched']:7.0f} us, loop {times['loop']:7.0f} us "
+            f"({times['loop'] / times['batched']:.1f}x faster), refresh {times['refresh']:.0f} us"
+        )
 
 
-def bench_networks(batch: int = 320, steps: int = 40, rounds: int = 5, rollout_agents: int = 20,
-                   rollout_batch: int = 32, seed: int = 0, verbose: bool = True,
-                   clock: Callable[[], float] = time.perf_counter) -> dict:
+def bench_networks(
+    batch: int = 320,
+    steps: int = 40,
+    rounds: int = 5,
+    rollout_agents: int = 20,
+    rollout_batch: int = 32,
+    seed: int = 0,
+    verbose: bool = True,
+    clock: Callable[[], float] = time.perf_counter,
+) -> dict:
     """Run every measurement on one thread; print the tables; return the numbers.
 
     ``clock``: see :func:`time_interleaved`.
@@ -141,8 +172,10 @@ def bench_networks(batch: int = 320, steps: int = 40, rounds: int = 5, rollout_a
         generator = torch.Generator().manual_seed(seed)
         torch.manual_seed(seed)
         clock_name = getattr(clock, "__name__", str(clock))
-        say(f"networks benchmark: 1 thread, batch {batch}, forward + backward + Adam step, "
-            f"fastest of {rounds} interleaved rounds of {steps} steps (microseconds per step, {clock_name})")
+        say(
+            f"networks benchmark: 1 thread, batch {batch}, forward + backward + Adam step, "
+            f"fastest of {rounds} interleaved rounds of {steps} steps (microseconds per step, {clock_name})"
+        )
 
         def timer(candidates: dict, n: int = steps) -> dict:  # every table: interleaved rounds, the fastest
             return time_interleaved(candidates, n, rounds, clock=clock)
@@ -152,8 +185,12 @@ def bench_networks(batch: int = 320, steps: int = 40, rounds: int = 5, rollout_a
         _rollout_table(out, rollout_agents, rollout_batch, max(steps // 4, 5), generator, timer, say)
         ratios = {key: r["ckan"] for key, r in out["ratios"].items()}
         out["pass"] = all(r <= CKAN_CNN_TIME_BOUND for r in ratios.values())
-        say("\nckan / cnn actor step: " + ", ".join(f"{k} {r:.2f}x" for k, r in ratios.items())
-            + f" (bound {CKAN_CNN_TIME_BOUND}x): " + ("PASS" if out["pass"] else "FAIL"))
+        say(
+            "\nckan / cnn actor step: "
+            + ", ".join(f"{k} {r:.2f}x" for k, r in ratios.items())
+            + f" (bound {CKAN_CNN_TIME_BOUND}x): "
+            + ("PASS" if out["pass"] else "FAIL")
+        )
     finally:
         torch.set_num_threads(previous_threads)
     return out

@@ -24,8 +24,19 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def _command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
-            "--out", str(out)] + [arg for method in METHODS for arg in ("--method", method)]
+    return [
+        sys.executable,
+        "-m",
+        "mcs",
+        "reproduce",
+        "--budget",
+        "smoke",
+        "--figure",
+        "5",
+        "--no-progress",
+        "--out",
+        str(out),
+    ] + [arg for method in METHODS for arg in ("--method", method)]
 
 
 def _jobs_run(output: str) -> int:
@@ -37,8 +48,17 @@ def sweep(runners: int) -> dict:
     env = dict(os.environ, PYTHONHASHSEED="0")
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        processes = [subprocess.Popen(_command(Path(folder)), cwd=REPO, env=env, stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True) for _ in range(runners)]
+        processes = [
+            subprocess.Popen(
+                _command(Path(folder)),
+                cwd=REPO,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
+            for _ in range(runners)
+        ]
         outputs = [process.communicate()[0] for process in processes]
         wall = time.perf_counter() - start
     if any(process.returncode for process in processes):

@@ -58,28 +58,49 @@ def run_candidate(task: tuple[str, Job]) -> dict:
     except ValueError as exc:  # torch's Normal refuses NaN means: the run diverged, which is a result too
         if "invalid values" not in str(exc):
             raise
-        return {**row, "wall_s": time.perf_counter() - start, "diverged": True, "processed_mbit": None,
-                "processed_mbit_ci95": None, "violation_rate": None}
+        return {
+            **row,
+            "wall_s": time.perf_counter() - start,
+            "diverged": True,
+            "processed_mbit": None,
+            "processed_mbit_ci95": None,
+            "violation_rate": None,
+        }
     result = record["validation"]
-    return {**row, "wall_s": record["wall_s"], "diverged": False, "processed_mbit": result["processed_mbit_mean"],
-            "processed_mbit_ci95": result["processed_mbit_ci95"], "violation_rate": result["violation_rate"]}
+    return {
+        **row,
+        "wall_s": record["wall_s"],
+        "diverged": False,
+        "processed_mbit": result["processed_mbit_mean"],
+        "processed_mbit_ci95": result["processed_mbit_ci95"],
+        "violation_rate": result["violation_rate"],
+    }
 
 
 def _lines(rows: list[dict], best: dict | None, episodes: int, seed: int, eval_episodes: int) -> list[str]:
-    lines = [f"SB3 PPO tuning: paper scenario, {episodes} episodes ({episodes * ScenarioConfig().num_slots} "
-             f"env-steps), seed {seed}, mean action on {eval_episodes} validation episodes"]
+    lines = [
+        f"SB3 PPO tuning: paper scenario, {episodes} episodes ({episodes * ScenarioConfig().num_slots} "
+        f"env-steps), seed {seed}, mean action on {eval_episodes} validation episodes"
+    ]
     for row in rows:
         if row["diverged"]:
             lines.append(f"  {row['name']:<28} diverged (NaN policy) after {row['wall_s']:5.0f} s")
             continue
-        lines.append(f"  {row['name']:<28} {row['processed_mbit']:7.1f} +- {row['processed_mbit_ci95']:5.1f} Mbit, "
-                     f"violation rate {row['violation_rate']:.3f}, {row['wall_s']:5.0f} s")
+        lines.append(
+            f"  {row['name']:<28} {row['processed_mbit']:7.1f} +- {row['processed_mbit_ci95']:5.1f} Mbit, "
+            f"violation rate {row['violation_rate']:.3f}, {row['wall_s']:5.0f} s"
+        )
     lines.append(f"  best: {best['name'] if best else 'none (every candidate diverged)'}")
     return lines
 
 
-def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out: Path | str | None = None,
-             names: tuple[str, ...] | None = None) -> list[dict]:
+def tune_sb3(
+    episodes: int = TUNING_EPISODES,
+    seed: int = 0,
+    jobs: int = 2,
+    out: Path | str | None = None,
+    names: tuple[str, ...] | None = None,
+) -> list[dict]:
     """Run the candidates (``names``: a subset) in ``jobs`` processes; print, optionally write, return."""
     names = tuple(SB3_CANDIDATES) if names is None else tuple(names)
     unknown = [n for n in names if n not in SB3_CANDIDATES]
@@ -93,6 +114,15 @@ def tune_sb3(episodes: int = TUNING_EPISODES, seed: int = 0, jobs: int = 2, out:
     lines = _lines(rows, best, episodes, seed, budget.eval_episodes)
     print("\n".join(lines), flush=True)
     if out is not None:
-        write_report(out, {"episodes": episodes, "seed": seed, "eval_episodes": budget.eval_episodes, "rows": rows,
-                           "best": best["name"] if best else None}, lines)
+        write_report(
+            out,
+            {
+                "episodes": episodes,
+                "seed": seed,
+                "eval_episodes": budget.eval_episodes,
+                "rows": rows,
+                "best": best["name"] if best else None,
+            },
+            lines,
+        )
     return rows

@@ -54,8 +54,9 @@ def env_steps_per_second(cfg: ScenarioConfig, episodes: int, seed: int = 0) -> f
     return episodes * slots * NUM_ENVS / (time.perf_counter() - start)
 
 
-def iteration_seconds(cfg: ScenarioConfig, iterations: int, seed: int = 0,
-                      method: str = "ckan-happo") -> dict[str, float]:
+def iteration_seconds(
+    cfg: ScenarioConfig, iterations: int, seed: int = 0, method: str = "ckan-happo"
+) -> dict[str, float]:
     """Mean seconds of the rollout, of the update and of the critics' part of the update
     (``critic_s``) of one iteration of ``method`` (the first untimed)."""
     from mcs.agents.train import TrainingRun
@@ -69,8 +70,9 @@ def iteration_seconds(cfg: ScenarioConfig, iterations: int, seed: int = 0,
     return {key: float(np.mean([t[key] for t in timed])) for key in ("rollout_s", "update_s", "critic_s")}
 
 
-def bench_scale(users=USERS, uavs=UAVS, iterations: int = 2, env_episodes: int = 4,
-                out: Path | None = DEFAULT_OUT) -> list[dict]:
+def bench_scale(
+    users=USERS, uavs=UAVS, iterations: int = 2, env_episodes: int = 4, out: Path | None = DEFAULT_OUT
+) -> list[dict]:
     """Every (K, U): the environment's steps per second and the iteration's times; with ``out``, the
     report and the figure are written beside it."""
     import torch
@@ -81,16 +83,26 @@ def bench_scale(users=USERS, uavs=UAVS, iterations: int = 2, env_episodes: int =
         for num_uavs in uavs:
             cfg = scaled_scenario(num_users, num_uavs)
             times = iteration_seconds(cfg, iterations)
-            rows.append({"users": num_users, "uavs": num_uavs, "agents": num_users + num_uavs,
-                         "area_m": cfg.area_x_m, "env_steps_per_s": env_steps_per_second(cfg, env_episodes),
-                         **times, "iteration_s": times["rollout_s"] + times["update_s"]})
+            rows.append(
+                {
+                    "users": num_users,
+                    "uavs": num_uavs,
+                    "agents": num_users + num_uavs,
+                    "area_m": cfg.area_x_m,
+                    "env_steps_per_s": env_steps_per_second(cfg, env_episodes),
+                    **times,
+                    "iteration_s": times["rollout_s"] + times["update_s"],
+                }
+            )
             print(_line(rows[-1], rows[0]), flush=True)
     if out is not None:
         from mcs.experiments import write_report
 
-        lines = [f"cost against the network's size: CKAN-HAPPO, {NUM_ENVS} environments, one torch thread",
-                 "K users, U UAVs, area side sqrt(K / 20) km; times relative to the first row", *map(
-                     lambda row: _line(row, rows[0]), rows)]
+        lines = [
+            f"cost against the network's size: CKAN-HAPPO, {NUM_ENVS} environments, one torch thread",
+            "K users, U UAVs, area side sqrt(K / 20) km; times relative to the first row",
+            *map(lambda row: _line(row, rows[0]), rows),
+        ]
         settings = {"iterations": iterations, "env_episodes": env_episodes, "num_envs": NUM_ENVS}
         write_report(out, {"settings": settings, "rows": rows}, lines)
         draw(rows, Path(out).with_suffix(".png"))
@@ -98,10 +110,12 @@ def bench_scale(users=USERS, uavs=UAVS, iterations: int = 2, env_episodes: int =
 
 
 def _line(row: dict, base: dict) -> str:
-    return (f"K={row['users']:>3} U={row['uavs']:>2}  agents x{row['agents'] / base['agents']:5.2f}  "
-            f"iteration {row['iteration_s']:6.2f} s (x{row['iteration_s'] / base['iteration_s']:5.2f}; rollout "
-            f"{row['rollout_s']:5.2f} s, update {row['update_s']:5.2f} s)  env {row['env_steps_per_s']:8.0f} steps/s "
-            f"(x{base['env_steps_per_s'] / row['env_steps_per_s']:5.2f} slower)")
+    return (
+        f"K={row['users']:>3} U={row['uavs']:>2}  agents x{row['agents'] / base['agents']:5.2f}  "
+        f"iteration {row['iteration_s']:6.2f} s (x{row['iteration_s'] / base['iteration_s']:5.2f}; rollout "
+        f"{row['rollout_s']:5.2f} s, update {row['update_s']:5.2f} s)  env {row['env_steps_per_s']:8.0f} steps/s "
+        f"(x{base['env_steps_per_s'] / row['env_steps_per_s']:5.2f} slower)"
+    )
 
 
 def draw(rows: list[dict], out: Path) -> None:
@@ -117,10 +131,16 @@ def draw(rows: list[dict], out: Path) -> None:
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     agents = np.array([row["agents"] / base["agents"] for row in rows])
-    for key, label, marker in (("iteration_s", "one CKAN-HAPPO iteration", "o"),
-                               ("env_step_s", "one environment-step", "s")):
-        values = [row["iteration_s"] / base["iteration_s"] if key == "iteration_s"
-                  else base["env_steps_per_s"] / row["env_steps_per_s"] for row in rows]
+    for key, label, marker in (
+        ("iteration_s", "one CKAN-HAPPO iteration", "o"),
+        ("env_step_s", "one environment-step", "s"),
+    ):
+        values = [
+            row["iteration_s"] / base["iteration_s"]
+            if key == "iteration_s"
+            else base["env_steps_per_s"] / row["env_steps_per_s"]
+            for row in rows
+        ]
         ax.scatter(agents, values, marker=marker, label=label)
     line = np.array([1.0, agents.max()])
     ax.plot(line, line, "k--", lw=1, label="linear in the number of agents")

@@ -59,15 +59,30 @@ def measure(kind: str, obs_dim: int, act_dim: int, batch: int, rounds: int = 3) 
     params, buffers = stack_module_state([_MeanLogProb(actor) for actor in actors])
     template = copy.deepcopy(_MeanLogProb(actors[0])).to("meta")
     batched_grad = vmap(grad(lambda p, b, o, a: functional_call(template, (p, b), (o, a))))
-    times = time_interleaved({"loop": loop, "vmap": lambda: batched_grad(params, buffers, obs, actions)},
-                             steps=1, rounds=rounds, warmup=1, clock=time.process_time)
+    times = time_interleaved(
+        {"loop": loop, "vmap": lambda: batched_grad(params, buffers, obs, actions)},
+        steps=1,
+        rounds=rounds,
+        warmup=1,
+        clock=time.process_time,
+    )
     loop()
     stacked = batched_grad(params, buffers, obs, actions)
-    gap = max((stacked[f"actor.{name}"][i] - p.grad).abs().max().item()
-              for i, actor in enumerate(actors) for name, p in actor.named_parameters())
-    return {"kind": kind, "obs_dim": obs_dim, "act_dim": act_dim, "batch": batch,
-            "loop_ms": times["loop"] / 1e3, "vmap_ms": times["vmap"] / 1e3,
-            "vmap_over_loop": times["vmap"] / times["loop"], "max_gradient_gap": gap}
+    gap = max(
+        (stacked[f"actor.{name}"][i] - p.grad).abs().max().item()
+        for i, actor in enumerate(actors)
+        for name, p in actor.named_parameters()
+    )
+    return {
+        "kind": kind,
+        "obs_dim": obs_dim,
+        "act_dim": act_dim,
+        "batch": batch,
+        "loop_ms": times["loop"] / 1e3,
+        "vmap_ms": times["vmap"] / 1e3,
+        "vmap_over_loop": times["vmap"] / times["loop"],
+        "max_gradient_gap": gap,
+    }
 
 
 def profile_pass(kind: str = "ckan", top: int = 5, repeats: int = 3) -> list[dict]:
@@ -97,19 +112,25 @@ def profile_pass(kind: str = "ckan", top: int = 5, repeats: int = 3) -> list[dic
 def bench_seed_batching(out: Path | None = DEFAULT_OUT, rounds: int = 3) -> list[dict]:
     torch.set_num_threads(1)
     rows = []
-    lines = [f"{COPIES} copies of each actor, one forward-and-backward pass, 1 torch thread "
-             f"(CPU time, fastest of {rounds} interleaved rounds)"]
+    lines = [
+        f"{COPIES} copies of each actor, one forward-and-backward pass, 1 torch thread "
+        f"(CPU time, fastest of {rounds} interleaved rounds)"
+    ]
     for agent, obs_dim, act_dim, rollout, update in SHAPES:
         for phase, batch in (("rollout", rollout), ("update", update)):
             for kind in KINDS:
                 row = {"agent": agent, "phase": phase, **measure(kind, obs_dim, act_dim, batch, rounds)}
                 rows.append(row)
-                lines.append(f"{agent:4s} {phase:7s} batch {batch:6d} {kind:4s}: loop {row['loop_ms']:8.1f} ms, "
-                             f"vmap {row['vmap_ms']:8.1f} ms (x {row['vmap_over_loop']:.2f}), "
-                             f"largest gradient gap {row['max_gradient_gap']:.1e}")
+                lines.append(
+                    f"{agent:4s} {phase:7s} batch {batch:6d} {kind:4s}: loop {row['loop_ms']:8.1f} ms, "
+                    f"vmap {row['vmap_ms']:8.1f} ms (x {row['vmap_over_loop']:.2f}), "
+                    f"largest gradient gap {row['max_gradient_gap']:.1e}"
+                )
     profile_rows = profile_pass()
-    lines.append("profile of one CKAN user-actor pass at the update's batch (own CPU time): " + ", ".join(
-        f"{row['op']} {100 * row['share']:.0f}%" for row in profile_rows))
+    lines.append(
+        "profile of one CKAN user-actor pass at the update's batch (own CPU time): "
+        + ", ".join(f"{row['op']} {100 * row['share']:.0f}%" for row in profile_rows)
+    )
     print("\n".join(lines))
     if out is not None:
         from mcs.experiments import write_report

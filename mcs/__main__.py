@@ -84,8 +84,15 @@ def set_aside(out: Path) -> Path | None:
 
 def write_outputs(out: Path, run) -> None:
     curves = {name: values.tolist() for name, values in run.curves().items()}
-    write_json_atomic(out / "curves.json", {"iteration": run.iteration, "episodes": len(curves["user_reward"]),
-                                            "wall_s": run.wall_s, "curves": curves})
+    write_json_atomic(
+        out / "curves.json",
+        {
+            "iteration": run.iteration,
+            "episodes": len(curves["user_reward"]),
+            "wall_s": run.wall_s,
+            "curves": curves,
+        },
+    )
 
 
 def cmd_train(args) -> int:
@@ -93,8 +100,15 @@ def cmd_train(args) -> int:
     happo_overrides, scenario_overrides = parse_overrides(args.set or [])
     torch.set_num_threads(args.threads)
     scenario = ScenarioConfig(**scenario_overrides)
-    run = TrainingRun(args.algo, scenario, args.episodes, args.seed, args.num_envs,
-                      config=PRESETS[args.preset](), **happo_overrides)
+    run = TrainingRun(
+        args.algo,
+        scenario,
+        args.episodes,
+        args.seed,
+        args.num_envs,
+        config=PRESETS[args.preset](),
+        **happo_overrides,
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / "checkpoint.pt"
@@ -102,17 +116,26 @@ def cmd_train(args) -> int:
         print(f"starting {out} over; the earlier run's files are in {kept}", file=sys.stderr)
     if resume(run, checkpoint) is not None:
         print(f"resuming {out} from iteration {run.iteration}", file=sys.stderr)
-    write_json_atomic(out / "config.json", {**run.describe(), "episodes": args.episodes, "preset": args.preset})
-    bar = tqdm(total=run.total_iterations, initial=run.iteration, desc=args.algo, unit="it",
-               disable=args.no_progress)
+    write_json_atomic(
+        out / "config.json", {**run.describe(), "episodes": args.episodes, "preset": args.preset}
+    )
+    bar = tqdm(
+        total=run.total_iterations, initial=run.iteration, desc=args.algo, unit="it", disable=args.no_progress
+    )
 
     def stepped(run) -> None:
         bar.update()
         bar.set_postfix(mbit=f"{run.trainer.curves['processed_mbit'][-1]:.0f}")
 
     try:
-        train_with_checkpoints(run, checkpoint, every_iterations=args.checkpoint_every, save_at_end=True,
-                               after_step=stepped, after_save=lambda run: write_outputs(out, run))
+        train_with_checkpoints(
+            run,
+            checkpoint,
+            every_iterations=args.checkpoint_every,
+            save_at_end=True,
+            after_step=stepped,
+            after_save=lambda run: write_outputs(out, run),
+        )
     except KeyboardInterrupt:
         bar.close()
         print(f"interrupted at iteration {run.iteration}; rerun the same command to resume", file=sys.stderr)
@@ -125,8 +148,16 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    print(compare([args.run], heuristic=False, random=False, episodes=args.episodes, seed=args.seed,
-                  overrides=parse_scenario(args.scenario or [])))
+    print(
+        compare(
+            [args.run],
+            heuristic=False,
+            random=False,
+            episodes=args.episodes,
+            seed=args.seed,
+            overrides=parse_scenario(args.scenario or []),
+        )
+    )
     return 0
 
 
@@ -138,42 +169,74 @@ def cmd_plot(args) -> int:
 
 def cmd_render(args) -> int:
     policy = load_run(args.run)
-    trace = episode_trace(policy, scenario_for(policy, None, parse_scenario(args.scenario or [])), seed=args.seed)
+    trace = episode_trace(
+        policy, scenario_for(policy, None, parse_scenario(args.scenario or [])), seed=args.seed
+    )
     save_trajectories(trace, args.out)
-    print(f"wrote {args.out}: {trace['processed_mbit'].sum():.1f} Mbit processed in the episode of seed {args.seed}")
+    print(
+        f"wrote {args.out}: {trace['processed_mbit'].sum():.1f} Mbit processed in the episode of seed {args.seed}"
+    )
     return 0
 
 
 def cmd_compare(args) -> int:
-    print(compare(args.runs, heuristic=args.heuristic, random=args.random, episodes=args.episodes, seed=args.seed,
-                  overrides=parse_scenario(args.scenario or [])))
+    print(
+        compare(
+            args.runs,
+            heuristic=args.heuristic,
+            random=args.random,
+            episodes=args.episodes,
+            seed=args.seed,
+            overrides=parse_scenario(args.scenario or []),
+        )
+    )
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m mcs", description="CKAN-HAPPO for UAV-assisted crowdsensing")
+    parser = argparse.ArgumentParser(
+        prog="python -m mcs", description="CKAN-HAPPO for UAV-assisted crowdsensing"
+    )
     commands = parser.add_subparsers(dest="command", required=True)
-    train = commands.add_parser("train", help="train a HAPPO variant (resumable)",
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    train = commands.add_parser(
+        "train",
+        help="train a HAPPO variant (resumable)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     train.add_argument("--algo", choices=sorted(ALGORITHMS), default="ckan-happo", help="the HAPPO variant")
     train.add_argument("--episodes", type=int, default=PAPER_EPISODES, help="training episodes in all")
     train.add_argument("--seed", type=int, default=0, help="the training seed")
     train.add_argument("--out", required=True, help="output directory (rerun with the same one to resume)")
-    train.add_argument("--num-envs", type=int, default=None,
-                       help="lockstep environments per rollout (None: the HAPPOConfig's)")
+    train.add_argument(
+        "--num-envs",
+        type=int,
+        default=None,
+        help="lockstep environments per rollout (None: the HAPPOConfig's)",
+    )
     train.add_argument("--preset", choices=sorted(PRESETS), default="default", help="base HAPPOConfig")
-    train.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)")
+    train.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a config field (repeatable)"
+    )
     train.add_argument("--checkpoint-every", type=int, default=10, help="iterations between checkpoints")
     train.add_argument("--threads", type=int, default=1, help="torch threads")
     train.add_argument("--no-progress", action="store_true", help="no tqdm bar")
-    train.add_argument("--eval-episodes", type=int, default=32,
-                       help="episodes of the closing comparison with the heuristic and random")
+    train.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=32,
+        help="episodes of the closing comparison with the heuristic and random",
+    )
     train.add_argument("--no-summary", action="store_true", help="skip the closing comparison")
-    train.add_argument("--restart", action="store_true",
-                       help="start over: move the folder's earlier run (checkpoint, curves, policy) into set-aside-N")
+    train.add_argument(
+        "--restart",
+        action="store_true",
+        help="start over: move the folder's earlier run (checkpoint, curves, policy) into set-aside-N",
+    )
     train.set_defaults(func=cmd_train)
-    for name, helptext in (("evaluate", "evaluate one trained run (or policy.pt) on held-out episodes"),
-                           ("compare", "compare trained runs with each other and the baselines on the same episodes")):
+    for name, helptext in (
+        ("evaluate", "evaluate one trained run (or policy.pt) on held-out episodes"),
+        ("compare", "compare trained runs with each other and the baselines on the same episodes"),
+    ):
         sub = commands.add_parser(name, help=helptext, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
         if name == "evaluate":
             sub.add_argument("run", help="a run folder of python -m mcs train, or its policy.pt")
@@ -183,24 +246,41 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument("--random", action="store_true", help="add the random policy")
         sub.add_argument("--episodes", type=int, default=32, help="held-out episodes")
         sub.add_argument("--seed", type=int, default=10_000, help="first episode seed (validation episodes)")
-        sub.add_argument("--scenario", action="append", metavar="KEY=VALUE",
-                         help="change a ScenarioConfig field of the run's own scenario (repeatable)")
+        sub.add_argument(
+            "--scenario",
+            action="append",
+            metavar="KEY=VALUE",
+            help="change a ScenarioConfig field of the run's own scenario (repeatable)",
+        )
         sub.set_defaults(func=cmd_evaluate if name == "evaluate" else cmd_compare)
-    plot = commands.add_parser("plot", help="draw the learning curves of one or more runs",
-                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    plot = commands.add_parser(
+        "plot",
+        help="draw the learning curves of one or more runs",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     plot.add_argument("runs", nargs="+", help="run folders of python -m mcs train")
     plot.add_argument("--out", required=True, help="the .png file to write")
-    plot.add_argument("--key", default="processed_mbit",
-                      help="curve: processed_mbit, objective_mbit, user_reward, uav_reward or violation_rate")
+    plot.add_argument(
+        "--key",
+        default="processed_mbit",
+        help="curve: processed_mbit, objective_mbit, user_reward, uav_reward or violation_rate",
+    )
     plot.add_argument("--window", type=int, default=50, help="moving-average window (episodes)")
     plot.set_defaults(func=cmd_plot)
-    render = commands.add_parser("render", help="draw one episode of a trained policy (.png, or .gif per slot)",
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    render = commands.add_parser(
+        "render",
+        help="draw one episode of a trained policy (.png, or .gif per slot)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     render.add_argument("run", help="a run folder of python -m mcs train, or its policy.pt")
     render.add_argument("--out", required=True, help="the .png or .gif file to write")
     render.add_argument("--seed", type=int, default=10_000, help="the episode's seed (validation episodes)")
-    render.add_argument("--scenario", action="append", metavar="KEY=VALUE",
-                        help="change a ScenarioConfig field of the run's own scenario (repeatable)")
+    render.add_argument(
+        "--scenario",
+        action="append",
+        metavar="KEY=VALUE",
+        help="change a ScenarioConfig field of the run's own scenario (repeatable)",
+    )
     render.set_defaults(func=cmd_render)
     _add_reproduce_parser(commands)
     _add_rerun_parser(commands)
@@ -224,13 +304,26 @@ def _add_rerun_parser(commands) -> None:
 
 def _add_kernels_parser(commands) -> None:
     """``kernels``: what decides the kernels here, what differs from a record's, how to force lower ones."""
-    parser = commands.add_parser("kernels", help="which kernels torch and NumPy run here (book: Reproducing the book)")
-    parser.add_argument("--record", type=Path, default=None,
-                        help="a result file or benchmark report: say what differs between its kernels and these")
-    parser.add_argument("--force", choices=sorted(FORCED_ENVIRONMENTS), default=None,
-                        help="print the variables that force this lower level, as NAME=value words for env")
-    parser.add_argument("--only-if-other", action="store_true",
-                        help="with --force: print nothing when the level runs the kernels this process runs")
+    parser = commands.add_parser(
+        "kernels", help="which kernels torch and NumPy run here (book: Reproducing the book)"
+    )
+    parser.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        help="a result file or benchmark report: say what differs between its kernels and these",
+    )
+    parser.add_argument(
+        "--force",
+        choices=sorted(FORCED_ENVIRONMENTS),
+        default=None,
+        help="print the variables that force this lower level, as NAME=value words for env",
+    )
+    parser.add_argument(
+        "--only-if-other",
+        action="store_true",
+        help="with --force: print nothing when the level runs the kernels this process runs",
+    )
     parser.set_defaults(func=cmd_kernels)
 
 
@@ -248,10 +341,14 @@ def cmd_kernels(args) -> int:
         try:
             recorded = json.loads(args.record.read_text())["machine"]
         except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise ValueError(f"record must be a result file or report with a machine entry: {args.record} "
-                             f"({type(exc).__name__}: {exc})") from exc
+            raise ValueError(
+                f"record must be a result file or report with a machine entry: {args.record} "
+                f"({type(exc).__name__}: {exc})"
+            ) from exc
         difference = kernel_difference(recorded, here)
-        print(f"against {args.record.name}: {difference or 'the same kernels: its numbers reproduce bitwise here'}")
+        print(
+            f"against {args.record.name}: {difference or 'the same kernels: its numbers reproduce bitwise here'}"
+        )
     return 0
 
 

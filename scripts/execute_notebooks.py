@@ -82,17 +82,27 @@ KERNEL_ENV = {"PYTHONHASHSEED": "0", "PYDEVD_DISABLE_FILE_VALIDATION": "1"}
 UUID_PATTERN = re.compile(r"\b[0-9a-f]{32}\b|\b[0-9a-f]{8}(?:-[0-9a-f]{4}){3}-[0-9a-f]{12}\b")
 # The versions the status page records (and the test compares with the installed ones):
 # label -> distribution name (None: the interpreter).
-VERSIONED = {"python": None, "numpy": "numpy", "torch": "torch", "stable-baselines3": "stable-baselines3",
-             "jupyter-book": "jupyter-book"}
-VERSION_LABELS = {"python": "Python", "numpy": "NumPy", "torch": "PyTorch",
-                  "stable-baselines3": "Stable-Baselines3", "jupyter-book": "Jupyter Book"}
+VERSIONED = {
+    "python": None,
+    "numpy": "numpy",
+    "torch": "torch",
+    "stable-baselines3": "stable-baselines3",
+    "jupyter-book": "jupyter-book",
+}
+VERSION_LABELS = {
+    "python": "Python",
+    "numpy": "NumPy",
+    "torch": "PyTorch",
+    "stable-baselines3": "Stable-Baselines3",
+    "jupyter-book": "Jupyter Book",
+}
 
 # Runs in the kernel before the first cell, as a module of its own (nothing enters the user
 # namespace). It counts optimizer steps with torch's global step hook, registered when
 # torch.optim.optimizer is first imported (by an import finder, so even a cell that imports torch and
 # trains at once is counted), and after every cell writes the counts and the kernel's CPU seconds
 # since the probe started to REPORT. Counting changes no computation and prints nothing.
-PROBE_SOURCE = r'''
+PROBE_SOURCE = r"""
 import json
 import os
 import resource
@@ -169,7 +179,7 @@ from IPython import get_ipython
 
 get_ipython().events.register("post_run_cell", report)
 report()
-'''
+"""
 PROBE_INSTALL = """\
 def __mcs_install_execution_probe():
     import sys, types
@@ -230,8 +240,12 @@ def merge_adjacent_streams(outputs: list) -> list:
     merged: list = []
     for output in outputs:
         previous = merged[-1] if merged else None
-        if (previous is not None and output.get("output_type") == "stream"
-                and previous.get("output_type") == "stream" and previous.get("name") == output.get("name")):
+        if (
+            previous is not None
+            and output.get("output_type") == "stream"
+            and previous.get("output_type") == "stream"
+            and previous.get("name") == output.get("name")
+        ):
             previous["text"] = "".join(previous["text"]) + "".join(output["text"])
         else:
             merged.append(output)
@@ -276,12 +290,17 @@ def run_notebook(path: Path, kernel_dirs: Path, timeout_s: int) -> tuple[nbforma
         report = Path(tmp) / "probe.json"
 
         async def install_probe(notebook):
-            msg_id = client.kc.execute(PROBE_INSTALL.format(report=str(report), source=PROBE_SOURCE),
-                                       silent=True, store_history=False)
+            msg_id = client.kc.execute(
+                PROBE_INSTALL.format(report=str(report), source=PROBE_SOURCE),
+                silent=True,
+                store_history=False,
+            )
             reply = await client.async_wait_for_reply(msg_id)
             if reply is None or reply["content"]["status"] != "ok":
                 content = reply["content"] if reply else {}
-                raise RuntimeError(f"the execution probe failed in the kernel: {content.get('evalue', content)}")
+                raise RuntimeError(
+                    f"the execution probe failed in the kernel: {content.get('evalue', content)}"
+                )
 
         client.on_notebook_start = install_probe
         start = time.perf_counter()
@@ -303,23 +322,33 @@ def notebook_title(nb: nbformat.NotebookNode) -> str:
 
 
 # Run in the project's Python, which has torch: this script itself stays without it.
-KERNELS_SCRIPT = ("import json; from mcs.core.kernels import kernel_info; info = kernel_info(); "
-                  "print(json.dumps({'torch': info['torch_cpu_capability'], 'numpy': info['numpy_dispatch']}))")
+KERNELS_SCRIPT = (
+    "import json; from mcs.core.kernels import kernel_info; info = kernel_info(); "
+    "print(json.dumps({'torch': info['torch_cpu_capability'], 'numpy': info['numpy_dispatch']}))"
+)
 
 
 @functools.cache  # the same for every notebook of one run
 def machine() -> dict:
     """The CPU model, the number of cores, the system and the kernels torch and NumPy run on it
     (:func:`mcs.core.kernels.kernel_info`: PyTorch's CPU capability and NumPy's dispatched feature groups)."""
-    done = subprocess.run([sys.executable, "-c", KERNELS_SCRIPT], capture_output=True, text=True, check=True,
-                          cwd=REPO_ROOT)
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "system": f"{platform.system()} {platform.machine()}",
-            "kernels": json.loads(done.stdout)}
+    done = subprocess.run(
+        [sys.executable, "-c", KERNELS_SCRIPT], capture_output=True, text=True, check=True, cwd=REPO_ROOT
+    )
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "system": f"{platform.system()} {platform.machine()}",
+        "kernels": json.loads(done.stdout),
+    }
 
 
 def installed_versions() -> dict:
     """The versions of Python and of the packages named in ``VERSIONED``, in this environment."""
-    return {label: platform.python_version() if dist is None else version(dist) for label, dist in VERSIONED.items()}
+    return {
+        label: platform.python_version() if dist is None else version(dist)
+        for label, dist in VERSIONED.items()
+    }
 
 
 def status_key(path: Path) -> str | None:
@@ -366,7 +395,7 @@ def merge(status: dict, entries: list[dict], notebooks: list[str]) -> dict:
     by_name.update({e["notebook"]: e for e in entries})
     return {
         "about": "Written by scripts/execute_notebooks.py (make notebooks); book/execution_status.md is "
-                 "rendered from it. One entry per notebook, in the order of _toc.yml.",
+        "rendered from it. One entry per notebook, in the order of _toc.yml.",
         "notebooks": [by_name[n] for n in notebooks if n in by_name],
     }
 
@@ -386,11 +415,17 @@ def locked(directory: Path):
         os.close(fd)
 
 
-def record_status(entries: list[dict], json_path: Path = STATUS_JSON, page_path: Path = STATUS_PAGE,
-                  notebooks: list[str] | None = None) -> dict:
+def record_status(
+    entries: list[dict],
+    json_path: Path = STATUS_JSON,
+    page_path: Path = STATUS_PAGE,
+    notebooks: list[str] | None = None,
+) -> dict:
     """Merge ``entries`` into the JSON file and re-render the page, both written atomically."""
     with locked(json_path.parent):
-        status = merge(load_status(json_path), entries, notebooks if notebooks is not None else book_notebooks())
+        status = merge(
+            load_status(json_path), entries, notebooks if notebooks is not None else book_notebooks()
+        )
         write_json_atomic(json_path, status)
         write_text_atomic(page_path, render(status))
     return status
@@ -439,13 +474,20 @@ def render(status: dict) -> str:
     header = "| Chapter | Wall (s) | CPU (s) | Trains | Executed |" + (" Environment |" if several else "")
     lines = [PAGE_INTRO, header, "|---|--:|--:|---|---|" + (":-:|" if several else "")]
     for entry in entries:
-        row = (f"| {{doc}}`/{entry['notebook'].removesuffix('.ipynb')}` | {entry['wall_s']:.0f} "
-               f"| {entry['cpu_s']:.0f} | {trains_text(entry['optimizer_steps'])} | {entry['executed'][:10]} |")
+        row = (
+            f"| {{doc}}`/{entry['notebook'].removesuffix('.ipynb')}` | {entry['wall_s']:.0f} "
+            f"| {entry['cpu_s']:.0f} | {trains_text(entry['optimizer_steps'])} | {entry['executed'][:10]} |"
+        )
         lines.append(row + (f" {environments[_environment_key(entry)][0]} |" if several else ""))
     training = [e for e in entries if e["optimizer_steps"]]
-    lines += ["", f"All {len(entries)} notebooks: {sum(e['wall_s'] for e in entries):.0f} s of wall time and "
-              f"{sum(e['cpu_s'] for e in entries):.0f} s of CPU time; {len(training)} of them train.", "",
-              "## Environment" + ("s" if several else ""), ""]
+    lines += [
+        "",
+        f"All {len(entries)} notebooks: {sum(e['wall_s'] for e in entries):.0f} s of wall time and "
+        f"{sum(e['cpu_s'] for e in entries):.0f} s of CPU time; {len(training)} of them train.",
+        "",
+        "## Environment" + ("s" if several else ""),
+        "",
+    ]
     for label, entry in environments.values():
         m = entry["machine"]
         cores = f"{m['cores']} core{'s' if m['cores'] != 1 else ''}"
@@ -454,8 +496,10 @@ def render(status: dict) -> str:
         lines += [f"- machine: {m['cpu']}, {cores} ({m['system']})"]
         if "kernels" in m:  # entries made before the kernels were recorded have none
             numpy_loops = "+".join(m["kernels"]["numpy"]) or "baseline only"
-            lines += [f"- kernels: PyTorch {m['kernels']['torch']}, NumPy {numpy_loops} "
-                      "({ref}`what they change <bitwise-where>`)"]
+            lines += [
+                f"- kernels: PyTorch {m['kernels']['torch']}, NumPy {numpy_loops} "
+                "({ref}`what they change <bitwise-where>`)"
+            ]
         lines += [f"- {VERSION_LABELS[k]} {entry['versions'].get(k, '?')}" for k in VERSIONED]
         lines.append("")
     return "\n".join(lines).rstrip("\n") + "\n"
@@ -469,8 +513,9 @@ def same_version(label: str, recorded: str | None, installed: str) -> bool:
     return recorded == installed
 
 
-def status_problems(status: dict, page: str, notebooks: list[str], versions: dict,
-                    toc_notebooks: list[str] | None = None) -> list[str]:
+def status_problems(
+    status: dict, page: str, notebooks: list[str], versions: dict, toc_notebooks: list[str] | None = None
+) -> list[str]:
     """What is not current about the status: one line per problem (empty when it is current).
 
     ``notebooks``: the book's notebooks in table-of-contents order; ``versions``: the installed ones;
@@ -480,36 +525,46 @@ def status_problems(status: dict, page: str, notebooks: list[str], versions: dic
     recorded = [e.get("notebook") for e in status.get("notebooks", [])]
     for name in notebooks:
         if name not in recorded:
-            problems.append(f"{name} has no entry in book/execution_status.json: run `make notebooks` "
-                            f"(or `python scripts/execute_notebooks.py {name}`)")
+            problems.append(
+                f"{name} has no entry in book/execution_status.json: run `make notebooks` "
+                f"(or `python scripts/execute_notebooks.py {name}`)"
+            )
     for name in recorded:
         if name not in notebooks:
-            problems.append(f"book/execution_status.json has an entry for {name}, which is not a notebook "
-                            "of notebooks/: run `make notebooks`")
+            problems.append(
+                f"book/execution_status.json has an entry for {name}, which is not a notebook "
+                "of notebooks/: run `make notebooks`"
+            )
     if toc_notebooks is not None:
         for name in notebooks:
             if name not in toc_notebooks:
                 problems.append(f"{name} is not listed in _toc.yml")
     common = [n for n in recorded if n in notebooks]
     if common != [n for n in notebooks if n in recorded]:
-        problems.append("the entries of book/execution_status.json are not in the order of _toc.yml: run "
-                        "`python scripts/execute_notebooks.py --render-status`")
+        problems.append(
+            "the entries of book/execution_status.json are not in the order of _toc.yml: run "
+            "`python scripts/execute_notebooks.py --render-status`"
+        )
     for entry in status.get("notebooks", []):
         for label, installed in versions.items():
             recorded_version = entry.get("versions", {}).get(label)
             if not same_version(label, recorded_version, installed):
-                problems.append(f"{entry.get('notebook')} was executed with {label} {recorded_version}, but "
-                                f"{installed} is installed: run `make notebooks` to execute the notebooks "
-                                "with the installed packages")
+                problems.append(
+                    f"{entry.get('notebook')} was executed with {label} {recorded_version}, but "
+                    f"{installed} is installed: run `make notebooks` to execute the notebooks "
+                    "with the installed packages"
+                )
     try:
         expected = render(status)
     except (KeyError, TypeError, ValueError) as error:
         problems.append(f"book/execution_status.json cannot be rendered ({error!r}): run `make notebooks`")
     else:
         if page != expected:
-            problems.append("book/execution_status.md is not what scripts/execute_notebooks.py renders from "
-                            "book/execution_status.json (do not edit it by hand): run "
-                            "`python scripts/execute_notebooks.py --render-status`")
+            problems.append(
+                "book/execution_status.md is not what scripts/execute_notebooks.py renders from "
+                "book/execution_status.json (do not edit it by hand): run "
+                "`python scripts/execute_notebooks.py --render-status`"
+            )
     return problems
 
 
@@ -534,16 +589,25 @@ def execute(path: Path, kernel_dirs: Path, timeout_s: int, into: Path | None = N
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("notebooks", nargs="*", type=Path,
-                        help="notebooks to run (default: notebooks/*.ipynb)")
+    parser.add_argument(
+        "notebooks", nargs="*", type=Path, help="notebooks to run (default: notebooks/*.ipynb)"
+    )
     parser.add_argument("--timeout", type=int, default=1800, help="seconds allowed per cell (default 1800)")
-    parser.add_argument("--into", type=Path, metavar="DIR",
-                        help="save the executed notebooks into DIR instead of in place (they still run in "
-                             "their own folder, and the execution status is still updated)")
-    parser.add_argument("--no-status", action="store_true",
-                        help="do not update book/execution_status.json and .md")
-    parser.add_argument("--render-status", action="store_true",
-                        help="execute nothing: re-render book/execution_status.md from the JSON file")
+    parser.add_argument(
+        "--into",
+        type=Path,
+        metavar="DIR",
+        help="save the executed notebooks into DIR instead of in place (they still run in "
+        "their own folder, and the execution status is still updated)",
+    )
+    parser.add_argument(
+        "--no-status", action="store_true", help="do not update book/execution_status.json and .md"
+    )
+    parser.add_argument(
+        "--render-status",
+        action="store_true",
+        help="execute nothing: re-render book/execution_status.md from the JSON file",
+    )
     args = parser.parse_args(argv)
     if args.render_status:
         record_status([])
@@ -565,8 +629,11 @@ def main(argv: list[str] | None = None) -> int:
         for path in paths:
             print(f"executing {path} ...", flush=True)
             entry = execute(path.resolve(), kernel_dirs, args.timeout, args.into)
-            print(f"  done in {entry['wall_s']:.1f} s (kernel CPU {entry['cpu_s']:.1f} s; trains: "
-                  f"{trains_text(entry['optimizer_steps'])})", flush=True)
+            print(
+                f"  done in {entry['wall_s']:.1f} s (kernel CPU {entry['cpu_s']:.1f} s; trains: "
+                f"{trains_text(entry['optimizer_steps'])})",
+                flush=True,
+            )
             if args.no_status:
                 continue
             if status_key(path) is None:

@@ -11,8 +11,12 @@ from pathlib import Path
 CHROMIUM = Path("/usr/bin/chromium")
 # headless as root, and no background traffic (this machine's network is closed)
 CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-    "--disable-sync", "--no-first-run",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
 ]
 # no network below the request routing either: a proxy nobody listens on, and no name resolves
 OFFLINE_ARGS = CHROMIUM_ARGS + ["--proxy-server=127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND"]

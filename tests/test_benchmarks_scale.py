@@ -20,7 +20,9 @@ def test_the_benchmark_writes_its_report_and_figure(tmp_path):
     out = tmp_path / "bench_scale.json"
     rows = bench_scale(users=(4, 8), uavs=(2,), iterations=1, env_episodes=1, out=out)
     assert [(r["users"], r["uavs"], r["agents"]) for r in rows] == [(4, 2, 6), (8, 2, 10)]
-    assert all(r["iteration_s"] == r["rollout_s"] + r["update_s"] > 0 and r["env_steps_per_s"] > 0 for r in rows)
+    assert all(
+        r["iteration_s"] == r["rollout_s"] + r["update_s"] > 0 and r["env_steps_per_s"] > 0 for r in rows
+    )
     report = json.loads(out.read_text())
     assert report["rows"] == rows and report["settings"]["num_envs"] == 32
     assert out.with_suffix(".txt").read_text().count("K=") == 2
@@ -35,6 +37,9 @@ def test_the_critics_part_and_size_are_those_of_the_trainer():
     assert 0 < times["critic_s"] < times["update_s"]
     trainer = TrainingRun("ckan-happo", cfg, episodes=32, num_envs=32).trainer
     size = critic_size(cfg)
-    assert size == {"state_dim": trainer.buffer.states.shape[-1], "critic_parameters": trainer.critic.num_parameters()}
+    assert size == {
+        "state_dim": trainer.buffer.states.shape[-1],
+        "critic_parameters": trainer.critic.num_parameters(),
+    }
     # every agent's critic reads the whole state: K + U heads of state_dim inputs, then the hidden layers
     assert trainer.critic.num_heads == 8 and size["critic_parameters"] > 8 * size["state_dim"] * 32

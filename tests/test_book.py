@@ -51,8 +51,9 @@ needs_build = pytest.mark.skipif(
     not BOOK_HTML, reason="browser check of the built book: run `make book-check` (sets MCS_BOOK_HTML)"
 )
 needs_chromium = pytest.mark.skipif(
-    not CHROMIUM.exists(), reason=f"the maths check runs in Chromium, and {CHROMIUM} is missing"
-    " (apt-get install -y chromium; `make test` installs it)"
+    not CHROMIUM.exists(),
+    reason=f"the maths check runs in Chromium, and {CHROMIUM} is missing"
+    " (apt-get install -y chromium; `make test` installs it)",
 )
 
 # how long a page's MathJax may take to load and typeset everything
@@ -60,9 +61,7 @@ MATHJAX_TIMEOUT_MS = 30_000
 TEX_DELIMITERS = ("\\(", "\\)", "\\[", "\\]", "$$")
 # where TeX delimiters are legitimate text: code (code cells, printed outputs, inline code, shell
 # sessions), rendered maths (MathJax's own output), and what is not page text at all
-NOT_PROSE = (
-    "pre, code, kbd, samp, .highlight, .cell_input, mjx-container, script, style, noscript, template, textarea"
-)
+NOT_PROSE = "pre, code, kbd, samp, .highlight, .cell_input, mjx-container, script, style, noscript, template, textarea"
 # Sphinx writes every maths role, directive and dollar maths as one of these; MathJax renders into it
 MATH_SELECTOR = "span.math, div.math"
 
@@ -148,7 +147,9 @@ def math_problems(page, log: MathJaxLog, timeout_ms: int = MATHJAX_TIMEOUT_MS) -
     problems += [f"MathJax error: {text!r}" for text in state["errors"][:10]]
     problems += log.errors[:10]
     if state["maths"] and not state["rendered"]:
-        problems.append(f"the page has {state['maths']} maths elements but MathJax rendered none (no mjx-container)")
+        problems.append(
+            f"the page has {state['maths']} maths elements but MathJax rendered none (no mjx-container)"
+        )
     elif state["untypeset"]:
         problems.append(
             f"{len(state['untypeset'])} of {state['maths']} maths elements not typeset, e.g. {state['untypeset'][0]!r}"
@@ -321,7 +322,9 @@ def check_synthetic(browser, tmp_path: Path, body: str, mathjax: str | None) -> 
 
 @needs_chromium
 def test_math_check_passes_rendered_maths_and_tex_in_code(browser, tmp_path):
-    problems, rendered = check_synthetic(browser, tmp_path, GOOD_MATHS + CODE_WITH_DELIMITERS, shipped_mathjax())
+    problems, rendered = check_synthetic(
+        browser, tmp_path, GOOD_MATHS + CODE_WITH_DELIMITERS, shipped_mathjax()
+    )
     assert problems == []
     assert rendered == 2, "the shipped MathJax did not render both formulas offline"
 
@@ -331,7 +334,9 @@ def test_math_check_reports_raw_tex_in_prose(browser, tmp_path):
     body = GOOD_MATHS + CODE_WITH_DELIMITERS + r"<p>The delay is \[ D = \frac{C}{f} \] seconds.</p>"
     problems, rendered = check_synthetic(browser, tmp_path, body, shipped_mathjax())
     assert rendered == 2
-    assert problems == ["raw TeX visible outside code: " + repr(r"The delay is \[ D = \frac{C}{f} \] seconds.")]
+    assert problems == [
+        "raw TeX visible outside code: " + repr(r"The delay is \[ D = \frac{C}{f} \] seconds.")
+    ]
 
 
 @needs_chromium

@@ -44,7 +44,9 @@ def _run(policy, cfg, num_envs, seed):
         band = info["bandwidth_hz"]
         ok = info["scheduled"] & (band > 0) & (sent > 0)
         rate = sent / ((1 - xi[..., 0]) * xi[..., 1] * cfg.slot_s)
-        gain = np.expm1(rate * np.log(2) / np.where(ok, band, 1.0)) * cfg.noise_w_per_hz * band / cfg.tx_power_w
+        gain = (
+            np.expm1(rate * np.log(2) / np.where(ok, band, 1.0)) * cfg.noise_w_per_hz * band / cfg.tx_power_w
+        )
         uav = np.take_along_axis(uav_before, np.maximum(info["association"], 0)[..., None], axis=1)
         dist2 = ((positions[:, n] - uav[..., :2]) ** 2).sum(-1) + uav[..., 2] ** 2
         fading[:, n] = np.where(ok, gain * dist2 / cfg.gain_at_1m, np.nan)
@@ -112,7 +114,12 @@ class _FixedNoise:
 
 def test_brute_force_on_one_slot_of_a_tiny_network():
     cfg = ScenarioConfig(num_users=2, num_uavs=1, num_slots=1)
-    o, ck, budget, cu = np.array([8e6, 6e6]), np.array([300.0, 150.0]), np.array([0.12, 0.2]), np.array([250.0])
+    o, ck, budget, cu = (
+        np.array([8e6, 6e6]),
+        np.array([300.0, 150.0]),
+        np.array([0.12, 0.2]),
+        np.array([250.0]),
+    )
     noise = np.array([0.5, -1.0])
     k = cfg.rician_k
     fading = (np.sqrt(k / (k + 1)) + np.sqrt(0.5 / (k + 1)) * noise) ** 2
@@ -141,8 +148,10 @@ def test_brute_force_on_one_slot_of_a_tiny_network():
     brute = per_user.sum(axis=1).max()
     bounds = slot_bounds(cfg, o[None], ck[None], budget[None], cu[None], fading[None])
     dual, free = float(bounds["dual"][0]), float(bounds["uncoupled"][0])
-    print(f"brute force {brute:.4f} Mbit, dual bound {dual:.4f} (+{100 * (dual / brute - 1):.2f}%), "
-          f"uncoupled {free:.4f} (+{100 * (free / brute - 1):.2f}%)")
+    print(
+        f"brute force {brute:.4f} Mbit, dual bound {dual:.4f} (+{100 * (dual / brute - 1):.2f}%), "
+        f"uncoupled {free:.4f} (+{100 * (free / brute - 1):.2f}%)"
+    )
     assert brute <= dual <= free
     assert dual <= 1.1 * brute  # not absurdly loose
 

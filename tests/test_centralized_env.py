@@ -30,7 +30,9 @@ def test_checkers_pass_without_warnings(checker):
 def test_spaces():
     env = CentralizedEnv()
     K, U = 20, 5
-    assert env.observation_space.shape == (env.vector.state_dim,) and env.observation_space.dtype == np.float32
+    assert (
+        env.observation_space.shape == (env.vector.state_dim,) and env.observation_space.dtype == np.float32
+    )
     assert env.action_space.shape == (K * (2 + U) + U * (3 + 2 * K),) and env.action_space.dtype == np.float32
     assert (env.action_space.low == -1).all() and (env.action_space.high == 1).all()
     assert np.isfinite(env.observation_space.low).all() and np.isfinite(env.observation_space.high).all()
@@ -107,8 +109,16 @@ def test_ppo_learns():
     torch.set_num_threads(1)
     cfg = ScenarioConfig(num_users=4, num_uavs=2, max_accel_mps2=0.01)
     model = PPO(
-        "MlpPolicy", CentralizedEnv(cfg), n_steps=200, batch_size=100, n_epochs=5, gamma=0.0,
-        learning_rate=2e-3, seed=0, device="cpu", policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0},
+        "MlpPolicy",
+        CentralizedEnv(cfg),
+        n_steps=200,
+        batch_size=100,
+        n_epochs=5,
+        gamma=0.0,
+        learning_rate=2e-3,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0},
     )
     reward_before, processed_before = _evaluate(model, cfg)
     model.learn(total_timesteps=10_000)

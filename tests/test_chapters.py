@@ -15,7 +15,11 @@ from pathlib import Path
 import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
-CHAPTERS = ("09_training_and_convergence.ipynb", "10_uavs_and_cpu_frequency.ipynb", "11_how_far_from_optimal.ipynb")
+CHAPTERS = (
+    "09_training_and_convergence.ipynb",
+    "10_uavs_and_cpu_frequency.ipynb",
+    "11_how_far_from_optimal.ipynb",
+)
 MAX_LINES = 10
 
 
@@ -29,9 +33,13 @@ def source(cell: dict) -> str:
 
 @pytest.mark.parametrize("name", CHAPTERS)
 def test_no_long_visible_code_cell(name):
-    long = [(cell.get("id"), len(source(cell).splitlines())) for cell in cells(name)
-            if cell["cell_type"] == "code" and len(source(cell).splitlines()) > MAX_LINES
-            and "hide-input" not in cell["metadata"].get("tags", [])]
+    long = [
+        (cell.get("id"), len(source(cell).splitlines()))
+        for cell in cells(name)
+        if cell["cell_type"] == "code"
+        and len(source(cell).splitlines()) > MAX_LINES
+        and "hide-input" not in cell["metadata"].get("tags", [])
+    ]
     assert not long, f"{name}: code cells over {MAX_LINES} lines without the hide-input tag: {long}"
 
 
@@ -47,13 +55,14 @@ def test_figure_cells_are_hidden_named_and_short(name):
 
 @pytest.mark.parametrize("name", CHAPTERS)
 def test_the_papers_figures_are_named_as_the_papers(name):
-    """"Fig. N" in the text is the paper's ("the paper's Fig. 5", "its Fig. 6"); the book's own figures
+    """ "Fig. N" in the text is the paper's ("the paper's Fig. 5", "its Fig. 6"); the book's own figures
     are referred to with {numref}."""
     for cell in cells(name):
         if cell["cell_type"] != "markdown":
             continue
         text = " ".join(source(cell).split())
         for match in re.finditer(r"Fig\. \d", text):
-            before = text[max(0, match.start() - 40):match.start()]
+            before = text[max(0, match.start() - 40) : match.start()]
             assert re.search(r"(paper's|its|paper's text for) (Fig\. \d and )?$", before), (
-                f"{name}: 'Fig. N' not marked as the paper's: ...{before}{match.group(0)}")
+                f"{name}: 'Fig. N' not marked as the paper's: ...{before}{match.group(0)}"
+            )

@@ -38,8 +38,12 @@ def test_a_local_cluster_writes_the_records_of_the_local_pool(tmp_path):
         assert record["validation"] == theirs[name]["validation"]
         for key, curve in record["curves"].items():
             np.testing.assert_array_equal(curve, theirs[name]["curves"][key])
-    assert sorted(os.listdir(tmp_path / "dask")) == sorted(os.listdir(tmp_path / "local"))  # no temporary file left
-    assert reproduce(out_dir=tmp_path / "dask", scheduler="local:2", **SMOKE) == []  # resumes: nothing left to run
+    assert sorted(os.listdir(tmp_path / "dask")) == sorted(
+        os.listdir(tmp_path / "local")
+    )  # no temporary file left
+    assert (
+        reproduce(out_dir=tmp_path / "dask", scheduler="local:2", **SMOKE) == []
+    )  # resumes: nothing left to run
 
 
 @pytest.mark.parametrize("bad", ["local:0", "local:two", "localhost:8786", "tcp://", None])
@@ -53,7 +57,9 @@ def test_a_bad_scheduler_is_refused_before_any_work(bad, tmp_path):
 
 
 def _start(args, log: Path) -> subprocess.Popen:
-    return subprocess.Popen([str(DASK), *args], stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+    return subprocess.Popen(
+        [str(DASK), *args], stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True
+    )
 
 
 def _stop(process: subprocess.Popen) -> None:
@@ -68,8 +74,21 @@ def test_a_worker_killed_mid_sweep_costs_only_its_job(tmp_path):
     nanny) is killed with SIGKILL once the first record is written. The sweep still completes: every job
     once, nothing lost, no temporary file left behind."""
     scheduler_file, out = tmp_path / "scheduler.json", tmp_path / "out"
-    processes = [_start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                         "--scheduler-file", str(scheduler_file)], tmp_path / "scheduler.log")]
+    processes = [
+        _start(
+            [
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(scheduler_file),
+            ],
+            tmp_path / "scheduler.log",
+        )
+    ]
     try:
         deadline = time.monotonic() + 60
         while not scheduler_file.is_file() and time.monotonic() < deadline:
@@ -77,11 +96,41 @@ def test_a_worker_killed_mid_sweep_costs_only_its_job(tmp_path):
         address = json.loads(scheduler_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
         for i in range(2):
-            processes.append(_start(["worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1",
-                                     "--nworkers", "1", "--no-dashboard"], tmp_path / f"worker{i}.log"))
-        sweep = subprocess.Popen([sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5",
-                                  "--no-progress", "--out", str(out), "--scheduler", address],
-                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            processes.append(
+                _start(
+                    [
+                        "worker",
+                        "--scheduler-file",
+                        str(scheduler_file),
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                    ],
+                    tmp_path / f"worker{i}.log",
+                )
+            )
+        sweep = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "mcs",
+                "reproduce",
+                "--budget",
+                "smoke",
+                "--figure",
+                "5",
+                "--no-progress",
+                "--out",
+                str(out),
+                "--scheduler",
+                address,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         deadline = time.monotonic() + 300
         while not list(out.glob("*.json")) and sweep.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -106,12 +155,31 @@ def test_a_cluster_run_and_a_local_run_on_one_folder_run_every_job_once(tmp_path
     """Two terminals: one sends the sweep to a Dask cluster, the other runs it in the local pool. The
     claims (mcs.experiments.claims) keep them apart: between them every job ran, and none twice."""
     methods = ("heuristic", "random", "mlp-happo")
-    command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
-               "--out", str(tmp_path)] + [arg for m in methods for arg in ("--method", m)]
+    command = [
+        sys.executable,
+        "-m",
+        "mcs",
+        "reproduce",
+        "--budget",
+        "smoke",
+        "--figure",
+        "5",
+        "--no-progress",
+        "--out",
+        str(tmp_path),
+    ] + [arg for m in methods for arg in ("--method", m)]
     env = dict(os.environ, PYTHONHASHSEED="0")
-    runners = [subprocess.Popen(command + extra, cwd=Path(__file__).resolve().parent.parent, env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-               for extra in (["--scheduler", "local:1"], [])]
+    runners = [
+        subprocess.Popen(
+            command + extra,
+            cwd=Path(__file__).resolve().parent.parent,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for extra in (["--scheduler", "local:1"], [])
+    ]
     outputs = [runner.communicate(timeout=600)[0] for runner in runners]
     assert all(runner.returncode == 0 for runner in runners), outputs
     ran = [int(output.split(" job(s) run")[0].split()[-1]) for output in outputs]
@@ -123,8 +191,19 @@ def test_a_cluster_run_and_a_local_run_on_one_folder_run_every_job_once(tmp_path
 
 def _scheduler(tmp_path: Path) -> tuple[subprocess.Popen, Path, str]:
     scheduler_file = tmp_path / "scheduler.json"
-    process = _start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
-                      str(scheduler_file)], tmp_path / "scheduler.log")
+    process = _start(
+        [
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(scheduler_file),
+        ],
+        tmp_path / "scheduler.log",
+    )
     deadline = time.monotonic() + 60
     while not scheduler_file.is_file() and time.monotonic() < deadline:
         time.sleep(0.2)
@@ -143,15 +222,52 @@ def test_with_a_shared_folder_the_next_worker_goes_on_from_the_lost_ones_checkpo
     try:
         scheduler, scheduler_file, address = _scheduler(tmp_path)
         processes.append(scheduler)
-        worker = ["worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1", "--nworkers", "1",
-                  "--no-dashboard"]
+        worker = [
+            "worker",
+            "--scheduler-file",
+            str(scheduler_file),
+            "--nthreads",
+            "1",
+            "--nworkers",
+            "1",
+            "--no-dashboard",
+        ]
         processes.append(_start(worker, tmp_path / "worker0.log"))
-        sweep = subprocess.Popen([sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "3",
-                                  "--seeds", "1", "--method", "mlp-happo", "--set", "num_slots=200", "--no-progress",
-                                  "--out", str(out), "--scheduler", address, "--shared-folder",
-                                  "--checkpoint-every", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        sweep = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "mcs",
+                "reproduce",
+                "--budget",
+                "smoke",
+                "--figure",
+                "3",
+                "--seeds",
+                "1",
+                "--method",
+                "mlp-happo",
+                "--set",
+                "num_slots=200",
+                "--no-progress",
+                "--out",
+                str(out),
+                "--scheduler",
+                address,
+                "--shared-folder",
+                "--checkpoint-every",
+                "0",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         deadline = time.monotonic() + 300
-        while not checkpoint_path(out, job.name).is_file() and sweep.poll() is None and time.monotonic() < deadline:
+        while (
+            not checkpoint_path(out, job.name).is_file()
+            and sweep.poll() is None
+            and time.monotonic() < deadline
+        ):
             time.sleep(0.05)
         _stop(processes[1])  # the worker, with the job half done
         assert not is_done(out, job)

@@ -40,7 +40,9 @@ def test_every_record_names_its_seeds_and_no_tuning_seed_is_a_test_episode(recor
     for record in records:
         seeds = record["seeds"]
         assert all(s in TRAINING_SEEDS for s in seeds["training"]), record["job"]
-        assert all(s in VALIDATION_SEEDS for s in seeds["validation"] + seeds.get("search", [])), record["job"]
+        assert all(s in VALIDATION_SEEDS for s in seeds["validation"] + seeds.get("search", [])), record[
+            "job"
+        ]
         assert seeds["test"] and all(s in TEST_SEEDS for s in seeds["test"]), record["job"]
         tuning |= set(seeds["validation"]) | set(seeds.get("search", []))
         test |= set(seeds["test"])
@@ -60,7 +62,9 @@ def test_every_trained_job_stores_its_policy(records):
             continue
         entry = record["policy"]
         if entry["kind"] in ("happo", "sb3"):  # all but the large network's learned policies
-            assert (RUNS_DIR / entry["file"]).is_file() == policy_committed(job_from_record(record)), record["job"]
+            assert (RUNS_DIR / entry["file"]).is_file() == policy_committed(job_from_record(record)), record[
+                "job"
+            ]
         if record["method"].endswith("-happo"):
             assert (RUNS_DIR / record["curves_file"]).is_file(), record["job"]
 
@@ -78,9 +82,12 @@ def test_every_trainer_config_reads_back_as_the_config_its_job_trains_with(recor
         if "gamma_users" in old:
             assert config.type_settings(["user", "uav"]) == {
                 "user": TypeSettings(actor_lr=old["actor_lr_users"], gamma=old["gamma_users"]),
-                "uav": TypeSettings(actor_lr=old["actor_lr_uavs"], gamma=old["gamma_uavs"])}, record["job"]
+                "uav": TypeSettings(actor_lr=old["actor_lr_uavs"], gamma=old["gamma_uavs"]),
+            }, record["job"]
     # a job asked for with the new spelling is the committed one
-    renamed = make_job("ckan-happo", 0, "paper", trainer={"per_type.user.actor_lr": 3e-4, "per_type.uav.actor_lr": 3e-5})
+    renamed = make_job(
+        "ckan-happo", 0, "paper", trainer={"per_type.user.actor_lr": 3e-4, "per_type.uav.actor_lr": 3e-5}
+    )
     assert any(r["job"] == renamed.name for r in learned), renamed.name
 
 

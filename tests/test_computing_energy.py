@@ -50,8 +50,11 @@ def test_slot_partition_adds_up():
     """
     rng = np.random.default_rng(0)
     xi1, xi2 = rng.uniform(0.01, 0.99, (2, 1000))
-    total = sensed_bits(xi1, 1.0, CFG) + offloaded_bits(xi1, xi2, 1.0, CFG) \
+    total = (
+        sensed_bits(xi1, 1.0, CFG)
+        + offloaded_bits(xi1, xi2, 1.0, CFG)
         + uav_computed_bits(1.0, xi1, xi2, 1.0, CFG)
+    )
     np.testing.assert_allclose(total, 1.0, rtol=1e-14)
     np.testing.assert_allclose(local_bits(1.0, xi1, 1.0, CFG), 1.0 - xi1, rtol=1e-14)
 

@@ -134,8 +134,9 @@ def test_every_field_declares_its_rule():
     assert set(validation.rules(ScenarioConfig)) == {f.name for f in dataclasses.fields(ScenarioConfig)}
 
 
-@pytest.mark.parametrize("name", _fields(validation.POSITIVE, validation.NON_NEGATIVE, validation.PROBABILITY,
-                                         validation.FINITE))
+@pytest.mark.parametrize(
+    "name", _fields(validation.POSITIVE, validation.NON_NEGATIVE, validation.PROBABILITY, validation.FINITE)
+)
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "1.0", None, True])
 def test_non_finite_or_wrong_type_real_raises(name, bad):
     with pytest.raises(ValueError, match=name):
@@ -175,8 +176,18 @@ def test_counts_must_be_positive_int(name, bad):
 @pytest.mark.parametrize("name", RANGES)
 @pytest.mark.parametrize(
     "bad",
-    [(2.0, 1.0), (-1.0, 1.0), (0.0, 1.0), (1.0, math.nan), (1.0,), (1.0, 2.0, 3.0), [1.0, 2.0], 1.0,
-     ("1", 2.0), (True, 2.0)],
+    [
+        (2.0, 1.0),
+        (-1.0, 1.0),
+        (0.0, 1.0),
+        (1.0, math.nan),
+        (1.0,),
+        (1.0, 2.0, 3.0),
+        [1.0, 2.0],
+        1.0,
+        ("1", 2.0),
+        (True, 2.0),
+    ],
 )
 def test_ranges(name, bad):
     with pytest.raises(ValueError, match=name):
@@ -235,4 +246,7 @@ def test_implausible_values_warn_and_list_everything_that_looks_wrong():
         cfg = ScenarioConfig(bandwidth_hz=5.0, min_separation_m=5000.0)
     assert cfg.bandwidth_hz == 5.0  # built all the same
     (message,) = [str(w.message) for w in caught]
-    assert "bandwidth_hz = 5 is below 1 kHz" in message and "min_separation_m = 5000 exceeds the area's diagonal 1414 m" in message
+    assert (
+        "bandwidth_hz = 5 is below 1 kHz" in message
+        and "min_separation_m = 5000 exceeds the area's diagonal 1414 m" in message
+    )

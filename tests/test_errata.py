@@ -97,21 +97,29 @@ def velocity(vx: float, vy: float = 0.0, vz: float = 0.0) -> np.ndarray:
     return np.array([vx, vy, vz], dtype=np.float64)
 
 
-def reference_user(cfg: ScenarioConfig, bandwidth_hz: float, scheduled: bool = True,
-                   budget_j: float = REF_BUDGET_J) -> dict:
+def reference_user(
+    cfg: ScenarioConfig, bandwidth_hz: float, scheduled: bool = True, budget_j: float = REF_BUDGET_J
+) -> dict:
     """One slot of the reference user: data, energies and Theorem 1's bounds."""
     rate = uplink_rate(bandwidth_hz, large_scale_gain(REF_DISTANCE_M, cfg), cfg) if scheduled else 0.0
     d_sensed = sensed_bits(REF_XI1, REF_SENSING_BPS, cfg)
     d_offloaded = offloaded_bits(REF_XI1, REF_XI2, rate, cfg)
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(REF_XI1, REF_XI2, cfg) * float(scheduled)
-    bounds = local_cpu_bounds(d_sensed, d_offloaded, e_sense, e_tx, REF_XI1, REF_CYCLES, budget_j,
-                              cfg.user_cpu_hz, cfg)
+    bounds = local_cpu_bounds(
+        d_sensed, d_offloaded, e_sense, e_tx, REF_XI1, REF_CYCLES, budget_j, cfg.user_cpu_hz, cfg
+    )
     f_opt = float(bounds["f_opt"])
     return {
-        "rate_bps": float(rate), "sensed": float(d_sensed), "sent": float(d_offloaded), "e_sense": float(e_sense),
-        "e_tx": float(e_tx), "f_data": float(bounds["f_data"]), "f_energy": float(bounds["f_energy"]),
-        "f_opt": f_opt, "active": int(bounds["active"]),
+        "rate_bps": float(rate),
+        "sensed": float(d_sensed),
+        "sent": float(d_offloaded),
+        "e_sense": float(e_sense),
+        "e_tx": float(e_tx),
+        "f_data": float(bounds["f_data"]),
+        "f_energy": float(bounds["f_energy"]),
+        "f_opt": f_opt,
+        "active": int(bounds["active"]),
         "local": float(local_bits(f_opt, REF_XI1, REF_CYCLES, cfg)),
         "energy": float(e_sense + e_tx + local_cpu_energy(f_opt, REF_XI1, cfg)),
     }
@@ -140,8 +148,13 @@ def gae_package() -> np.ndarray:
     shape = (3, 1, 1)
     done = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).reshape(3, 1)
     advantages, _ = compute_gae(
-        torch.tensor(GAE_REWARDS).reshape(shape), torch.tensor(GAE_VALUES).reshape(shape),
-        torch.tensor(GAE_NEXT_VALUES).reshape(shape), done, done, GAE_GAMMA, GAE_LAMBDA,
+        torch.tensor(GAE_REWARDS).reshape(shape),
+        torch.tensor(GAE_VALUES).reshape(shape),
+        torch.tensor(GAE_NEXT_VALUES).reshape(shape),
+        done,
+        done,
+        GAE_GAMMA,
+        GAE_LAMBDA,
     )
     return advantages.reshape(3).numpy()
 
@@ -162,8 +175,10 @@ def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
     run builds them: ``mcs.agents.train.TrainingRun`` (``HAPPOConfig()`` with its ``actor_overrides``, the users'
     relative features, the sharing of ``share_actor_types``) for the default scenario. Nothing is trained."""
     run = TrainingRun(algo, episodes=1, seed=0, num_envs=1, **overrides)
-    return {name: (group.networks[0].num_parameters(), len(group.networks))
-            for name, group in run.trainer.policy.actors.items()}
+    return {
+        name: (group.networks[0].num_parameters(), len(group.networks))
+        for name, group in run.trainer.policy.actors.items()
+    }
 
 
 @functools.lru_cache(maxsize=1)
@@ -177,21 +192,38 @@ def theorem1_active_bounds() -> dict:
 
     def recording(**kwargs):
         f_opt = optimal_local_cpu(**kwargs)
-        bounds = local_cpu_bounds(kwargs["sensed_bits"], kwargs["offloaded_bits"], kwargs["sensing_energy_j"],
-                                  kwargs["tx_energy_j"], kwargs["xi1"], kwargs["cycles_per_bit"],
-                                  kwargs["energy_budget_j"], kwargs["f_max_hz"], kwargs["cfg"])
+        bounds = local_cpu_bounds(
+            kwargs["sensed_bits"],
+            kwargs["offloaded_bits"],
+            kwargs["sensing_energy_j"],
+            kwargs["tx_energy_j"],
+            kwargs["xi1"],
+            kwargs["cycles_per_bit"],
+            kwargs["energy_budget_j"],
+            kwargs["f_max_hz"],
+            kwargs["cfg"],
+        )
         np.testing.assert_array_equal(bounds["f_opt"], f_opt)
-        calls.append((bounds["active"].ravel(), (bounds["f_energy"] < 0).ravel(),
-                      (np.asarray(kwargs["tx_energy_j"]) > 0).ravel()))
+        calls.append(
+            (
+                bounds["active"].ravel(),
+                (bounds["f_energy"] < 0).ravel(),
+                (np.asarray(kwargs["tx_energy_j"]) > 0).ravel(),
+            )
+        )
         return f_opt
 
     with mock.patch.object(slot, "optimal_local_cpu", recording):  # the slot stage that calls Theorem 1
         result = evaluate(policy, None, episodes=64)
     active, over_budget, scheduled = (np.concatenate(parts) for parts in zip(*calls, strict=True))
-    return {"xi": policy.xi, "user_slots": active.size, "scheduled": float(scheduled.mean()),
-            "share": {k: float(np.mean(active == k)) for k in (-1, 0, 1, 2)},
-            "over_budget": float(over_budget.mean()),
-            "violation_rate_user_energy": float(result["violation_rate_user_energy"])}
+    return {
+        "xi": policy.xi,
+        "user_slots": active.size,
+        "scheduled": float(scheduled.mean()),
+        "share": {k: float(np.mean(active == k)) for k in (-1, 0, 1, 2)},
+        "over_budget": float(over_budget.mean()),
+        "violation_rate_user_energy": float(result["violation_rate_user_energy"]),
+    }
 
 
 @functools.lru_cache(maxsize=1)
@@ -240,7 +272,9 @@ def computed_numbers() -> dict[str, tuple[float, ...]]:
         ref["e_sense"] + ref["e_tx"] + local_cpu_energy(frequencies, REF_XI1, cfg) <= REF_BUDGET_J
     )
     brute_force = float(frequencies[feasible].max())
-    literal_k = float(np.cbrt((REF_BUDGET_J - ref["e_sense"] - ref["e_tx"]) / (1.0 * (1 - REF_XI1) * cfg.slot_s)))
+    literal_k = float(
+        np.cbrt((REF_BUDGET_J - ref["e_sense"] - ref["e_tx"]) / (1.0 * (1 - REF_XI1) * cfg.slot_s))
+    )
     ref_computed = float(uav_computed_bits(2e9, REF_XI1, REF_XI2, 250.0, cfg))
     ref_total = ref["local"] + min(ref_computed, ref["sent"])
     wide_computed = float(uav_computed_bits(4e9, REF_XI1, REF_XI2, 200.0, cfg))
@@ -261,22 +295,32 @@ def computed_numbers() -> dict[str, tuple[float, ...]]:
     actors = {
         (kind, who): make_actor(kind, obs, act).num_parameters()
         for kind in ("ckan", "cnn", "mlp", "cnn-kanmatched")
-        for who, obs, act in (("user", env.user_obs_dim, env.user_action_dim),
-                              ("uav", env.uav_obs_dim, env.uav_action_dim))
+        for who, obs, act in (
+            ("user", env.user_obs_dim, env.user_action_dim),
+            ("uav", env.uav_obs_dim, env.uav_action_dim),
+        )
     }
-    trained = {(ALGORITHMS[algo], who): trained_actors(algo)[who][0]
-               for algo in ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo") for who in ("user", "uav")}
+    trained = {
+        (ALGORITHMS[algo], who): trained_actors(algo)[who][0]
+        for algo in ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo")
+        for who in ("user", "uav")
+    }
     networks = sum(count for _, count in trained_actors("ckan-happo").values())
     networks_unshared = sum(count for _, count in trained_actors("ckan-happo", share_actor_types=()).values())
 
     # decisions: which bound of Theorem 1 is active; one band split between the UAVs
     active = theorem1_active_bounds()
-    split_band = float(uplink_rate(REF_BANDWIDTH_HZ / cfg.num_uavs, large_scale_gain(REF_DISTANCE_M, cfg), cfg))
+    split_band = float(
+        uplink_rate(REF_BANDWIDTH_HZ / cfg.num_uavs, large_scale_gain(REF_DISTANCE_M, cfg), cfg)
+    )
 
     # decisions
     fading = rician_power_gain(np.random.default_rng(0), 400_000, cfg)
-    best_mbit_per_joule = float(uplink_rate(cfg.bandwidth_hz, large_scale_gain(cfg.altitude_min_m, cfg), cfg)) \
-        / cfg.tx_power_w * mbit
+    best_mbit_per_joule = (
+        float(uplink_rate(cfg.bandwidth_hz, large_scale_gain(cfg.altitude_min_m, cfg), cfg))
+        / cfg.tx_power_w
+        * mbit
+    )
 
     return {
         # reference user
@@ -421,7 +465,9 @@ def printed_value(text: str) -> tuple[float, int]:
 def test_every_bold_number_is_recomputed_and_every_entry_is_printed():
     printed = bold_numbers(page_text()) | bold_numbers(decisions_text())
     known = set(computed_numbers())
-    assert printed - known == set(), f"bold numbers on the page that this test does not compute: {printed - known}"
+    assert printed - known == set(), (
+        f"bold numbers on the page that this test does not compute: {printed - known}"
+    )
     assert known - printed == set(), f"entries of this test no longer on the page: {known - printed}"
 
 
@@ -431,7 +477,7 @@ def test_bold_number_is_the_computed_value_rounded(text):
     for value in computed_numbers()[text]:
         assert math.isfinite(value), f"{text!r}: computed {value!r}"
         # the printed number must be the computed value rounded to the printed digits
-        assert abs(number - value) <= 0.5 * 10.0 ** -decimals * (1 + 1e-9) + 1e-12 * abs(value), (
+        assert abs(number - value) <= 0.5 * 10.0**-decimals * (1 + 1e-9) + 1e-12 * abs(value), (
             f"page prints {text!r}, mcs computes {value!r}"
         )
 
@@ -445,8 +491,9 @@ def test_printed_flight_power_is_infinite_at_hover():
 
 def test_gae_example_against_a_hand_computation():
     ours = gae_package()
-    np.testing.assert_allclose(ours, gae_numpy(GAE_REWARDS, GAE_VALUES, GAE_NEXT_VALUES, GAE_GAMMA, GAE_LAMBDA),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        ours, gae_numpy(GAE_REWARDS, GAE_VALUES, GAE_NEXT_VALUES, GAE_GAMMA, GAE_LAMBDA), atol=1e-12
+    )
     np.testing.assert_allclose(ours, 0.0, atol=1e-12)  # an exact critic: zero advantage
     paper = gae_numpy(GAE_REWARDS, GAE_VALUES, GAE_NEXT_VALUES, GAE_GAMMA, GAE_LAMBDA, paper_sign=True)
     # by hand: 2 V_2 = 2; 3.8 + 0.855 * 2 = 5.51; 5.42 + 0.855 * 5.51 = 10.13105
@@ -458,7 +505,9 @@ def test_theorem1_shares_setting_as_the_page_says():
     assert shares["scheduled"] == 1.0, "the page says every user-slot of the heuristic is scheduled"
     assert math.isclose(sum(shares["share"].values()), 1.0)
     assert shares["over_budget"] == shares["violation_rate_user_energy"]  # over budget even at f = 0
-    assert "on 64 validation episodes from `mcs.envs.evaluate.EVAL_SEED`" in " ".join(decisions_text().split())
+    assert "on 64 validation episodes from `mcs.envs.evaluate.EVAL_SEED`" in " ".join(
+        decisions_text().split()
+    )
 
 
 def test_reference_user_bounds_bind_as_the_page_says():
@@ -542,7 +591,9 @@ def test_unscheduled_user_earns_local_computing_only_under_the_paper_reward():
 
 def default_value(owner: str, name: str):
     objects = {
-        "ScenarioConfig": ScenarioConfig(), "HAPPOConfig": HAPPOConfig(), "ActorConfig": ActorConfig(),
+        "ScenarioConfig": ScenarioConfig(),
+        "HAPPOConfig": HAPPOConfig(),
+        "ActorConfig": ActorConfig(),
         "mcs.envs.vector_env": vector_env,
     }
     field, *keys = name.split(".")
@@ -588,7 +639,9 @@ def test_decision_tables_print_the_package_defaults():
             expected = [float(v) for v in (value if isinstance(value, tuple) else (value,))]
             printed = [float(v) for v in TABLE_NUMBER.findall(cell)]
             assert len(printed) == len(expected), where
-            assert all(math.isclose(p, e, rel_tol=1e-12) for p, e in zip(printed, expected, strict=True)), where
+            assert all(math.isclose(p, e, rel_tol=1e-12) for p, e in zip(printed, expected, strict=True)), (
+                where
+            )
 
 
 def test_errata_page_has_no_decision_tables():
@@ -598,10 +651,25 @@ def test_errata_page_has_no_decision_tables():
 # fields of ScenarioConfig that the paper prints (listed in book/notation.md), and switches of
 # experiments rather than modelling decisions
 PAPER_FIELDS = {
-    "num_users", "num_uavs", "area_x_m", "area_y_m", "num_slots", "slot_s", "sensing_rate_bps",
-    "user_cycles_per_bit", "uav_cycles_per_bit", "user_cpu_hz", "uav_cpu_hz", "bandwidth_hz",
-    "altitude_min_m", "altitude_max_m", "max_speed_mps", "max_accel_mps2", "blade_profile_power_w",
-    "induced_power_w", "rotor_solidity",
+    "num_users",
+    "num_uavs",
+    "area_x_m",
+    "area_y_m",
+    "num_slots",
+    "slot_s",
+    "sensing_rate_bps",
+    "user_cycles_per_bit",
+    "uav_cycles_per_bit",
+    "user_cpu_hz",
+    "uav_cpu_hz",
+    "bandwidth_hz",
+    "altitude_min_m",
+    "altitude_max_m",
+    "max_speed_mps",
+    "max_accel_mps2",
+    "blade_profile_power_w",
+    "induced_power_w",
+    "rotor_solidity",
 }
 
 
@@ -626,11 +694,15 @@ def test_every_trainer_and_actor_field_is_on_the_decisions_page():
 
 
 def test_prototype_results_are_marked_and_point_at_a_remeasurement():
-    assert "prototype" not in page_text().lower(), "training results of the prototype belong on book/decisions.md"
+    assert "prototype" not in page_text().lower(), (
+        "training results of the prototype belong on book/decisions.md"
+    )
     notes = PROTOTYPE_NOTE.findall(decisions_text())
     assert len(notes) >= 7
     assert decisions_text().count("Measured with an earlier prototype") == len(notes) + 1  # + the page's note
     for note in notes:
         assert note.startswith(PROTOTYPE_OPENING), note[:80]
         assert not bold_numbers(note), f"a bold number would claim a recomputation: {note[:80]!r}"
-        assert re.search(r"[Cc]hapters? \d+|tests/test_\w+\.py", note), f"no re-measurement named: {note[:80]!r}"
+        assert re.search(r"[Cc]hapters? \d+|tests/test_\w+\.py", note), (
+            f"no re-measurement named: {note[:80]!r}"
+        )

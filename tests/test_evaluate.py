@@ -100,7 +100,8 @@ def test_ci95_is_the_t_interval():
     assert result["processed_mbit_std"] == 0.0 and math.isnan(result["processed_mbit_ci95"])
     result = evaluate(ConstantPolicy(), CFG, episodes=4)
     assert result["processed_mbit_ci95"] == pytest.approx(
-        confidence_half_width(result["processed_mbit_episodes"]), rel=1e-15)
+        confidence_half_width(result["processed_mbit_episodes"]), rel=1e-15
+    )
 
 
 @pytest.mark.filterwarnings("ignore::mcs.model.config.ImplausibleScenarioWarning")  # a 10 m area on purpose
@@ -215,12 +216,16 @@ def test_a_policy_is_evaluated_in_its_own_scenario_unless_told_otherwise():
     heuristic = HeuristicPolicy(wide, xi=(0.45, 0.3))
     own = evaluate(heuristic, episodes=2)
     assert own == evaluate(heuristic, wide, episodes=2)
-    assert own["processed_mbit_mean"] != evaluate(heuristic, ScenarioConfig(), episodes=2)["processed_mbit_mean"]
+    assert (
+        own["processed_mbit_mean"] != evaluate(heuristic, ScenarioConfig(), episodes=2)["processed_mbit_mean"]
+    )
     small = ScenarioConfig(num_users=3, num_uavs=2, num_slots=4)
     trained = train("mlp-happo", small, episodes=4, seed=0, num_envs=2, progress=False).policy
     assert policy_scenario(trained) == small
     assert evaluate(trained, episodes=2) == evaluate(trained, small, episodes=2)
-    with pytest.raises(ValueError, match="made for K=3 users and U=2 UAVs, but the scenario has K=20 and U=5"):
+    with pytest.raises(
+        ValueError, match="made for K=3 users and U=2 UAVs, but the scenario has K=20 and U=5"
+    ):
         evaluate(trained, ScenarioConfig(), episodes=2)
     assert policy_scenario(ConstantPolicy()) is None  # says nothing: the paper's scenario
 
@@ -235,7 +240,9 @@ def test_scenario_for_applies_overrides_to_the_scenario_it_chooses():
     assert scenario_for(heuristic, None, {"num_slots": 10}) == wide.replace(num_slots=10)
     assert scenario_for(heuristic, ScenarioConfig(), {"num_slots": 10}) == ScenarioConfig(num_slots=10)
     assert scenario_for(ConstantPolicy(), None, {"num_slots": 10}) == ScenarioConfig(num_slots=10)
-    with pytest.raises(ValueError, match="made for K=20 users and U=5 UAVs, but the scenario has K=20 and U=2"):
+    with pytest.raises(
+        ValueError, match="made for K=20 users and U=5 UAVs, but the scenario has K=20 and U=2"
+    ):
         scenario_for(heuristic, None, {"num_uavs": 2})
 
 

@@ -18,8 +18,15 @@ from mcs.model.config import ScenarioConfig
 
 # small, and rough enough that every constraint and every penalty is met in a random episode:
 # UAVs that reach their top speed, leave the small area, come close and run out of energy
-ROUGH = ScenarioConfig(num_users=3, num_uavs=2, num_slots=20, area_x_m=200.0, area_y_m=200.0,
-                       uav_energy_budget_j=(150.0, 200.0), max_speed_mps=5.0)
+ROUGH = ScenarioConfig(
+    num_users=3,
+    num_uavs=2,
+    num_slots=20,
+    area_x_m=200.0,
+    area_y_m=200.0,
+    uav_energy_budget_j=(150.0, 200.0),
+    max_speed_mps=5.0,
+)
 TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=5)
 
 
@@ -48,7 +55,7 @@ def _episode_digest(cfg: ScenarioConfig) -> str:
         for array in (step.user_rewards, step.uav_rewards, user_obs, uav_obs):
             digest.update(np.asarray(array).tobytes())
         for key, value in sorted(step.info.items()):
-            for part in (sorted(value.items()) if isinstance(value, dict) else [(key, value)]):
+            for part in sorted(value.items()) if isinstance(value, dict) else [(key, value)]:
                 digest.update(np.asarray(part[1]).tobytes())
     return digest.hexdigest()
 
@@ -61,20 +68,47 @@ def test_every_scenario_field_changes_the_episode(name):
 
 # one valid value other than the default for every field of HAPPOConfig
 TRAINER_ALTERNATIVES = {
-    "actor_kind": "mlp", "actor_overrides": {"cnn_channels": (2,), "std_init_logit": -1.0},
-    "share_actor_types": (), "agent_one_hot": True, "user_relative_features": False, "critic": "shared",
-    "critic_hidden": (16, 16), "value_norm": False, "value_norm_beta": 0.9, "num_envs": 2, "rollout_length": 3,
-    "normalize_obs": False, "obs_clip": 0.1, "gamma": 0.5, "gae_lambda": 0.5, "bootstrap_truncation": True,
-    "actor_lr": 1e-2, "per_type": {}, "critic_lr": 1e-2, "adam_eps": 1e-1, "ppo_epochs": 1, "critic_epochs": 1,
-    "num_minibatches": 2, "clip_eps": 0.001, "entropy_coef": 0.1, "max_grad_norm": 1e-3,
-    "normalize_advantages": False, "sequential_correction": False,
+    "actor_kind": "mlp",
+    "actor_overrides": {"cnn_channels": (2,), "std_init_logit": -1.0},
+    "share_actor_types": (),
+    "agent_one_hot": True,
+    "user_relative_features": False,
+    "critic": "shared",
+    "critic_hidden": (16, 16),
+    "value_norm": False,
+    "value_norm_beta": 0.9,
+    "num_envs": 2,
+    "rollout_length": 3,
+    "normalize_obs": False,
+    "obs_clip": 0.1,
+    "gamma": 0.5,
+    "gae_lambda": 0.5,
+    "bootstrap_truncation": True,
+    "actor_lr": 1e-2,
+    "per_type": {},
+    "critic_lr": 1e-2,
+    "adam_eps": 1e-1,
+    "ppo_epochs": 1,
+    "critic_epochs": 1,
+    "num_minibatches": 2,
+    "clip_eps": 0.001,
+    "entropy_coef": 0.1,
+    "max_grad_norm": 1e-3,
+    "normalize_advantages": False,
+    "sequential_correction": False,
 }
 # ... and for every setting of every agent type of per_type, changed on its own
-PER_TYPE_ALTERNATIVES = {"per_type.user.gamma": 0.5, "per_type.uav.gamma": 0.5, "per_type.user.actor_lr": 1e-2,
-                         "per_type.uav.actor_lr": 1e-2}
+PER_TYPE_ALTERNATIVES = {
+    "per_type.user.gamma": 0.5,
+    "per_type.uav.gamma": 0.5,
+    "per_type.user.actor_lr": 1e-2,
+    "per_type.uav.actor_lr": 1e-2,
+}
 # the environment's agent types (user, uav) each have their own value, so the general one applies to none
-REFUSED = {"gamma": "per_type.uav.gamma = 0.9, per_type.user.gamma = 0.0 take effect",
-           "actor_lr": "per_type.uav.actor_lr = 0.0001, per_type.user.actor_lr = 0.001 take effect"}
+REFUSED = {
+    "gamma": "per_type.uav.gamma = 0.9, per_type.user.gamma = 0.0 take effect",
+    "actor_lr": "per_type.uav.actor_lr = 0.0001, per_type.user.actor_lr = 0.001 take effect",
+}
 
 
 def _training_digest(**changes) -> str:
@@ -116,17 +150,24 @@ def test_consistent_presets_and_other_agent_types_are_not_refused():
     assert ignored_settings(HAPPOConfig.harl(), groups) == []  # actor_lr equals the per-type values
     assert ignored_settings(HAPPOConfig(gamma=0.5), ["agent[3x2]"]) == []  # a type with no own field
     shared = ignored_settings(HAPPOConfig(critic="shared").with_type_settings("uav", gamma=0.5), groups)
-    assert shared == ["HAPPOConfig.per_type.uav.gamma = 0.5 has no effect with critic='shared': the shared critic "
-                      "discounts with gamma = 0.99"]
+    assert shared == [
+        "HAPPOConfig.per_type.uav.gamma = 0.5 has no effect with critic='shared': the shared critic "
+        "discounts with gamma = 0.99"
+    ]
     # the default's entries for the book's types do nothing elsewhere, and are no mistake there ...
     assert ignored_settings(HAPPOConfig(), ["agent", "adversary"]) == []
     # ... but a changed or added entry for a type the environment lacks is
-    for config in (HAPPOConfig().with_type_settings("user", gamma=0.5), HAPPOConfig(per_type={"scout": {"gamma": 0.0}})):
+    for config in (
+        HAPPOConfig().with_type_settings("user", gamma=0.5),
+        HAPPOConfig(per_type={"scout": {"gamma": 0.0}}),
+    ):
         missing = "user" if "scout" not in config.per_type else "scout"
         assert ignored_settings(config, ["agent"]) == [
             f"HAPPOConfig.per_type names agent type(s) ['{missing}'] that the environment lacks: its agent types "
-            "are ['agent']"]
+            "are ['agent']"
+        ]
     alone = ignored_settings(HAPPOConfig(share_actor_types=(), agent_one_hot=True), groups)
     assert alone and "agent_one_hot" in alone[0]
     assert ignored_settings(HAPPOConfig(value_norm=False, value_norm_beta=0.9), groups) == [
-        "HAPPOConfig.value_norm_beta has no effect with value_norm=False"]
+        "HAPPOConfig.value_norm_beta has no effect with value_norm=False"
+    ]

@@ -43,8 +43,13 @@ def script():
 @pytest.fixture(scope="module")
 def installed() -> dict:
     """The installed versions, read here rather than through the script."""
-    return {"python": platform.python_version(), "numpy": version("numpy"), "torch": version("torch"),
-            "stable-baselines3": version("stable-baselines3"), "jupyter-book": version("jupyter-book")}
+    return {
+        "python": platform.python_version(),
+        "numpy": version("numpy"),
+        "torch": version("torch"),
+        "stable-baselines3": version("stable-baselines3"),
+        "jupyter-book": version("jupyter-book"),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +72,9 @@ def toc_notebooks(script) -> list[str]:
 def notebooks(toc_notebooks) -> list[str]:
     """Every notebooks/*.ipynb, in the order of _toc.yml (a notebook it does not list fails below)."""
     present = {p.relative_to(REPO_ROOT).as_posix() for p in (REPO_ROOT / "notebooks").glob("*.ipynb")}
-    assert present <= set(toc_notebooks), f"notebooks missing from _toc.yml: {sorted(present - set(toc_notebooks))}"
+    assert present <= set(toc_notebooks), (
+        f"notebooks missing from _toc.yml: {sorted(present - set(toc_notebooks))}"
+    )
     return [n for n in toc_notebooks if n in present]
 
 
@@ -82,7 +89,9 @@ def test_status_is_current(script, status, page, notebooks, installed, toc_noteb
 
 def test_json_and_page_list_the_notebooks_in_toc_order(status, page, notebooks):
     assert [e["notebook"] for e in status["notebooks"]] == notebooks
-    linked = [line.split("`")[1].lstrip("/") + ".ipynb" for line in page.splitlines() if line.startswith("| {doc}")]
+    linked = [
+        line.split("`")[1].lstrip("/") + ".ipynb" for line in page.splitlines() if line.startswith("| {doc}")
+    ]
     assert linked == notebooks
 
 
@@ -93,7 +102,8 @@ def test_recorded_versions_are_installed(status, installed):
         expected = dict(installed, python=".".join(installed["python"].split(".")[:2]))
         assert recorded == expected, (
             f"{entry['notebook']} was executed with {entry['versions']}, the environment has {installed}: "
-            f"{RUN_MAKE_NOTEBOOKS}")
+            f"{RUN_MAKE_NOTEBOOKS}"
+        )
 
 
 def test_trains_agrees_with_the_optimizer_steps(status):
@@ -131,8 +141,9 @@ def test_another_numpy_version_is_reported(script, status, page, notebooks, inst
     assert all("numpy" in p and "1.26.4" in p and RUN_MAKE_NOTEBOOKS in p for p in found), found
 
 
-def test_another_python_feature_release_is_reported_but_not_a_patch_release(script, status, page, notebooks,
-                                                                            installed):
+def test_another_python_feature_release_is_reported_but_not_a_patch_release(
+    script, status, page, notebooks, installed
+):
     major, minor = installed["python"].split(".")[:2]
     other = dict(installed, python=f"{major}.{int(minor) + 1}.0")
     found = problems(script, status, page, notebooks, other)
@@ -157,15 +168,20 @@ def test_the_machine_is_not_compared_and_several_are_listed(script, status, note
     assert not problems(script, doctored, page, notebooks, installed)
     assert "| Environment |" in page and "Environment B:" in page and "Another CPU, 64 cores" in page
     doctored["notebooks"][-1]["machine"]["kernels"] = {"torch": "AVX512", "numpy": []}
-    assert "- kernels: PyTorch AVX512, NumPy baseline only ({ref}`what they change <bitwise-where>`)" in \
-        script.render(doctored)
+    assert (
+        "- kernels: PyTorch AVX512, NumPy baseline only ({ref}`what they change <bitwise-where>`)"
+        in script.render(doctored)
+    )
     if len({json.dumps([e["machine"], e["versions"]]) for e in status["notebooks"]}) == 1:
         assert "| Environment |" not in script.render(status)  # one environment: no column for it
 
 
 def test_the_machine_names_the_kernels_it_runs(script):
     info = kernel_info()
-    assert script.machine()["kernels"] == {"torch": info["torch_cpu_capability"], "numpy": info["numpy_dispatch"]}
+    assert script.machine()["kernels"] == {
+        "torch": info["torch_cpu_capability"],
+        "numpy": info["numpy_dispatch"],
+    }
 
 
 def test_a_subset_run_keeps_the_other_entries(script, status, notebooks, tmp_path):
@@ -189,14 +205,16 @@ def test_the_probe_counts_optimizer_steps_and_leaves_the_notebook_alone(script, 
     nb = nbformat.v4.new_notebook()
     nb.cells = [
         nbformat.v4.new_markdown_cell("# A tiny notebook"),
-        nbformat.v4.new_code_cell("import torch\n"
-                                  "layer = torch.nn.Linear(2, 1)\n"
-                                  "optimiser = torch.optim.SGD(layer.parameters(), lr=0.1)\n"
-                                  "for _ in range(3):\n"
-                                  "    optimiser.zero_grad()\n"
-                                  "    layer(torch.ones(1, 2)).sum().backward()\n"
-                                  "    optimiser.step()\n"
-                                  "print(sorted(name for name in dir() if 'mcs' in name))"),
+        nbformat.v4.new_code_cell(
+            "import torch\n"
+            "layer = torch.nn.Linear(2, 1)\n"
+            "optimiser = torch.optim.SGD(layer.parameters(), lr=0.1)\n"
+            "for _ in range(3):\n"
+            "    optimiser.zero_grad()\n"
+            "    layer(torch.ones(1, 2)).sum().backward()\n"
+            "    optimiser.step()\n"
+            "print(sorted(name for name in dir() if 'mcs' in name))"
+        ),
         nbformat.v4.new_code_cell("print(1 + 1)"),
     ]
     path = tmp_path / "tiny.ipynb"

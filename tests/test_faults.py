@@ -28,12 +28,30 @@ from mcs.experiments.run import checkpoint_path
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["--set", "scenario.num_users=3", "--set", "scenario.num_uavs=2", "--set", "scenario.num_slots=5"]
-SMOKE = {"figures": ("5",), "budget": "smoke", "methods": ("heuristic", "random", "mlp-happo"), "progress": False}
+SMOKE = {
+    "figures": ("5",),
+    "budget": "smoke",
+    "methods": ("heuristic", "random", "mlp-happo"),
+    "progress": False,
+}
 
 
 def _train(out: Path, *extra: str) -> int:
-    return main(["train", "--algo", "mlp-happo", "--num-envs", "4", "--out", str(out), "--no-progress",
-                 "--no-summary", *TINY, *extra])
+    return main(
+        [
+            "train",
+            "--algo",
+            "mlp-happo",
+            "--num-envs",
+            "4",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--no-summary",
+            *TINY,
+            *extra,
+        ]
+    )
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -58,8 +76,11 @@ def test_a_damaged_checkpoint_is_moved_aside_with_a_line_and_training_starts_aga
         capsys.readouterr()
         assert _train(run, "--episodes", "8") == 0
         message = capsys.readouterr().err
-        assert message.startswith(f"{path}: cannot be read as a checkpoint, it is damaged or not one (") and \
-            message.endswith("); moved aside to checkpoint.pt.invalid, and training starts from the beginning\n")
+        assert message.startswith(
+            f"{path}: cannot be read as a checkpoint, it is damaged or not one ("
+        ) and message.endswith(
+            "); moved aside to checkpoint.pt.invalid, and training starts from the beginning\n"
+        )
         assert "resuming" not in message
         assert (run / "checkpoint.pt.invalid").read_bytes() == good[:cut]
         assert _curves(run) == fresh  # trained again from the beginning, to the same curves
@@ -75,11 +96,16 @@ def test_a_checkpoint_of_another_run_is_refused_and_one_of_another_format_set_as
     path, good = run / "checkpoint.pt", (run / "checkpoint.pt").read_bytes()
     assert _train(run, "--episodes", "16", "--set", "happo.per_type.user.actor_lr=0.01") == 2
     message = capsys.readouterr().err
-    assert str(path) in message and "config.per_type.user.actor_lr" in message and "--restart" in message, message
+    assert str(path) in message and "config.per_type.user.actor_lr" in message and "--restart" in message, (
+        message
+    )
     assert path.read_bytes() == good  # someone's good run: left as it is
     torch.save({"format": "mcs-happo-checkpoint-v0"}, path)
     assert _train(run, "--episodes", "8") == 0
-    assert _moved_aside(path, f"not a training checkpoint (format {CHECKPOINT_FORMAT})") in capsys.readouterr().err
+    assert (
+        _moved_aside(path, f"not a training checkpoint (format {CHECKPOINT_FORMAT})")
+        in capsys.readouterr().err
+    )
     assert _train(run, "--episodes", "8") == 0
     path.write_bytes(good)
     assert _train(run, "--episodes", "16") == 0  # the good checkpoint resumes
@@ -94,18 +120,26 @@ def test_a_new_checkpoint_loads_with_weights_only_and_holds_no_pickled_objects(t
     assert isinstance(state["trainer"]["env"]["arrays"]["uav_velocity"], torch.Tensor)
 
 
-EARLIER = "written by an earlier version of mcs (format mcs-happo-checkpoint-v1), which this version cannot resume"
-PICKLED = ("it holds pickled Python objects (as checkpoints of earlier versions of mcs could), which this "
-           "version does not load")
+EARLIER = (
+    "written by an earlier version of mcs (format mcs-happo-checkpoint-v1), which this version cannot resume"
+)
+PICKLED = (
+    "it holds pickled Python objects (as checkpoints of earlier versions of mcs could), which this "
+    "version does not load"
+)
 
 
-def test_a_checkpoint_of_an_earlier_version_is_set_aside_with_the_reason_by_the_command_line(tmp_path, capsys):
+def test_a_checkpoint_of_an_earlier_version_is_set_aside_with_the_reason_by_the_command_line(
+    tmp_path, capsys
+):
     run = tmp_path / "run"
     assert _train(run, "--episodes", "8") == 0
     path, fresh = run / "checkpoint.pt", _curves(run)
     state = torch.load(path, weights_only=True)
-    for earlier, problem in (({**state, "format": "mcs-happo-checkpoint-v1"}, EARLIER),
-                             ({**state, "env": np.random.default_rng(0)}, PICKLED)):  # an object needs pickles
+    for earlier, problem in (
+        ({**state, "format": "mcs-happo-checkpoint-v1"}, EARLIER),
+        ({**state, "env": np.random.default_rng(0)}, PICKLED),
+    ):  # an object needs pickles
         torch.save(earlier, path)
         capsys.readouterr()
         assert _train(run, "--episodes", "8") == 0
@@ -173,18 +207,21 @@ def test_a_checkpoint_of_other_code_or_damaged_is_not_used(whole_job, tmp_path, 
     assert _moved_aside(checkpoint, "saved by commit c0, not c1") in capsys.readouterr().err
     state = torch.load(io.BytesIO(good), weights_only=True)
     earlier = {"commit": "c0", "run": {**state, "format": "mcs-happo-checkpoint-v1"}, "spent": state["extra"]}
-    for damaged, problem in ((good[: len(good) // 2], "cannot be read as a checkpoint, it is damaged or not one"),
-                             (b"", "cannot be read as a checkpoint, it is damaged or not one (EOFError)"),
-                             (pickle.dumps({"format": "something else"}), "cannot be read as a checkpoint"),
-                             (_saved({"format": "something else"}), "not a training checkpoint"),
-                             (_saved(earlier), EARLIER),  # the runner's file of the earlier version
-                             (_saved({**state, "env": np.random.default_rng(0)}), PICKLED)):
+    for damaged, problem in (
+        (good[: len(good) // 2], "cannot be read as a checkpoint, it is damaged or not one"),
+        (b"", "cannot be read as a checkpoint, it is damaged or not one (EOFError)"),
+        (pickle.dumps({"format": "something else"}), "cannot be read as a checkpoint"),
+        (_saved({"format": "something else"}), "not a training checkpoint"),
+        (_saved(earlier), EARLIER),  # the runner's file of the earlier version
+        (_saved({**state, "env": np.random.default_rng(0)}), PICKLED),
+    ):
         checkpoint.write_bytes(damaged)
         record, _, _ = run_job(job, "c0", checkpoint=checkpoint)
         assert "resumed" not in record and record["evaluation"] == whole["evaluation"]
         said = capsys.readouterr().err
         assert f"{checkpoint}: {problem}" in said and said.strip().endswith(
-            "; moved aside to job.checkpoint.pt.invalid, and training starts from the beginning"), said
+            "; moved aside to job.checkpoint.pt.invalid, and training starts from the beginning"
+        ), said
         assert (tmp_path / "job.checkpoint.pt.invalid").read_bytes() == damaged and not checkpoint.exists()
     with pytest.raises(ValueError, match="checkpoint_every_s must be a finite number >= 0, got -1"):
         run_job(job, "c0", checkpoint=checkpoint, checkpoint_every_s=-1)
@@ -196,7 +233,9 @@ def _saved(state) -> bytes:
     return buffer.getvalue()
 
 
-def test_both_callers_set_a_damaged_checkpoint_aside_with_the_same_line(whole_job, tmp_path, monkeypatch, capsys):
+def test_both_callers_set_a_damaged_checkpoint_aside_with_the_same_line(
+    whole_job, tmp_path, monkeypatch, capsys
+):
     job, _, _ = whole_job
     checkpoint = _cut_off(job, tmp_path / "job" / "checkpoint.pt", monkeypatch)
     damaged = checkpoint.read_bytes()[:100]
@@ -212,14 +251,22 @@ def test_both_callers_set_a_damaged_checkpoint_aside_with_the_same_line(whole_jo
     by_the_command_line = [line for line in capsys.readouterr().err.splitlines() if "moved aside" in line]
     assert len(by_the_runner) == 1 and "moved aside" in by_the_runner[0], by_the_runner
     assert [line.replace(str(run), "FOLDER") for line in by_the_command_line] == [
-        by_the_runner[0].replace(str(tmp_path / "job"), "FOLDER")]
+        by_the_runner[0].replace(str(tmp_path / "job"), "FOLDER")
+    ]
 
 
-def test_the_runner_resumes_a_cut_off_job_and_removes_its_checkpoint_once_recorded(whole_job, tmp_path,
-                                                                                  monkeypatch, capsys):
+def test_the_runner_resumes_a_cut_off_job_and_removes_its_checkpoint_once_recorded(
+    whole_job, tmp_path, monkeypatch, capsys
+):
     _, whole, _ = whole_job
-    options = {"figures": ("3",), "budget": "smoke", "seeds": 1, "methods": ("mlp-happo",), "progress": False,
-               "checkpoint_every_s": 0}
+    options = {
+        "figures": ("3",),
+        "budget": "smoke",
+        "seeds": 1,
+        "methods": ("mlp-happo",),
+        "progress": False,
+        "checkpoint_every_s": 0,
+    }
     with monkeypatch.context() as patch:
         _interrupt_before(patch, 1)
         with pytest.raises(KeyboardInterrupt):
@@ -232,7 +279,15 @@ def test_the_runner_resumes_a_cut_off_job_and_removes_its_checkpoint_once_record
     assert not checkpoint_path(tmp_path, job.name).exists()
     with pytest.raises(ValueError, match="checkpoint_every_s"):
         reproduce(out_dir=tmp_path, **{**options, "checkpoint_every_s": True})
-    command = ["reproduce", "--budget", "smoke", "--out", str(tmp_path), "--no-progress", "--checkpoint-every"]
+    command = [
+        "reproduce",
+        "--budget",
+        "smoke",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+        "--checkpoint-every",
+    ]
     assert main([*command, "-5"]) == 2
     assert "checkpoint_every_s must be a finite number >= 0, got -5.0" in capsys.readouterr().err
 
@@ -285,7 +340,9 @@ def test_a_record_naming_a_missing_file_or_cut_short_is_refused(smoke_folder, tm
     path = _trained_record(folder)
     record = json.loads(path.read_text())
     (folder / record["policy"]["file"]).unlink()
-    with pytest.raises(ValueError, match=rf"{path.name} is incomplete: the file .*policy.pt it names is missing"):
+    with pytest.raises(
+        ValueError, match=rf"{path.name} is incomplete: the file .*policy.pt it names is missing"
+    ):
         load_results(folder)
     shutil.copy(smoke_folder / record["policy"]["file"], folder / record["policy"]["file"])
     short = {**record, "evaluation": {**record["evaluation"], "processed_mbit_episodes": [1.0]}}
@@ -327,7 +384,9 @@ def test_a_claim_is_exclusive_until_its_process_is_gone_or_it_is_too_old(tmp_pat
     dead.wait()
     path.write_text(json.dumps({"host": os.uname().nodename, "pid": dead.pid, "since": time.time()}))
     assert claims.claim(tmp_path, "job")  # its process is gone: taken over
-    path.write_text(json.dumps({"host": "elsewhere", "pid": 1, "since": time.time() - claims.CLAIM_TIMEOUT_S - 1}))
+    path.write_text(
+        json.dumps({"host": "elsewhere", "pid": 1, "since": time.time() - claims.CLAIM_TIMEOUT_S - 1})
+    )
     assert claims.claim(tmp_path, "job")  # too old: taken over
     path.write_text(json.dumps({"host": "elsewhere", "pid": 1, "since": time.time()}))
     assert not claims.claim(tmp_path, "job")  # another host's fresh claim is respected
@@ -360,10 +419,18 @@ def test_runners_racing_for_a_stale_claim_take_it_over_once(tmp_path):
     rounds, gap = 40, 0.05
     for r in range(rounds):
         claims.claim_path(tmp_path, f"job{r}").write_text(
-            json.dumps({"host": os.uname().nodename, "pid": dead.pid, "since": time.time()}))
+            json.dumps({"host": os.uname().nodename, "pid": dead.pid, "since": time.time()})
+        )
     start = time.time() + 3.0  # every racer has imported mcs.experiments.claims by then
-    racers = [subprocess.Popen([sys.executable, "-c", RACER, str(tmp_path), str(start), str(rounds), str(gap)],
-                               cwd=REPO, stdout=subprocess.PIPE, text=True) for _ in range(6)]
+    racers = [
+        subprocess.Popen(
+            [sys.executable, "-c", RACER, str(tmp_path), str(start), str(rounds), str(gap)],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(6)
+    ]
     won = np.array([json.loads(racer.communicate(timeout=120)[0]) for racer in racers])
     assert won.sum(axis=0).tolist() == [1] * rounds
     assert sorted(path.name for path in tmp_path.iterdir()) == sorted(f"job{r}.claim" for r in range(rounds))
@@ -372,9 +439,13 @@ def test_runners_racing_for_a_stale_claim_take_it_over_once(tmp_path):
 def test_a_fresh_claim_made_while_another_runner_takes_over_is_kept(tmp_path, monkeypatch):
     """The interleaving that a race produces, made certain: runner B finds a stale claim; before B acts,
     runner A takes it over and writes its own. B must not remove A's fresh claim, and must not run."""
-    path, live = claims.claim_path(tmp_path, "job"), subprocess.Popen([sys.executable, "-c", "input()"],
-                                                                       stdin=subprocess.PIPE)
-    path.write_text(json.dumps({"host": "elsewhere", "pid": 1, "since": time.time() - claims.CLAIM_TIMEOUT_S - 1}))
+    path, live = (
+        claims.claim_path(tmp_path, "job"),
+        subprocess.Popen([sys.executable, "-c", "input()"], stdin=subprocess.PIPE),
+    )
+    path.write_text(
+        json.dumps({"host": "elsewhere", "pid": 1, "since": time.time() - claims.CLAIM_TIMEOUT_S - 1})
+    )
     fresh = json.dumps({"host": os.uname().nodename, "pid": live.pid, "since": time.time()})
     real_is_stale, calls = claims.is_stale, []
 
@@ -397,11 +468,26 @@ def test_a_fresh_claim_made_while_another_runner_takes_over_is_kept(tmp_path, mo
 
 @pytest.mark.slow
 def test_two_runners_on_one_folder_run_every_job_once(tmp_path):
-    command = [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "5", "--no-progress",
-               "--out", str(tmp_path)] + [arg for m in SMOKE["methods"] for arg in ("--method", m)]
+    command = [
+        sys.executable,
+        "-m",
+        "mcs",
+        "reproduce",
+        "--budget",
+        "smoke",
+        "--figure",
+        "5",
+        "--no-progress",
+        "--out",
+        str(tmp_path),
+    ] + [arg for m in SMOKE["methods"] for arg in ("--method", m)]
     env = dict(os.environ, PYTHONHASHSEED="0")
-    runners = [subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True) for _ in range(2)]
+    runners = [
+        subprocess.Popen(
+            command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        for _ in range(2)
+    ]
     outputs = [runner.communicate(timeout=600)[0] for runner in runners]
     assert all(runner.returncode == 0 for runner in runners), outputs
     ran = [int(output.split(" job(s) run")[0].split()[-1]) for output in outputs]
@@ -434,7 +520,9 @@ def test_a_writer_killed_at_random_moments_leaves_the_old_file_or_the_new_one(tm
         writer.wait()
         data = json.loads(target.read_text())  # always a whole file
         assert data["version"] in (0, 1) and data["payload"] == [data["version"]] * 200_000
-    assert all(p.name.startswith(".record.json.") and p.suffix == ".tmp" for p in tmp_path.iterdir() if p != target)
+    assert all(
+        p.name.startswith(".record.json.") and p.suffix == ".tmp" for p in tmp_path.iterdir() if p != target
+    )
 
 
 @pytest.fixture
@@ -442,8 +530,13 @@ def small_filesystem(tmp_path):
     """A tmpfs of 64 KiB mounted at a folder of tmp_path (skipped where mounting is not allowed)."""
     mount = tmp_path / "small"
     mount.mkdir()
-    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)],
-                                           capture_output=True).returncode != 0:
+    if (
+        os.geteuid() != 0
+        or subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True
+        ).returncode
+        != 0
+    ):
         pytest.skip("this machine does not allow mounting a small tmpfs")
     try:
         yield mount
@@ -454,8 +547,11 @@ def small_filesystem(tmp_path):
 def test_a_full_folder_fails_with_its_name_and_keeps_what_it_holds(small_filesystem):
     keep = small_filesystem / "finished.json"
     write_json_atomic(keep, {"finished": True})
-    with pytest.raises(OSError, match=rf"cannot write big.json into the folder {small_filesystem} "
-                                      r"\(No space left on device\); nothing was written"):
+    with pytest.raises(
+        OSError,
+        match=rf"cannot write big.json into the folder {small_filesystem} "
+        r"\(No space left on device\); nothing was written",
+    ):
         write_json_atomic(small_filesystem / "big.json", {"payload": list(range(100_000))})
     assert json.loads(keep.read_text()) == {"finished": True}
     assert sorted(p.name for p in small_filesystem.iterdir()) == ["finished.json"]  # no temporary file
@@ -470,7 +566,9 @@ def test_a_read_only_folder_fails_at_once_with_its_name(small_filesystem, capsys
         reproduce(out_dir=small_filesystem, **SMOKE)
     assert time.monotonic() - start < 10  # before any job trains
     capsys.readouterr()
-    assert _train(small_filesystem / "run", "--episodes", "8") == 1  # the command line: a message, no traceback
+    assert (
+        _train(small_filesystem / "run", "--episodes", "8") == 1
+    )  # the command line: a message, no traceback
     said = capsys.readouterr().err
     assert said.startswith("error: ") and "Read-only file system" in said and str(small_filesystem) in said
     assert sorted(p.name for p in small_filesystem.iterdir()) == ["finished.json"]

@@ -26,7 +26,7 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 
 def first_steps_script() -> str:
     text = README.read_text()
-    section = text[text.index("## First steps"):]
+    section = text[text.index("## First steps") :]
     section = section[: section.index("\n## ", 1)]
     blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
     assert len(blocks) == 1, "the README's First steps section must hold exactly one python block"
@@ -37,8 +37,9 @@ def test_the_readme_first_steps_script_runs_and_its_numbers_are_the_apis(tmp_pat
     script = tmp_path / "first_steps.py"
     script.write_text(first_steps_script())
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     assert not done.stderr.strip(), done.stderr[-3000:]  # no warning either
     out = tmp_path / "first-steps"

@@ -22,7 +22,6 @@ from mcs.model.config import ScenarioConfig  # noqa: E402
 TINY = ScenarioConfig(num_users=3, num_uavs=2, num_slots=5)
 
 
-
 def tiny_trainer(seed=0, **changes):
     """Users share one network (one block), 2 UAVs with their own: 3 agent blocks."""
     config = HAPPOConfig(actor_kind="mlp", num_envs=4, **changes).with_type_settings("uav", actor_lr=1e-3)
@@ -88,8 +87,17 @@ def test_permutation_changes_between_iterations_and_is_seeded():
 
 def test_one_agent_happo_is_ppo():
     """One HAPPO update with a single agent equals a minimal clipped-PPO step on the same batch."""
-    config = HAPPOConfig(actor_kind="mlp", num_envs=4, rollout_length=10, gamma=0.9, ppo_epochs=3,
-                         entropy_coef=0.01, actor_lr=3e-3, max_grad_norm=0.5, user_relative_features=False)
+    config = HAPPOConfig(
+        actor_kind="mlp",
+        num_envs=4,
+        rollout_length=10,
+        gamma=0.9,
+        ppo_epochs=3,
+        entropy_coef=0.01,
+        actor_lr=3e-3,
+        max_grad_norm=0.5,
+        user_relative_features=False,
+    )
     env = PettingZooVecEnv(lambda: TargetEnv(agents=("alpha",)), num_envs=4, seed=3)
     trainer = HAPPOTrainer(env, config, seed=3)
     trainer.collect()
@@ -121,14 +129,28 @@ def test_one_agent_happo_is_ppo():
 
 def _typed_env() -> PettingZooVecEnv:
     """Four agents of three types with names of their own: scout_0, scout_1, relay_0, base_0."""
-    return PettingZooVecEnv(lambda: TargetEnv(agents=tuple(TYPED_SPACES), spaces=TYPED_SPACES), num_envs=4, seed=1)
+    return PettingZooVecEnv(
+        lambda: TargetEnv(agents=tuple(TYPED_SPACES), spaces=TYPED_SPACES), num_envs=4, seed=1
+    )
 
 
 def _typed_trainer(**per_type_changes) -> HAPPOTrainer:
-    per_type = {"scout": {"gamma": 0.0, "actor_lr": 2e-3}, "relay": {"gamma": 0.5, "actor_lr": 3e-4},
-                "base": {"actor_lr": 7e-4}, **per_type_changes}  # base: the general discount
-    config = HAPPOConfig(actor_kind="mlp", num_envs=4, rollout_length=10, gamma=0.95, actor_lr=1e-3,
-                         per_type=per_type, share_actor_types=("scout",), user_relative_features=False)
+    per_type = {
+        "scout": {"gamma": 0.0, "actor_lr": 2e-3},
+        "relay": {"gamma": 0.5, "actor_lr": 3e-4},
+        "base": {"actor_lr": 7e-4},
+        **per_type_changes,
+    }  # base: the general discount
+    config = HAPPOConfig(
+        actor_kind="mlp",
+        num_envs=4,
+        rollout_length=10,
+        gamma=0.95,
+        actor_lr=1e-3,
+        per_type=per_type,
+        share_actor_types=("scout",),
+        user_relative_features=False,
+    )
     return HAPPOTrainer(_typed_env(), config, seed=1)
 
 
@@ -142,7 +164,9 @@ def test_settings_per_type_reach_the_agent_types_of_another_environment():
     trainer.collect()
     _, returns = trainer.advantages()
     rewards = trainer.buffer.agent_rewards()
-    torch.testing.assert_close(returns[..., :2], rewards[..., :2])  # discount 0: a scout's return is its reward
+    torch.testing.assert_close(
+        returns[..., :2], rewards[..., :2]
+    )  # discount 0: a scout's return is its reward
     assert (returns[..., 2:] - rewards[..., 2:]).abs().max() > 0.1  # the others' include later rewards
     # another discount for the relay changes the relay's returns only (same seed, same rollout)
     other = _typed_trainer(relay={"gamma": 0.9, "actor_lr": 3e-4})
@@ -161,8 +185,11 @@ def test_settings_per_type_reach_the_agent_types_of_another_environment():
 
 
 def test_settings_for_an_agent_type_the_environment_lacks_are_refused():
-    with pytest.raises(ValueError, match=r"HAPPOConfig.per_type names agent type\(s\) \['ghost'\] that the "
-                                         r"environment lacks: its agent types are \['base', 'relay', 'scout'\]"):
+    with pytest.raises(
+        ValueError,
+        match=r"HAPPOConfig.per_type names agent type\(s\) \['ghost'\] that the "
+        r"environment lacks: its agent types are \['base', 'relay', 'scout'\]",
+    ):
         _typed_trainer(ghost={"gamma": 0.5})
 
 
@@ -201,15 +228,24 @@ def test_same_seed_same_curves_other_seed_other_curves():
 def test_toy_heterogeneous_agents_reach_the_optimum():
     env = PettingZooVecEnv(lambda: TargetEnv(), num_envs=8, seed=0)
     assert [(g.name, g.obs_dim, g.act_dim) for g in env.groups] == [("alpha", 3, 2), ("beta", 5, 1)]
-    config = HAPPOConfig(actor_kind="mlp", gamma=0.0, actor_lr=3e-3, critic_lr=3e-3, num_envs=8, rollout_length=20,
-                         user_relative_features=False)
+    config = HAPPOConfig(
+        actor_kind="mlp",
+        gamma=0.0,
+        actor_lr=3e-3,
+        critic_lr=3e-3,
+        num_envs=8,
+        rollout_length=20,
+        user_relative_features=False,
+    )
     trainer = HAPPOTrainer(env, config, seed=0)
     for _ in range(50):
         trainer.train_iteration()
     policy = trainer.snapshot()
     rng = np.random.default_rng(1)
-    obs = {"alpha": rng.uniform(-1, 1, (500, 1, 3)).astype(np.float32),
-           "beta": rng.uniform(-1, 1, (500, 1, 5)).astype(np.float32)}
+    obs = {
+        "alpha": rng.uniform(-1, 1, (500, 1, 3)).astype(np.float32),
+        "beta": rng.uniform(-1, 1, (500, 1, 5)).astype(np.float32),
+    }
     actions = policy.act_groups(obs)
     toy = TargetEnv()
     for name, untrained_error in (("alpha", 0.213), ("beta", 0.0625)):  # E||target||^2: the error of a = 0
@@ -219,7 +255,10 @@ def test_toy_heterogeneous_agents_reach_the_optimum():
 
 def test_trainer_runs_on_the_pettingzoo_view_of_the_crowdsensing_env():
     env = PettingZooVecEnv(lambda: UAVMCSEnv(TINY), num_envs=2, seed=0)
-    assert [(g.name, g.size, g.obs_dim, g.act_dim) for g in env.groups] == [("user", 3, 11, 4), ("uav", 2, 16, 9)]
+    assert [(g.name, g.size, g.obs_dim, g.act_dim) for g in env.groups] == [
+        ("user", 3, 11, 4),
+        ("uav", 2, 16, 9),
+    ]
     assert env.state_dim == 3 * 11 + 2 * 16 + 1  # env.state(): observations + slot / N
     trainer = HAPPOTrainer(env, HAPPOConfig(actor_kind="mlp", num_envs=2, rollout_length=5), seed=0)
     trainer.train_iteration()
@@ -258,7 +297,9 @@ def test_short_ckan_run_on_the_paper_scenario_beats_the_untrained_policy():
 
 
 def test_config_validation_and_presets():
-    with pytest.raises(ValueError, match=r"HAPPOConfig.per_type.user.gamma must be a number in \[0, 1\], got 1.5"):
+    with pytest.raises(
+        ValueError, match=r"HAPPOConfig.per_type.user.gamma must be a number in \[0, 1\], got 1.5"
+    ):
         HAPPOConfig(per_type={"user": {"gamma": 1.5}})
     with pytest.raises(ValueError, match="critic"):
         HAPPOConfig(critic="central")
@@ -269,9 +310,18 @@ def test_config_validation_and_presets():
     with pytest.raises(ValueError, match="algo"):
         make_config("ppo")
     harl = HAPPOConfig.harl()
-    assert (harl.actor_lr, harl.adam_eps, harl.clip_eps, harl.ppo_epochs, harl.gamma, harl.gae_lambda,
-            harl.entropy_coef, harl.max_grad_norm, harl.critic, harl.value_norm) == (
-        5e-4, 1e-5, 0.2, 5, 0.99, 0.95, 0.01, 10.0, "shared", True)
+    assert (
+        harl.actor_lr,
+        harl.adam_eps,
+        harl.clip_eps,
+        harl.ppo_epochs,
+        harl.gamma,
+        harl.gae_lambda,
+        harl.entropy_coef,
+        harl.max_grad_norm,
+        harl.critic,
+        harl.value_norm,
+    ) == (5e-4, 1e-5, 0.2, 5, 0.99, 0.95, 0.01, 10.0, "shared", True)
     assert HAPPOConfig.paper().critic == "per_agent"
     assert HAPPOConfig.from_dict(HAPPOConfig().to_dict()) == HAPPOConfig()
     assert make_config("cnnmatched-happo").actor_kind == "cnn-kanmatched"
@@ -365,15 +415,19 @@ def test_a_trainer_state_is_tensors_and_plain_values_and_round_trips_exactly(tmp
         one.train_iteration()
     assert copy_.curves == trainer.curves
     for name, actors in trainer.policy.actors.items():
-        for (key, a), b in zip(actors.state_dict().items(), copy_.policy.actors[name].state_dict().values(),
-                               strict=True):
+        for (key, a), b in zip(
+            actors.state_dict().items(), copy_.policy.actors[name].state_dict().values(), strict=True
+        ):
             assert torch.equal(a, b), key
     with pytest.raises(ValueError, match="the trainer state has no numpy_rng"):
         copy_.load_state_dict({k: v for k, v in state.items() if k != "numpy_rng"})
 
 
-@pytest.mark.parametrize("config", [HAPPOConfig.harl(num_envs=4), HAPPOConfig(normalize_obs=False, num_envs=4)],
-                         ids=["harl-preset", "no-observation-normalisation"])
+@pytest.mark.parametrize(
+    "config",
+    [HAPPOConfig.harl(num_envs=4), HAPPOConfig(normalize_obs=False, num_envs=4)],
+    ids=["harl-preset", "no-observation-normalisation"],
+)
 def test_training_with_other_presets_runs_and_learns_finite_curves(config):
     trainer = HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=4, seed=0), config, seed=0)
     for _ in range(2):

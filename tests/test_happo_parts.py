@@ -63,7 +63,9 @@ def test_value_norm_round_trip_and_state_dict():
 
 def test_running_mean_std_equals_numpy_over_the_concatenated_batches():
     rng = np.random.default_rng(1)
-    batches = [rng.normal(3.0, 2.0, size=(n, 4)) for n in (7, 30, 1)] + [rng.normal(-1.0, 5.0, size=(2, 5, 4))]
+    batches = [rng.normal(3.0, 2.0, size=(n, 4)) for n in (7, 30, 1)] + [
+        rng.normal(-1.0, 5.0, size=(2, 5, 4))
+    ]
     stats = RunningMeanStd(4)
     for batch in batches:
         stats.update(batch)
@@ -75,40 +77,64 @@ def test_running_mean_std_equals_numpy_over_the_concatenated_batches():
 
 
 def test_type_settings_come_from_per_type_and_reach_the_optimisers():
-    config = HAPPOConfig(actor_kind="mlp", num_envs=2, per_type={"user": {"actor_lr": 2e-3, "gamma": 0.0},
-                                                                 "uav": {"actor_lr": 3e-4, "gamma": 0.8}})
+    config = HAPPOConfig(
+        actor_kind="mlp",
+        num_envs=2,
+        per_type={"user": {"actor_lr": 2e-3, "gamma": 0.0}, "uav": {"actor_lr": 3e-4, "gamma": 0.8}},
+    )
     settings = config.type_settings(["user", "uav", "agent"])
-    assert settings == {"user": TypeSettings(actor_lr=2e-3, gamma=0.0), "uav": TypeSettings(actor_lr=3e-4, gamma=0.8),
-                        "agent": TypeSettings(actor_lr=1e-3, gamma=0.99)}  # a type without an entry: the plain ones
+    assert settings == {
+        "user": TypeSettings(actor_lr=2e-3, gamma=0.0),
+        "uav": TypeSettings(actor_lr=3e-4, gamma=0.8),
+        "agent": TypeSettings(actor_lr=1e-3, gamma=0.99),
+    }  # a type without an entry: the plain ones
     trainer = _trainer(config)
-    assert {(b.group, b.optimizer.param_groups[0]["lr"]) for b in trainer.blocks} == {("user", 2e-3), ("uav", 3e-4)}
+    assert {(b.group, b.optimizer.param_groups[0]["lr"]) for b in trainer.blocks} == {
+        ("user", 2e-3),
+        ("uav", 3e-4),
+    }
     assert trainer.gammas.tolist() == pytest.approx([0.0] * TINY.num_users + [0.8] * TINY.num_uavs)
 
 
 def test_per_type_is_checked_per_setting_and_read_under_every_spelling():
     for per_type, message in [
         ({"uav": {"gamma": 1.5}}, r"HAPPOConfig.per_type.uav.gamma must be a number in \[0, 1\], got 1.5"),
-        ({"scout": {"actor_lr": 0.0}}, r"HAPPOConfig.per_type.scout.actor_lr must be a finite number > 0, got 0.0"),
-        ({"scout": {"lr": 1e-3}}, r"HAPPOConfig.per_type.scout has no setting\(s\) \['lr'\]: the settings per agent "
-                                  r"type are \['actor_lr', 'gamma'\]"),
-        ({"scout": 0.5}, r"HAPPOConfig.per_type.scout must be a dict of settings \(actor_lr, gamma\), got 0.5"),
+        (
+            {"scout": {"actor_lr": 0.0}},
+            r"HAPPOConfig.per_type.scout.actor_lr must be a finite number > 0, got 0.0",
+        ),
+        (
+            {"scout": {"lr": 1e-3}},
+            r"HAPPOConfig.per_type.scout has no setting\(s\) \['lr'\]: the settings per agent "
+            r"type are \['actor_lr', 'gamma'\]",
+        ),
+        (
+            {"scout": 0.5},
+            r"HAPPOConfig.per_type.scout must be a dict of settings \(actor_lr, gamma\), got 0.5",
+        ),
         ({"scout.x": {}}, r"HAPPOConfig.per_type: an agent type must be a non-empty str"),
         ([("uav", {})], r"HAPPOConfig.per_type must be a dict"),
     ]:
         with pytest.raises(ValueError, match=message):
             HAPPOConfig(per_type=per_type)
     # the presets keep their settings per type: the book's, and one discount and step for all (HARL)
-    assert HAPPOConfig().type_settings(["user", "uav"]) == {"user": TypeSettings(actor_lr=1e-3, gamma=0.0),
-                                                            "uav": TypeSettings(actor_lr=1e-4, gamma=0.9)}
+    assert HAPPOConfig().type_settings(["user", "uav"]) == {
+        "user": TypeSettings(actor_lr=1e-3, gamma=0.0),
+        "uav": TypeSettings(actor_lr=1e-4, gamma=0.9),
+    }
     for preset in (HAPPOConfig.harl(), HAPPOConfig.paper()):
-        assert set(preset.type_settings(["user", "uav"]).values()) == {TypeSettings(actor_lr=5e-4, gamma=0.99)}
+        assert set(preset.type_settings(["user", "uav"]).values()) == {
+            TypeSettings(actor_lr=5e-4, gamma=0.99)
+        }
     # one setting by name: per_type.<type>.<setting>, or the older flat name; the other entries stay
     config = HAPPOConfig()
     one = config.replace(**{"per_type.uav.actor_lr": 3e-5})
     assert one == config.replace(actor_lr_uavs=3e-5) == config.with_type_settings("uav", actor_lr=3e-5)
     assert one.per_type == {"user": {"actor_lr": 1e-3, "gamma": 0.0}, "uav": {"actor_lr": 3e-5, "gamma": 0.9}}
     assert config.replace(**{"per_type.scout.gamma": 0.0}).per_type["scout"] == {"gamma": 0.0}
-    with pytest.raises(ValueError, match="gamma_users and per_type.user.gamma both set the gamma of agent type 'user'"):
+    with pytest.raises(
+        ValueError, match="gamma_users and per_type.user.gamma both set the gamma of agent type 'user'"
+    ):
         config.replace(gamma_users=0.1, **{"per_type.user.gamma": 0.2})
     with pytest.raises(ValueError, match="per_type and gamma_users both set the gamma of agent type 'user'"):
         config.replace(per_type={"user": {"gamma": 0.3}}, gamma_users=0.1)
@@ -123,13 +149,21 @@ def test_per_type_is_checked_per_setting_and_read_under_every_spelling():
 
 
 def _actor_parameters(trainer: HAPPOTrainer) -> dict[str, torch.Tensor]:
-    return {f"{group}.{name}": tensor.detach().clone()
-            for group, actors in trainer.policy.actors.items() for name, tensor in actors.state_dict().items()}
+    return {
+        f"{group}.{name}": tensor.detach().clone()
+        for group, actors in trainer.policy.actors.items()
+        for name, tensor in actors.state_dict().items()
+    }
 
 
-@pytest.mark.parametrize("config", [HAPPOConfig.harl(actor_kind="mlp", num_envs=4),
-                                    HAPPOConfig(actor_kind="mlp", num_envs=4, normalize_obs=False)],
-                         ids=["harl", "normalize_obs=False"])
+@pytest.mark.parametrize(
+    "config",
+    [
+        HAPPOConfig.harl(actor_kind="mlp", num_envs=4),
+        HAPPOConfig(actor_kind="mlp", num_envs=4, normalize_obs=False),
+    ],
+    ids=["harl", "normalize_obs=False"],
+)
 def test_a_few_iterations_change_every_actor_parameter(config):
     trainer = _trainer(config)
     before = _actor_parameters(trainer)

@@ -31,8 +31,11 @@ def _rollout(policy, cfg=CFG, num_envs=16, seed=EVAL_SEED):
     policy.reset(num_envs)
     for _ in range(cfg.num_slots):
         user_a, uav_a = policy.act(user_obs, uav_obs)
-        before = {"user_position": env.user_position.copy(), "uav_position": env.uav_position.copy(),
-                  "uav_velocity": env.uav_velocity.copy()}
+        before = {
+            "user_position": env.user_position.copy(),
+            "uav_position": env.uav_position.copy(),
+            "uav_velocity": env.uav_velocity.copy(),
+        }
         step = env.step(user_a, uav_a)
         yield before, user_obs, uav_obs, user_a, uav_a, step
         user_obs, uav_obs = step.user_obs, step.uav_obs
@@ -96,7 +99,7 @@ def test_uavs_fly_towards_their_users_centroid_and_estimate_velocity_exactly(tun
         distances.append(gap[count > 0].mean())
     # measured: ~176 m at the start, ~34 m at the last slot
     assert distances[-1] < 0.4 * distances[0]
-    assert np.mean(distances[N // 2:]) < np.mean(distances[: N // 2])
+    assert np.mean(distances[N // 2 :]) < np.mean(distances[: N // 2])
 
 
 def test_a_new_episode_is_detected_without_reset(tuned):
@@ -121,8 +124,10 @@ def test_grid_search_picks_the_best_point_of_its_grid(tuned):
     assert search.processed_mbit == max(search.values.values())
     assert len(search.values) >= 25 + 3 * 8  # the 5 x 5 coarse grid, then three hill climbs
     policy = HeuristicPolicy(CFG, xi=search.xi)
-    assert evaluate(policy, CFG, episodes=search.episodes, seed=search.seed)["processed_mbit_mean"] == \
-        search.processed_mbit
+    assert (
+        evaluate(policy, CFG, episodes=search.episodes, seed=search.seed)["processed_mbit_mean"]
+        == search.processed_mbit
+    )
     step = search.lattice_step
     for d1 in (-step, 0.0, step):
         for d2 in (-step, 0.0, step):
@@ -131,8 +136,9 @@ def test_grid_search_picks_the_best_point_of_its_grid(tuned):
             neighbour = (search.xi[0] + d1, search.xi[1] + d2)
             if not all(XI_EPS <= v <= 1 - XI_EPS for v in neighbour):
                 continue
-            value = evaluate(HeuristicPolicy(CFG, xi=neighbour), CFG, episodes=search.episodes,
-                             seed=search.seed)["processed_mbit_mean"]
+            value = evaluate(
+                HeuristicPolicy(CFG, xi=neighbour), CFG, episodes=search.episodes, seed=search.seed
+            )["processed_mbit_mean"]
             assert value <= search.processed_mbit
     # the search ran on training seeds, below the evaluation seeds
     batches = -(-search.episodes // 64)  # evaluate's batches use seeds seed, ..., seed + batches - 1

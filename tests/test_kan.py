@@ -20,7 +20,6 @@ G = 5
 H = 2.0 / G  # knot spacing
 
 
-
 def reference_output(layer: KANLayer, z: torch.Tensor) -> torch.Tensor:
     """y_o = sum_i [w_b[o,i] SiLU(z_i) + sum_m c[o,i,m] B_m(z_i)] with the Cox-de Boor bases."""
     bases = bspline_basis_cox_de_boor(z, layer.grid_size, layer.spline_order)
@@ -37,18 +36,23 @@ def interior_points(n: int, generator: torch.Generator, low: float = -1.0, high:
 def test_extended_knots():
     knots = extended_knots(5, 3)
     assert knots.shape == (12,)  # G + 2k + 1
-    assert torch.allclose(knots, torch.tensor([-2.2, -1.8, -1.4, -1.0, -0.6, -0.2, 0.2, 0.6, 1.0, 1.4, 1.8, 2.2],
-                                              dtype=torch.float64), atol=1e-15)
+    assert torch.allclose(
+        knots,
+        torch.tensor([-2.2, -1.8, -1.4, -1.0, -0.6, -0.2, 0.2, 0.6, 1.0, 1.4, 1.8, 2.2], dtype=torch.float64),
+        atol=1e-15,
+    )
 
 
 @pytest.mark.parametrize("grid_size", [3, 5, 8])
 def test_closed_form_equals_cox_de_boor(grid_size):
     h = 2.0 / grid_size
-    x = torch.cat([
-        torch.linspace(-1.0 - 3 * h - 0.3, 1.0 + 3 * h + 0.3, 20001, dtype=torch.float64),
-        extended_knots(grid_size, 3),  # exactly on the knots
-        torch.tensor([-1e6, -1e3, 1e3, 1e6], dtype=torch.float64),
-    ])
+    x = torch.cat(
+        [
+            torch.linspace(-1.0 - 3 * h - 0.3, 1.0 + 3 * h + 0.3, 20001, dtype=torch.float64),
+            extended_knots(grid_size, 3),  # exactly on the knots
+            torch.tensor([-1e6, -1e3, 1e3, 1e6], dtype=torch.float64),
+        ]
+    )
     reference = bspline_basis_cox_de_boor(x, grid_size, 3)
     closed = bspline_basis_closed_form(x, grid_size)
     assert reference.shape == closed.shape == (x.numel(), grid_size + 3)
@@ -67,7 +71,9 @@ def test_local_values_by_hand():
     assert torch.allclose(values, torch.tensor([[1, 23, 23, 1]], dtype=torch.float64) / 48, atol=1e-15)
     # x = 0 lies in [-0.2, 0.2): the dense bases are nonzero at B_2..B_5 only
     dense = bspline_basis_closed_form(torch.tensor([0.0], dtype=torch.float64), 5)[0]
-    assert torch.allclose(dense, torch.tensor([0, 0, 1, 23, 23, 1, 0, 0], dtype=torch.float64) / 48, atol=1e-15)
+    assert torch.allclose(
+        dense, torch.tensor([0, 0, 1, 23, 23, 1, 0, 0], dtype=torch.float64) / 48, atol=1e-15
+    )
 
 
 def test_partition_of_unity_inside_grid():
@@ -96,11 +102,13 @@ def test_bases_zero_outside_extended_grid():
 def test_layer_equals_formula(basis):
     torch.manual_seed(0)
     layer = KANLayer(6, 4, basis=basis).double()
-    z = torch.cat([
-        4.0 * torch.rand(50, 6, dtype=torch.float64) - 2.0,  # inside, extension and beyond
-        torch.full((1, 6), 1e6, dtype=torch.float64),
-        torch.full((1, 6), -1e3, dtype=torch.float64),
-    ])
+    z = torch.cat(
+        [
+            4.0 * torch.rand(50, 6, dtype=torch.float64) - 2.0,  # inside, extension and beyond
+            torch.full((1, 6), 1e6, dtype=torch.float64),
+            torch.full((1, 6), -1e3, dtype=torch.float64),
+        ]
+    )
     expected = reference_output(layer, z)
     assert (layer(z) - expected).abs().max().item() < 1e-12  # grad path
     with torch.no_grad():

@@ -74,7 +74,7 @@ def test_layer_inputs_and_the_linearised_policy():
     z = torch.as_tensor(inputs[:20], dtype=layer.spline_coeff.dtype)
     with torch.no_grad():
         got = layer(z).double().numpy()
-    expected = (fits["intercept"].sum(axis=1)[None, :] + inputs[:20] @ fits["slope"].T)
+    expected = fits["intercept"].sum(axis=1)[None, :] + inputs[:20] @ fits["slope"].T
     np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-5)
     # the original is left alone
     assert not torch.equal(group_layer(policy, "user").spline_coeff, layer.spline_coeff)
@@ -106,13 +106,23 @@ def test_linearisation_study_scores_the_lines_on_the_test_episodes(tmp_path):
 
     config = HAPPOConfig(actor_kind="ckan", num_envs=2)
     policy = HAPPOTrainer(UAVMCSVecEnv(TINY, num_envs=2, seed=0), config, seed=0).snapshot()
-    record = {"job": "tiny", "seed": 3, "config": TINY.to_dict(), "budget_spec": {"eval_episodes": 2},
-              "seeds": {"validation": [10_000], "test": [20_000]},
-              "evaluation": evaluate(policy, TINY, episodes=2, seed=20_000),
-              "policy": policy_entry(policy, tmp_path, "tiny")}
+    record = {
+        "job": "tiny",
+        "seed": 3,
+        "config": TINY.to_dict(),
+        "budget_spec": {"eval_episodes": 2},
+        "seeds": {"validation": [10_000], "test": [20_000]},
+        "evaluation": evaluate(policy, TINY, episodes=2, seed=20_000),
+        "policy": policy_entry(policy, tmp_path, "tiny"),
+    }
     (row,) = linearisation_study([record], tmp_path)
     inputs = layer_inputs(policy, "user", TINY, episodes=2, seed=10_000)
     np.testing.assert_array_equal(row["inputs"], inputs)
-    expected = evaluate(linearised(policy, "user", inputs), TINY, episodes=2, seed=20_000)["processed_mbit_mean"]
+    expected = evaluate(linearised(policy, "user", inputs), TINY, episodes=2, seed=20_000)[
+        "processed_mbit_mean"
+    ]
     assert row["seed"] == 3 and row["linearised"] == expected
-    assert row["processed"] == record["evaluation"]["processed_mbit_mean"] and row["r2"].shape == (2 + TINY.num_uavs, 16)
+    assert row["processed"] == record["evaluation"]["processed_mbit_mean"] and row["r2"].shape == (
+        2 + TINY.num_uavs,
+        16,
+    )

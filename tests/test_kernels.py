@@ -38,8 +38,12 @@ from mcs.core.machine import (
 from mcs.experiments import machine_info
 
 TESTS = Path(__file__).resolve().parent
-EVALUATION = {"processed_mbit_mean": 1010.1305772834501, "processed_mbit_ci95": float("nan"), "episodes": 64,
-              "processed_mbit_episodes": [908.8325838314902, 808.8934145526384]}
+EVALUATION = {
+    "processed_mbit_mean": 1010.1305772834501,
+    "processed_mbit_ci95": float("nan"),
+    "episodes": 64,
+    "processed_mbit_episodes": [908.8325838314902, 808.8934145526384],
+}
 
 
 def _machine(capability="AVX512", **kernels):
@@ -73,7 +77,9 @@ def test_a_forced_level_takes(level):
     """Under a level's variables (``make kernels`` sets them for a whole test run) torch and NumPy run it."""
     info = _kernel_info_in(forced_environment(level))
     assert info["torch_cpu_capability"] == level.upper() and info["forced"] == FORCED_ENVIRONMENTS[level]
-    assert not set(FORCED_ENVIRONMENTS[level]["NPY_DISABLE_CPU_FEATURES"].split(",")) & set(info["numpy_dispatch"])
+    assert not set(FORCED_ENVIRONMENTS[level]["NPY_DISABLE_CPU_FEATURES"].split(",")) & set(
+        info["numpy_dispatch"]
+    )
     if os.environ.get("ATEN_CPU_CAPABILITY") == level:  # this very process, forced
         assert kernel_info()["torch_cpu_capability"] == level.upper()
         assert not set(os.environ["NPY_DISABLE_CPU_FEATURES"].split(",")) & set(numpy_dispatch())
@@ -93,8 +99,10 @@ def test_other_kernels_are_held_to_the_tolerance_and_say_which():
     here["kernels"]["torch_cpu_capability"] = "AVX2"
     close = compare_evaluation(_moved(EVALUATION, 4e-10), EVALUATION, record, here)
     assert (close.kind, close.agrees) == ("tolerance", True)
-    assert close.statement == ("within 1e-06 of the record (largest relative difference 4.0e-10): "
-                               "another CPU capability (AVX2 here, AVX512 in the record)")
+    assert close.statement == (
+        "within 1e-06 of the record (largest relative difference 4.0e-10): "
+        "another CPU capability (AVX2 here, AVX512 in the record)"
+    )
     far = compare_evaluation(_moved(EVALUATION, 3 * REEVALUATION_RTOL), EVALUATION, record, here)
     assert (far.kind, far.agrees) == ("tolerance", False) and far.statement.startswith("NOT within 1e-06")
     # a count or a key is never within a tolerance
@@ -114,12 +122,19 @@ def test_a_record_without_kernels_reads_as_unknown():
 
 def test_kernel_difference_names_every_field_that_differs():
     here = machine_info()
-    record = _machine(here["kernels"]["torch_cpu_capability"], numpy_dispatch=["X86_V3", "X86_V4"], threads=7,
-                      forced={"ATEN_CPU_CAPABILITY": "avx2"})
+    record = _machine(
+        here["kernels"]["torch_cpu_capability"],
+        numpy_dispatch=["X86_V3", "X86_V4"],
+        threads=7,
+        forced={"ATEN_CPU_CAPABILITY": "avx2"},
+    )
     record["torch"] = "2.0.0"
     words = kernel_difference(record, here).split("; ")
     assert words[0] == f"another PyTorch ({here['torch']} here, 2.0.0 in the record)"
-    assert f"other NumPy loops ({'+'.join(here['kernels']['numpy_dispatch']) or 'none'} here, X86_V3+X86_V4 in the record)" in words
+    assert (
+        f"other NumPy loops ({'+'.join(here['kernels']['numpy_dispatch']) or 'none'} here, X86_V3+X86_V4 in the record)"
+        in words
+    )
     assert f"another number of threads ({here['kernels']['threads']} here, 7 in the record)" in words
     assert any(word.startswith("other forced kernels") for word in words) and len(words) == 4
 
@@ -148,9 +163,11 @@ def test_a_retraining_on_other_kernels_is_held_to_the_seed_spread():
     low, high = prediction_interval(means)
     inside = compare_retraining(_moved(EVALUATION, 5e-3), record, False, means, here)
     assert (inside.kind, inside.agrees) == ("seed spread", True)
-    assert inside.statement == (f"within the seed-to-seed spread: 1015.2 Mbit, the 95% prediction interval of a "
-                                f"new seed from the job's 3 seeds [{low:.1f}, {high:.1f}]: another CPU "
-                                "capability (AVX2 here, AVX512 in the record)")
+    assert inside.statement == (
+        f"within the seed-to-seed spread: 1015.2 Mbit, the 95% prediction interval of a "
+        f"new seed from the job's 3 seeds [{low:.1f}, {high:.1f}]: another CPU "
+        "capability (AVX2 here, AVX512 in the record)"
+    )
     outside = compare_retraining({**EVALUATION, "processed_mbit_mean": high + 1}, record, False, means, here)
     assert not outside.agrees and outside.statement.startswith("OUTSIDE the seed-to-seed spread")
     # one seed: the record's interval over its test episodes
@@ -165,8 +182,17 @@ def test_a_retraining_on_other_kernels_is_held_to_the_seed_spread():
 
 # Kernel-sensitive tests: they compute a number again (RECOMPUTING) and hold it against a record read back
 # (READING). Each must judge it with mcs.core.kernels (JUDGING), never with == on a record's evaluation.
-RECOMPUTING = {"evaluate", "evaluate_policy", "reevaluate", "run_job", "rerun_check", "reevaluation_check", "train",
-               "train_happo", "reproduce"}
+RECOMPUTING = {
+    "evaluate",
+    "evaluate_policy",
+    "reevaluate",
+    "run_job",
+    "rerun_check",
+    "reevaluation_check",
+    "train",
+    "train_happo",
+    "reproduce",
+}
 READING = {"load_results", "read_record", "load_record_policy", "load_report"}
 JUDGING = {"compare_evaluation", "compare_retraining", "reevaluation_check"}
 COMMITTED = {"RUNS_DIR", "DEFAULT_RESULTS_DIR", "CHECKS"}
@@ -174,8 +200,11 @@ COMMITTED = {"RUNS_DIR", "DEFAULT_RESULTS_DIR", "CHECKS"}
 
 def _names(node) -> tuple[set[str], set[str]]:
     """The functions ``node`` calls and the names it reads."""
-    calls = {c.func.id if isinstance(c.func, ast.Name) else c.func.attr for c in ast.walk(node)
-             if isinstance(c, ast.Call) and isinstance(c.func, ast.Name | ast.Attribute)}
+    calls = {
+        c.func.id if isinstance(c.func, ast.Name) else c.func.attr
+        for c in ast.walk(node)
+        if isinstance(c, ast.Call) and isinstance(c.func, ast.Name | ast.Attribute)
+    }
     return calls, {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
 
 
@@ -186,7 +215,9 @@ def kernel_sensitive_tests() -> dict[str, ast.FunctionDef]:
     for path in sorted(TESTS.glob("test_*.py")):
         tree = ast.parse(path.read_text())
         functions = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)]
-        committed_fixtures = {f.name for f in functions if not f.name.startswith("test_") and _names(f)[1] & COMMITTED}
+        committed_fixtures = {
+            f.name for f in functions if not f.name.startswith("test_") and _names(f)[1] & COMMITTED
+        }
         for function in functions:
             if not function.name.startswith("test_"):
                 continue
@@ -209,19 +240,31 @@ def test_every_kernel_sensitive_test_goes_through_the_one_helper():
     found = kernel_sensitive_tests()
     assert "test_committed_results.py::test_a_sample_of_stored_policies_reevaluates_to_its_record" in found
     for name, function in found.items():
-        assert _names(function)[0] & JUDGING, f"{name} compares with a committed record without mcs.core.kernels"
-        assert not _compares_an_evaluation_with_eq(function), f"{name} compares a committed evaluation with =="
+        assert _names(function)[0] & JUDGING, (
+            f"{name} compares with a committed record without mcs.core.kernels"
+        )
+        assert not _compares_an_evaluation_with_eq(function), (
+            f"{name} compares a committed evaluation with =="
+        )
 
 
 def test_the_scan_catches_a_test_that_compares_with_eq(tmp_path):
-    bad = ast.parse("def test_x(records):\n    again = evaluate(load_record_policy(r, RUNS_DIR))\n"
-                    "    assert again == r['evaluation']\n").body[0]
+    bad = ast.parse(
+        "def test_x(records):\n    again = evaluate(load_record_policy(r, RUNS_DIR))\n"
+        "    assert again == r['evaluation']\n"
+    ).body[0]
     assert _compares_an_evaluation_with_eq(bad) and not _names(bad)[0] & JUDGING
 
 
 def _kernels_command(*args: str, env: dict | None = None) -> str:
-    done = subprocess.run([sys.executable, "-m", "mcs", "kernels", *args], capture_output=True, text=True,
-                          check=True, env=env, cwd=TESTS.parent)
+    done = subprocess.run(
+        [sys.executable, "-m", "mcs", "kernels", *args],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=env,
+        cwd=TESTS.parent,
+    )
     return done.stdout
 
 
@@ -233,13 +276,17 @@ def test_the_kernels_command_says_what_runs_here_and_what_a_record_ran(tmp_path)
     torch.set_num_threads(1)
     fresh = tmp_path / "fresh.json"
     fresh.write_text(json.dumps({"machine": machine_info()}))
-    assert _kernels_command("--record", str(fresh)).endswith("the same kernels: its numbers reproduce bitwise here\n")
+    assert _kernels_command("--record", str(fresh)).endswith(
+        "the same kernels: its numbers reproduce bitwise here\n"
+    )
 
 
 def test_a_level_is_skipped_only_where_it_runs_the_kernels_already_running():
     unforced = forced_environment(None)
     words = " ".join(f"{k}={v}" for k, v in FORCED_ENVIRONMENTS["default"].items())
-    assert _kernels_command("--force", "default", env=unforced).strip() == words  # no CPU runs baseline loops unforced
+    assert (
+        _kernels_command("--force", "default", env=unforced).strip() == words
+    )  # no CPU runs baseline loops unforced
     forced = forced_environment("default")
     assert _kernels_command("--force", "default", "--only-if-other", env=forced) == ""
     own = _kernel_info_in(unforced)  # this CPU's own kernels, whatever this test process was forced to

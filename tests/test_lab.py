@@ -92,13 +92,21 @@ def theorem1_line(values: dict[str, float]) -> str:
     budget_j, rate_mbps = round(values["E_max (J)"], 3), round(values["R (Mbit/s)"], 1)
     d_s = sensed_bits(xi1, 7.5e6, CFG)
     bounds = local_cpu_bounds(
-        sensed_bits=d_s, offloaded_bits=offloaded_bits(xi1, xi2, rate_mbps * 1e6, CFG),
-        sensing_energy_j=sensing_energy(d_s, CFG), tx_energy_j=transmit_energy(xi1, xi2, CFG) * (rate_mbps > 0),
-        xi1=xi1, cycles_per_bit=300.0, energy_budget_j=budget_j, f_max_hz=CFG.user_cpu_hz, cfg=CFG,
+        sensed_bits=d_s,
+        offloaded_bits=offloaded_bits(xi1, xi2, rate_mbps * 1e6, CFG),
+        sensing_energy_j=sensing_energy(d_s, CFG),
+        tx_energy_j=transmit_energy(xi1, xi2, CFG) * (rate_mbps > 0),
+        xi1=xi1,
+        cycles_per_bit=300.0,
+        energy_budget_j=budget_j,
+        f_max_hz=CFG.user_cpu_hz,
+        cfg=CFG,
     )
     ghz = {k: float(v) / 1e9 for k, v in bounds.items() if k != "active"}
-    return (f"f_max = {ghz['f_max']:.3f} GHz, f1 = {ghz['f_data']:.3f} GHz, "
-            f"f2 = {ghz['f_energy']:.3f} GHz -> f* = {ghz['f_opt']:.3f} GHz")
+    return (
+        f"f_max = {ghz['f_max']:.3f} GHz, f1 = {ghz['f_data']:.3f} GHz, "
+        f"f2 = {ghz['f_energy']:.3f} GHz -> f* = {ghz['f_opt']:.3f} GHz"
+    )
 
 
 @dataclass(frozen=True)
@@ -185,7 +193,9 @@ class LabServer:
                 return
             except (urllib.error.URLError, ConnectionError, TimeoutError):
                 time.sleep(0.5)
-        raise AssertionError(f"JupyterLab did not answer /api/status in {SERVER_START_S} s:\n{self.log_tail()}")
+        raise AssertionError(
+            f"JupyterLab did not answer /api/status in {SERVER_START_S} s:\n{self.log_tail()}"
+        )
 
     def stop(self) -> None:
         """REST shutdown (stops the kernels too), else SIGTERM, else SIGKILL to the process group."""
@@ -218,7 +228,10 @@ def write_settings(config_dir: Path, ipython_dir: Path) -> None:
     settings = config_dir / "lab" / "user-settings" / "@jupyterlab"
     user_settings = {
         # no "Would you like to receive official Jupyter news?" prompt, no request for news or updates
-        "apputils-extension/notification.jupyterlab-settings": {"fetchNews": "false", "checkForUpdates": False},
+        "apputils-extension/notification.jupyterlab-settings": {
+            "fetchNews": "false",
+            "checkForUpdates": False,
+        },
         # every cell in the DOM, so the prompts of all cells can be read
         "notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
     }
@@ -241,24 +254,42 @@ def lab(tmp_path_factory):
     write_settings(dirs["config"], dirs["ipython"])
     env = {k: v for k, v in os.environ.items() if not k.startswith(("JUPYTER", "JUPYTERLAB", "IPYTHON"))}
     env.update(
-        JUPYTER_CONFIG_DIR=str(dirs["config"]), JUPYTER_DATA_DIR=str(dirs["data"]),
-        JUPYTER_RUNTIME_DIR=str(dirs["runtime"]), IPYTHONDIR=str(dirs["ipython"]),
+        JUPYTER_CONFIG_DIR=str(dirs["config"]),
+        JUPYTER_DATA_DIR=str(dirs["data"]),
+        JUPYTER_RUNTIME_DIR=str(dirs["runtime"]),
+        IPYTHONDIR=str(dirs["ipython"]),
         JUPYTER_PREFER_ENV_PATH="1",  # kernels of .venv before any of the user's
-        PYTHONHASHSEED="0", PYDEVD_DISABLE_FILE_VALIDATION="1",
+        PYTHONHASHSEED="0",
+        PYDEVD_DISABLE_FILE_VALIDATION="1",
     )
     port, token = free_port(), secrets.token_hex(16)
     command = [
-        sys.executable, "-m", "jupyterlab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
-        "--ServerApp.port_retries=0", f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={root}",
-        "--LabApp.news_url=None", "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+        sys.executable,
+        "-m",
+        "jupyterlab",
+        "--no-browser",
+        "--ip=127.0.0.1",
+        f"--port={port}",
+        "--ServerApp.port_retries=0",
+        f"--IdentityProvider.token={token}",
+        f"--ServerApp.root_dir={root}",
+        "--LabApp.news_url=None",
+        "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
         "--LabApp.extension_manager=readonly",
     ]
     if os.geteuid() == 0:  # CI runs as root
         command.append("--allow-root")
     log_path = base / "server.log"
     with log_path.open("wb") as log:
-        process = subprocess.Popen(command, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                   stdin=subprocess.DEVNULL, start_new_session=True)
+        process = subprocess.Popen(
+            command,
+            cwd=root,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         server = LabServer(process, f"http://127.0.0.1:{port}", token, root, dirs["runtime"], log_path)
         try:
             start = time.monotonic()
@@ -276,7 +307,9 @@ def test_server_uses_the_venv_kernel(lab):
     specs = lab.api("/api/kernelspecs")
     assert specs["default"] == KERNEL, specs["default"]
     argv = specs["kernelspecs"][KERNEL]["spec"]["argv"]
-    assert argv[0] == sys.executable, f"the {KERNEL} kernel runs {argv[0]}, not this environment's {sys.executable}"
+    assert argv[0] == sys.executable, (
+        f"the {KERNEL} kernel runs {argv[0]}, not this environment's {sys.executable}"
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -357,8 +390,10 @@ def run_all(lab: LabServer, nb: OpenNotebook) -> None:
     """Once the notebook and its kernel are ready: Run > Run All Cells."""
     page, start = nb.page, time.monotonic()
     cells = len(json.loads((lab.root / nb.name).read_text())["cells"])
-    page.wait_for_function(f"() => document.querySelectorAll('.jp-Notebook .jp-Cell').length === {cells}",
-                           timeout=SERVER_START_S * 1000)
+    page.wait_for_function(
+        f"() => document.querySelectorAll('.jp-Notebook .jp-Cell').length === {cells}",
+        timeout=SERVER_START_S * 1000,
+    )
     # the kernel of the notebook's metadata started, and idle
     status = page.locator(".jp-StatusBar-Widget").get_by_text(re.compile(r"\| Idle$"))
     status.wait_for(timeout=SERVER_START_S * 1000)
@@ -396,7 +431,9 @@ def number(readout: str) -> float:
 
 
 def slider_of(cell, label: str):
-    slider = cell.locator(".widget-slider", has=cell.page.locator(".widget-label", has_text=re.compile(f"^{re.escape(label)}$")))
+    slider = cell.locator(
+        ".widget-slider", has=cell.page.locator(".widget-label", has_text=re.compile(f"^{re.escape(label)}$"))
+    )
     assert slider.count() == 1, f"{slider.count()} sliders labelled {label!r} in the explorer"
     return slider
 
@@ -437,7 +474,9 @@ def assert_shows(cell, explorer: Explorer, expected: str, when: str) -> None:
     now = shown(cell, explorer.shows)
     if expected not in now:
         alike = [t for t in now if t.split("=")[0] == expected.split("=")[0]] or now
-        raise AssertionError(f"{explorer.notebook}, {when}: mcs gives {expected!r}, the explorer shows {alike}")
+        raise AssertionError(
+            f"{explorer.notebook}, {when}: mcs gives {expected!r}, the explorer shows {alike}"
+        )
 
 
 @pytest.mark.parametrize("key", list(EXPLORERS))
@@ -445,7 +484,9 @@ def test_explorer_follows_its_sliders(lab, notebooks, key):
     explorer, nb = EXPLORERS[key], notebooks[key]
     page = nb.page
     kernels = {session["path"]: session["kernel"]["name"] for session in lab.api("/api/sessions")}
-    assert kernels.get(nb.name) == KERNEL, f"{nb.name} runs in {kernels.get(nb.name)!r}, not {KERNEL}: {kernels}"
+    assert kernels.get(nb.name) == KERNEL, (
+        f"{nb.name} runs in {kernels.get(nb.name)!r}, not {KERNEL}: {kernels}"
+    )
     for text in nb.dismissed:
         print(f"{nb.name}: dismissed a dialog: {text!r}")
     stderr = page.locator(".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']")
@@ -471,10 +512,13 @@ def test_explorer_follows_its_sliders(lab, notebooks, key):
         readout = slider.locator(".widget-readout").inner_text()
         decimals = len(readout.partition(".")[2])
         assert number(readout) == pytest.approx(new_value, abs=0.51 * 10.0**-decimals), (
-            f"{label}: {key_name} moved the slider to {readout}, not {new_value}")
+            f"{label}: {key_name} moved the slider to {readout}, not {new_value}"
+        )
         values[label] = new_value
         old_expected, expected = expected, explorer.expected(values)
-        assert expected != old_expected, f"moving {label} to {new_value} would not change what the explorer shows"
+        assert expected != old_expected, (
+            f"moving {label} to {new_value} would not change what the explorer shows"
+        )
         wait_for_redraw(page, cell, before)
         slug = re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_")
         page.screenshot(path=str(SHOTS / f"{key}__{move}_after_{slug}.png"))

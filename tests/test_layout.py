@@ -26,13 +26,17 @@ VARIANTS = [
 ]
 
 
-def stepped(cfg: ScenarioConfig, num_envs: int = 2, seed: int = 3) -> tuple[VectorUAVMCS, np.ndarray, np.ndarray]:
+def stepped(
+    cfg: ScenarioConfig, num_envs: int = 2, seed: int = 3
+) -> tuple[VectorUAVMCS, np.ndarray, np.ndarray]:
     """An environment after one random slot, with that slot's observations."""
     env = VectorUAVMCS(cfg, num_envs=num_envs, seed=seed)
     env.reset()
     rng = np.random.default_rng(seed)
-    result = env.step(rng.uniform(-1, 1, (num_envs, cfg.num_users, env.user_action_dim)),
-                      rng.uniform(-1, 1, (num_envs, cfg.num_uavs, env.uav_action_dim)))
+    result = env.step(
+        rng.uniform(-1, 1, (num_envs, cfg.num_users, env.user_action_dim)),
+        rng.uniform(-1, 1, (num_envs, cfg.num_uavs, env.uav_action_dim)),
+    )
     return env, result.user_obs, result.uav_obs
 
 
@@ -43,11 +47,23 @@ def test_the_paper_layout_by_hand():
     assert layout.user_uavs == slice(5, 20) and layout.user_relative == slice(20, 20)
     assert layout.uav_others == slice(3, 15) and layout.uav_budget == 15 and layout.uav_users == slice(16, 76)
     assert layout.uav_association == slice(76, 76)
-    assert layout.state_users == slice(0, 400) and layout.state_uavs == slice(400, 780) and layout.state_time == 780
+    assert (
+        layout.state_users == slice(0, 400)
+        and layout.state_uavs == slice(400, 780)
+        and layout.state_time == 780
+    )
     wide = ObsLayout(20, 5, user_relative_features=True, uav_sees_association=True)
-    assert wide.user_relative == slice(20, 35) and wide.uav_association == slice(76, 96) and wide.state_time is None
-    assert ObsLayout(3, 2).uav_bandwidth_weights == slice(3, 6) and ObsLayout(3, 2).uav_cpu_weights == slice(6, 9)
-    compact = ObsLayout(20, 5, state_time_feature=True, compact_state=True)  # the decisions page's 101 and 781
+    assert (
+        wide.user_relative == slice(20, 35)
+        and wide.uav_association == slice(76, 96)
+        and wide.state_time is None
+    )
+    assert ObsLayout(3, 2).uav_bandwidth_weights == slice(3, 6) and ObsLayout(3, 2).uav_cpu_weights == slice(
+        6, 9
+    )
+    compact = ObsLayout(
+        20, 5, state_time_feature=True, compact_state=True
+    )  # the decisions page's 101 and 781
     assert (compact.state_dim, layout.state_dim) == (4 * 20 + 4 * 5 + 1, 781) == (101, 781)
 
 
@@ -56,26 +72,37 @@ def test_the_environment_follows_its_layout(cfg):
     env, user_obs, uav_obs = stepped(cfg)
     layout, X, Y, Z = env.layout, cfg.area_x_m, cfg.area_y_m, cfg.altitude_max_m
     assert layout == ObsLayout.from_config(cfg)
-    assert (env.user_obs_dim, env.uav_obs_dim, env.state_dim) == (layout.user_obs_dim, layout.uav_obs_dim,
-                                                                 layout.state_dim)
+    assert (env.user_obs_dim, env.uav_obs_dim, env.state_dim) == (
+        layout.user_obs_dim,
+        layout.uav_obs_dim,
+        layout.state_dim,
+    )
     assert user_obs.shape[-1] == layout.user_obs_dim and uav_obs.shape[-1] == layout.uav_obs_dim
     f32 = np.float32
     np.testing.assert_array_equal(user_obs[..., USER_POSITION], (env.user_position / [X, Y]).astype(f32))
-    np.testing.assert_array_equal(user_obs[..., USER_BUDGET],
-                                  (env.user_energy_budget_j / cfg.user_energy_budget_j[1]).astype(f32))
-    np.testing.assert_array_equal(user_obs[..., USER_SENSING_RATE],
-                                  (env.sensing_rate_bps / cfg.sensing_rate_bps[1]).astype(f32))
+    np.testing.assert_array_equal(
+        user_obs[..., USER_BUDGET], (env.user_energy_budget_j / cfg.user_energy_budget_j[1]).astype(f32)
+    )
+    np.testing.assert_array_equal(
+        user_obs[..., USER_SENSING_RATE], (env.sensing_rate_bps / cfg.sensing_rate_bps[1]).astype(f32)
+    )
     scaled_uavs = (env.uav_position / [X, Y, Z]).astype(f32)
-    np.testing.assert_array_equal(user_uav_positions(user_obs, cfg.num_uavs),
-                                  np.broadcast_to(scaled_uavs[:, None], user_obs.shape[:2] + scaled_uavs.shape[1:]))
+    np.testing.assert_array_equal(
+        user_uav_positions(user_obs, cfg.num_uavs),
+        np.broadcast_to(scaled_uavs[:, None], user_obs.shape[:2] + scaled_uavs.shape[1:]),
+    )
     full, users, budget = layout.uav_views(uav_obs)
     np.testing.assert_array_equal(full, np.broadcast_to(scaled_uavs[:, None], full.shape))
-    np.testing.assert_array_equal(users[..., :2], np.broadcast_to((env.user_position / [X, Y]).astype(f32)[:, None],
-                                                                  users[..., :2].shape))
+    np.testing.assert_array_equal(
+        users[..., :2],
+        np.broadcast_to((env.user_position / [X, Y]).astype(f32)[:, None], users[..., :2].shape),
+    )
     np.testing.assert_array_equal(budget, (env.uav_energy_budget_j / cfg.uav_energy_budget_j[1]).astype(f32))
     if cfg.uav_sees_association:
         flags = uav_obs[..., layout.uav_association]
-        np.testing.assert_array_equal(flags, env.association[:, None, :] == np.arange(cfg.num_uavs)[None, :, None])
+        np.testing.assert_array_equal(
+            flags, env.association[:, None, :] == np.arange(cfg.num_uavs)[None, :, None]
+        )
 
 
 @pytest.mark.parametrize("cfg", VARIANTS)
@@ -106,10 +133,12 @@ def test_the_compact_state_holds_every_agents_own_quantities_once(cfg):
     np.testing.assert_array_equal(uavs[..., 3], uav_obs[..., layout.uav_budget])
     np.testing.assert_array_equal(uavs[..., 4:], uav_obs[..., layout.uav_association])
     # every observation is rebuilt from it: the users' view of the UAVs and the UAVs' view of the users
-    np.testing.assert_array_equal(user_uav_positions(user_obs, U), np.broadcast_to(uavs[:, None, :, :3],
-                                                                                 (2, K, U, 3)))
-    np.testing.assert_array_equal(layout.uav_views(uav_obs)[1][..., :2], np.broadcast_to(users[:, None, :, :2],
-                                                                                       (2, U, K, 2)))
+    np.testing.assert_array_equal(
+        user_uav_positions(user_obs, U), np.broadcast_to(uavs[:, None, :, :3], (2, K, U, 3))
+    )
+    np.testing.assert_array_equal(
+        layout.uav_views(uav_obs)[1][..., :2], np.broadcast_to(users[:, None, :, :2], (2, U, K, 2))
+    )
     np.testing.assert_array_equal(joint_observation(user_obs, uav_obs, env.slot, cfg), state)
 
 
@@ -165,4 +194,6 @@ def test_one_rule_decides_who_computes_the_users_relative_features():
 def test_the_users_actors_see_the_features_once_whoever_computes_them(scenario_flag):
     cfg = ScenarioConfig(num_users=3, num_uavs=2, num_slots=2, user_relative_features=scenario_flag)
     run = TrainingRun("mlp-happo", cfg, episodes=1, num_envs=2)
-    assert run.trainer.policy.actors["user"].obs_dim == ObsLayout(3, 2, user_relative_features=True).user_obs_dim
+    assert (
+        run.trainer.policy.actors["user"].obs_dim == ObsLayout(3, 2, user_relative_features=True).user_obs_dim
+    )

@@ -107,6 +107,8 @@ def test_make_test_runs_the_kernel_sensitive_tests_and_notebooks_under_every_for
     levels = re.search(r"^KERNEL_LEVELS \?= (.+)$", text, flags=re.MULTILINE).group(1).split()
     assert levels == list(FORCED_ENVIRONMENTS)
     files = set(re.search(r"^KERNEL_TESTS := (.+)$", text, flags=re.MULTILINE).group(1).split())
-    assert {f"tests/{name.split('::')[0]}" for name in kernel_sensitive_tests()} | {"tests/test_kernels.py"} <= files
+    assert {f"tests/{name.split('::')[0]}" for name in kernel_sensitive_tests()} | {
+        "tests/test_kernels.py"
+    } <= files
     recipe = text.split("\nkernels:", 1)[1].split("\n\n", 1)[0]
     assert "$(NBVAL_FLAGS) notebooks" in recipe and "mcs kernels --force $$level" in recipe

@@ -58,12 +58,23 @@ def test_every_method_of_the_figures_is_registered_with_a_label_and_its_kind_of_
     for name in METHODS + CONTROL_METHODS + tuple(MIXED_METHODS) + ANALYSIS_METHODS:
         method = get_method(name)
         assert method.label and method.is_analysis == (name in ANALYSIS_METHODS)
-    assert bar_order() == ("ckan-happo", "cnn-happo", "mlp-happo", "cnnmatched-happo", "heuristic", "sb3-ppo", "random")
+    assert bar_order() == (
+        "ckan-happo",
+        "cnn-happo",
+        "mlp-happo",
+        "cnnmatched-happo",
+        "heuristic",
+        "sb3-ppo",
+        "random",
+    )
     assert {label(m) for m in ("ckan-happo", "sb3-ppo")} == {"CKAN-HAPPO", "SB3 PPO (centralised)"}
     assert style("heuristic") == {"color": "k", "marker": "D", "ls": "--"}
     # what reproduce runs last: the methods that read other jobs' stored policies
     assert {name for name, m in REGISTERED.items() if m.sources is not None} == {*MIXED_METHODS, "oracles"}
-    assert [j.method for j in sources(make_job("ckan-users+heuristic-uavs", 0, "smoke"))] == ["ckan-happo", "heuristic"]
+    assert [j.method for j in sources(make_job("ckan-users+heuristic-uavs", 0, "smoke"))] == [
+        "ckan-happo",
+        "heuristic",
+    ]
 
 
 def test_a_method_is_refused_where_its_registration_is_incomplete_or_taken():
@@ -81,7 +92,9 @@ def test_a_method_is_refused_where_its_registration_is_incomplete_or_taken():
         make_job("no-such-method", 0, "smoke")
 
 
-def test_a_method_registered_in_its_own_module_runs_through_a_job_record_table_and_figure(tmp_path, toy_method):
+def test_a_method_registered_in_its_own_module_runs_through_a_job_record_table_and_figure(
+    tmp_path, toy_method
+):
     job = make_job("toy-constant", 0, "smoke")
     assert all_jobs(("3",), "smoke", methods=("toy-constant",)) == []  # in no figure unless a figure lists it
     record, curves, stored = run_job(job, commit="test", out_dir=tmp_path)

@@ -33,7 +33,8 @@ def test_gauss_markov_step_matches_hand_computation():
     mean_direction = setup.uniform(-math.pi, math.pi, rng_shape)
 
     new_pos, new_speed, new_dir, new_mean = gauss_markov_step(
-        position, speed, direction, mean_direction, np.random.default_rng(42), CFG)
+        position, speed, direction, mean_direction, np.random.default_rng(42), CFG
+    )
 
     noise = np.random.default_rng(42).standard_normal((2,) + rng_shape)  # documented draw order
     c1 = c2 = 0.5
@@ -58,8 +59,9 @@ def test_speed_is_clipped_at_zero():
     cfg = ScenarioConfig(gm_mean_speed_mps=0.0, gm_speed_noise_mps=5.0)
     rng = np.random.default_rng(3)
     speed = np.zeros(10_000)
-    _, new_speed, _, _ = gauss_markov_step(np.full((10_000, 2), 500.0), speed, np.zeros(10_000),
-                                           np.zeros(10_000), rng, cfg)
+    _, new_speed, _, _ = gauss_markov_step(
+        np.full((10_000, 2), 500.0), speed, np.zeros(10_000), np.zeros(10_000), rng, cfg
+    )
     assert new_speed.min() == 0.0
     assert 0.4 < (new_speed == 0.0).mean() < 0.6  # half of N(0, sigma) is negative
 
@@ -83,8 +85,14 @@ def test_speed_is_clipped_at_zero():
 )
 def test_reflection_hand_examples(start, direction, end, new_direction):
     """Zero noise, speed 2 m/s at its mean, direction equal to the mean direction."""
-    pos, speed, alpha, mean = gauss_markov_step(np.array([start]), np.array([2.0]), np.array([direction]),
-                                                np.array([direction]), np.random.default_rng(0), QUIET)
+    pos, speed, alpha, mean = gauss_markov_step(
+        np.array([start]),
+        np.array([2.0]),
+        np.array([direction]),
+        np.array([direction]),
+        np.random.default_rng(0),
+        QUIET,
+    )
     np.testing.assert_allclose(pos[0], end, atol=1e-9)
     assert speed[0] == pytest.approx(2.0)
     for angle in (alpha[0], mean[0]):  # the mean direction is reflected too
@@ -112,12 +120,24 @@ def test_multiple_folds_for_steps_longer_than_the_area():
     """Steps longer than the area fold back inside; the parity of the folds decides the flip."""
     cfg = ScenarioConfig(gm_speed_noise_mps=0.0, gm_direction_noise_rad=0.0)
     # 500 + 2300 = 2800: folds = 2 (even), offset 800 -> x = 800, direction unchanged
-    pos, _, alpha, _ = gauss_markov_step(np.array([[500.0, 500.0]]), np.array([2300.0]), np.array([0.0]),
-                                         np.array([0.0]), np.random.default_rng(0), cfg)
+    pos, _, alpha, _ = gauss_markov_step(
+        np.array([[500.0, 500.0]]),
+        np.array([2300.0]),
+        np.array([0.0]),
+        np.array([0.0]),
+        np.random.default_rng(0),
+        cfg,
+    )
     assert pos[0, 0] == pytest.approx(800.0) and math.cos(alpha[0]) == pytest.approx(1.0)
     # 500 + 1300 = 1800: folds = 1 (odd), offset 800 -> x = 200, direction reversed
-    pos, _, alpha, _ = gauss_markov_step(np.array([[500.0, 500.0]]), np.array([1300.0]), np.array([0.0]),
-                                         np.array([0.0]), np.random.default_rng(0), cfg)
+    pos, _, alpha, _ = gauss_markov_step(
+        np.array([[500.0, 500.0]]),
+        np.array([1300.0]),
+        np.array([0.0]),
+        np.array([0.0]),
+        np.random.default_rng(0),
+        cfg,
+    )
     assert pos[0, 0] == pytest.approx(200.0) and math.cos(alpha[0]) == pytest.approx(-1.0)
 
 
@@ -134,8 +154,9 @@ def test_reflection_keeps_users_inside(seed, n, max_speed, angle_scale):
     speed = gen.uniform(0.0, max_speed, n)
     direction = gen.uniform(-angle_scale, angle_scale, n)
     mean = gen.uniform(-angle_scale, angle_scale, n)
-    new_pos, new_speed, new_dir, new_mean = gauss_markov_step(position, speed, direction, mean,
-                                                              np.random.default_rng(seed), CFG)
+    new_pos, new_speed, new_dir, new_mean = gauss_markov_step(
+        position, speed, direction, mean, np.random.default_rng(seed), CFG
+    )
     assert np.all(new_pos >= 0.0) and np.all(new_pos[:, 0] <= CFG.area_x_m)
     assert np.all(new_pos[:, 1] <= CFG.area_y_m)
     assert np.all(new_speed >= 0.0)
@@ -198,16 +219,18 @@ def test_stationary_speed_without_clipping_is_exact():
 
 def test_gauss_markov_shape_error():
     with pytest.raises(ValueError, match="position"):
-        gauss_markov_step(np.zeros((4, 3)), np.zeros(4), np.zeros(4), np.zeros(4),
-                          np.random.default_rng(0), CFG)
+        gauss_markov_step(
+            np.zeros((4, 3)), np.zeros(4), np.zeros(4), np.zeros(4), np.random.default_rng(0), CFG
+        )
 
 
 # ---------------------------------------------------------------- UAV kinematics
 
 
 def test_uav_kinematics_hand_example_inside():
-    pos, vel, acc, out = uav_kinematics_step(np.array([500.0, 500.0, 200.0]), np.array([10.0, 0.0, 1.0]),
-                                             np.array([0.5, -1.0 / 3.0, 0.0]), CFG)
+    pos, vel, acc, out = uav_kinematics_step(
+        np.array([500.0, 500.0, 200.0]), np.array([10.0, 0.0, 1.0]), np.array([0.5, -1.0 / 3.0, 0.0]), CFG
+    )
     np.testing.assert_allclose(acc, [1.5, -1.0, 0.0])  # a = a_max * action (norm 1.80 <= 3)
     np.testing.assert_allclose(pos, [500 + 10 + 0.75, 500 - 0.5, 201.0])  # q + v delta + a delta^2 / 2
     np.testing.assert_allclose(vel, [11.5, -1.0, 1.0])
@@ -215,57 +238,66 @@ def test_uav_kinematics_hand_example_inside():
 
 
 def test_uav_kinematics_acceleration_rescaled():
-    _, vel, acc, _ = uav_kinematics_step(np.array([500.0, 500.0, 200.0]), np.zeros(3),
-                                         np.array([1.0, 1.0, 1.0]), CFG)
+    _, vel, acc, _ = uav_kinematics_step(
+        np.array([500.0, 500.0, 200.0]), np.zeros(3), np.array([1.0, 1.0, 1.0]), CFG
+    )
     np.testing.assert_allclose(acc, [math.sqrt(3.0)] * 3)  # |3 (1,1,1)| = 5.196 > 3 -> 3 / sqrt(3) each
     np.testing.assert_allclose(np.linalg.norm(acc), 3.0)
     np.testing.assert_allclose(vel, acc * 1.0)
 
 
 def test_uav_kinematics_speed_rescaled():
-    _, vel, _, _ = uav_kinematics_step(np.array([500.0, 500.0, 200.0]), np.array([29.0, 0.0, 0.0]),
-                                       np.array([1.0, 0.0, 0.0]), CFG)
+    _, vel, _, _ = uav_kinematics_step(
+        np.array([500.0, 500.0, 200.0]), np.array([29.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), CFG
+    )
     np.testing.assert_allclose(vel, [30.0, 0.0, 0.0])  # 29 + 3 = 32 -> 30
 
 
 def test_uav_out_of_area_hand_examples():
     # east wall: 995 + 10 + 1.5 = 1006.5 -> 1000, out 6.5 m; velocity kept
-    pos, vel, _, out = uav_kinematics_step(np.array([995.0, 500.0, 200.0]), np.array([10.0, 0.0, 0.0]),
-                                           np.array([1.0, 0.0, 0.0]), CFG)
+    pos, vel, _, out = uav_kinematics_step(
+        np.array([995.0, 500.0, 200.0]), np.array([10.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), CFG
+    )
     np.testing.assert_allclose(pos, [1000.0, 500.0, 200.0])
     assert out == pytest.approx(6.5)
     np.testing.assert_allclose(vel, [13.0, 0.0, 0.0])
     # corner: a = 3 (1, 1)/sqrt 2, x = y = 995 + 10 + 1.5/sqrt 2 = 1006.0607 -> out = sqrt 2 * 6.0607
-    pos, _, acc, out = uav_kinematics_step(np.array([995.0, 995.0, 200.0]), np.array([10.0, 10.0, 0.0]),
-                                           np.array([1.0, 1.0, 0.0]), CFG)
+    pos, _, acc, out = uav_kinematics_step(
+        np.array([995.0, 995.0, 200.0]), np.array([10.0, 10.0, 0.0]), np.array([1.0, 1.0, 0.0]), CFG
+    )
     np.testing.assert_allclose(acc, [3 / math.sqrt(2), 3 / math.sqrt(2), 0.0])
     np.testing.assert_allclose(pos[:2], [1000.0, 1000.0])
     assert out == pytest.approx(math.sqrt(2) * (5.0 + 1.5 / math.sqrt(2)), rel=1e-12)
     # south-west: 3 - 5 - 0 = -2 in x and 1 - 5 = -4 in y -> out = sqrt(4 + 16)
-    pos, _, _, out = uav_kinematics_step(np.array([3.0, 1.0, 200.0]), np.array([-5.0, -5.0, 0.0]),
-                                         np.zeros(3), CFG)
+    pos, _, _, out = uav_kinematics_step(
+        np.array([3.0, 1.0, 200.0]), np.array([-5.0, -5.0, 0.0]), np.zeros(3), CFG
+    )
     np.testing.assert_allclose(pos, [0.0, 0.0, 200.0])
     assert out == pytest.approx(math.sqrt(20.0))
 
 
 def test_uav_altitude_clamped_and_vz_zeroed():
     # climbing through Z_max: 299 + 5 = 304 -> 300, v_z -> 0 (the horizontal part stays)
-    pos, vel, _, _ = uav_kinematics_step(np.array([500.0, 500.0, 299.0]), np.array([2.0, 0.0, 5.0]),
-                                         np.zeros(3), CFG)
+    pos, vel, _, _ = uav_kinematics_step(
+        np.array([500.0, 500.0, 299.0]), np.array([2.0, 0.0, 5.0]), np.zeros(3), CFG
+    )
     assert pos[2] == 300.0 and vel[2] == 0.0 and vel[0] == 2.0
     # diving through Z_min: 101 - 3 - 1.5 -> 100
-    pos, vel, _, _ = uav_kinematics_step(np.array([500.0, 500.0, 101.0]), np.array([0.0, 0.0, -3.0]),
-                                         np.array([0.0, 0.0, -1.0]), CFG)
+    pos, vel, _, _ = uav_kinematics_step(
+        np.array([500.0, 500.0, 101.0]), np.array([0.0, 0.0, -3.0]), np.array([0.0, 0.0, -1.0]), CFG
+    )
     assert pos[2] == 100.0 and vel[2] == 0.0
     # inside the band v_z is untouched
-    pos, vel, _, _ = uav_kinematics_step(np.array([500.0, 500.0, 200.0]), np.array([0.0, 0.0, -3.0]),
-                                         np.zeros(3), CFG)
+    pos, vel, _, _ = uav_kinematics_step(
+        np.array([500.0, 500.0, 200.0]), np.array([0.0, 0.0, -3.0]), np.zeros(3), CFG
+    )
     assert pos[2] == 197.0 and vel[2] == -3.0
 
 
 def test_uav_kinematics_shapes_and_errors():
-    pos, vel, acc, out = uav_kinematics_step(np.full((4, 5, 3), 200.0), np.zeros((4, 5, 3)),
-                                             np.zeros((4, 5, 3)), CFG)
+    pos, vel, acc, out = uav_kinematics_step(
+        np.full((4, 5, 3), 200.0), np.zeros((4, 5, 3)), np.zeros((4, 5, 3)), CFG
+    )
     assert pos.shape == vel.shape == acc.shape == (4, 5, 3) and out.shape == (4, 5)
     with pytest.raises(ValueError, match="accel_action"):
         uav_kinematics_step(np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 2)), CFG)

@@ -30,7 +30,6 @@ TRUNK = 8 * (1 * 3 + 1) + 16 * (8 * 3 + 1)  # two Conv1d layers, kernel 3: 432
 INITIAL_STD = 0.5 / (1.0 + math.exp(-1.0))  # 0.5 sigmoid(1) = 0.36553
 
 
-
 def mlp_count(sizes):
     return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
 
@@ -65,7 +64,12 @@ def test_parameter_counts_by_hand(shape):
         assert actor.num_parameters("head") == head, kind
         assert actor.num_parameters("std") == act
         assert actor.num_parameters() == trunk + head + act
-        assert actor.parameter_counts() == {"trunk": trunk, "head": head, "std": act, "all": trunk + head + act}
+        assert actor.parameter_counts() == {
+            "trunk": trunk,
+            "head": head,
+            "std": act,
+            "all": trunk + head + act,
+        }
 
 
 def test_parameter_counts_values():
@@ -138,8 +142,13 @@ def test_wrong_sizes_raise():
         ActorConfig(cnn_kernel_size=4)
     with pytest.raises(ValueError, match="ActorConfig.std_scale"):
         ActorConfig(std_scale=0.0)
-    for field, value in (("kan_bottleneck", True), ("cnn_channels", (True,)), ("mlp_hidden", (64, True)),
-                         ("cnn_kernel_size", True), ("kan_spline_order", False)):
+    for field, value in (
+        ("kan_bottleneck", True),
+        ("cnn_channels", (True,)),
+        ("mlp_hidden", (64, True)),
+        ("cnn_kernel_size", True),
+        ("kan_spline_order", False),
+    ):
         with pytest.raises(ValueError, match=f"ActorConfig.{field}"):
             ActorConfig(**{field: value})  # a bool is never a size
 

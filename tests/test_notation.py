@@ -49,8 +49,10 @@ def stepped():
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     cfg = env.cfg
-    step = env.step(rng.uniform(-1, 1, (2, cfg.num_users, env.user_action_dim)).astype(np.float32),
-                    rng.uniform(-1, 1, (2, cfg.num_uavs, env.uav_action_dim)).astype(np.float32))
+    step = env.step(
+        rng.uniform(-1, 1, (2, cfg.num_users, env.user_action_dim)).astype(np.float32),
+        rng.uniform(-1, 1, (2, cfg.num_uavs, env.uav_action_dim)).astype(np.float32),
+    )
     return env, step
 
 
@@ -64,7 +66,9 @@ def test_every_configuration_field_and_package_path_exists():
     for name in code_names():
         for token in re.findall(r"\b(cfg\.\w+|mcs(?:\.\w+)+)", name):
             if token.startswith("cfg."):
-                assert hasattr(cfg, token.removeprefix("cfg.")), f"book/notation.md names {token}, which ScenarioConfig lacks"
+                assert hasattr(cfg, token.removeprefix("cfg.")), (
+                    f"book/notation.md names {token}, which ScenarioConfig lacks"
+                )
             else:
                 _resolve(token)  # raises for a name that moved or was renamed
 
@@ -78,6 +82,8 @@ def test_every_environment_attribute_and_info_key_exists(stepped):
             assert key in step.info, f"book/notation.md names info[{key!r}], which a step does not report"
             checked += 1
         for owner, attr in re.findall(r"\b(VectorUAVMCS|VectorStep|UAVMCSEnv)\.(\w+)", name):
-            assert hasattr(owners[owner], attr), f"book/notation.md names {owner}.{attr}, which does not exist"
+            assert hasattr(owners[owner], attr), (
+                f"book/notation.md names {owner}.{attr}, which does not exist"
+            )
             checked += 1
     assert checked >= 10

@@ -76,9 +76,14 @@ def test_full_information_beats_every_rule_on_every_user_slot():
     seen = run_rule(CFG, SEED + 1, accel, "fixed", xi=(0.5, 0.5), collect=True)
     fixed, observed = fit_rules(seen["values"], seen["features"])
     full = run_rule(CFG, SEED, accel, "full")["predicted_mbit_episodes"]
-    for other in (run_rule(CFG, SEED, accel, "fixed", xi=fixed), run_rule(CFG, SEED, accel, "observed", observed=observed)):
+    for other in (
+        run_rule(CFG, SEED, accel, "fixed", xi=fixed),
+        run_rule(CFG, SEED, accel, "observed", observed=observed),
+    ):
         assert np.all(np.asarray(full) >= np.asarray(other["predicted_mbit_episodes"]) - 1e-9)
-    assert np.mean(full) > 1.1 * np.mean(run_rule(CFG, SEED, accel, "fixed", xi=fixed)["predicted_mbit_episodes"])
+    assert np.mean(full) > 1.1 * np.mean(
+        run_rule(CFG, SEED, accel, "fixed", xi=fixed)["predicted_mbit_episodes"]
+    )
 
 
 def test_full_information_partition_matches_a_brute_force_search():
@@ -128,7 +133,9 @@ def test_run_rule_refuses_bad_input():
 def test_no_rule_exceeds_the_upper_bound():
     small = ScenarioConfig(num_users=6, num_uavs=2, num_slots=4)
     result = oracles(HeuristicPolicy(small), small, 10_000, SEED, episodes=4)
-    bound = np.asarray(upper_bounds(small, 4, SEED, depth=2, search_points=4, search_iterations=5)["bound_mbit_episodes"])
+    bound = np.asarray(
+        upper_bounds(small, 4, SEED, depth=2, search_points=4, search_iterations=5)["bound_mbit_episodes"]
+    )
     for rule in ("fixed", "observed", "full"):
         assert np.all(np.asarray(result[rule]["processed_mbit_episodes"]) <= bound)
     assert result["full"]["processed_mbit_mean"] >= result["fixed"]["processed_mbit_mean"]

@@ -21,13 +21,15 @@ def test_every_sub_package_of_mcs_and_nothing_else_is_installed():
 
 def _readme_blocks() -> list[str]:
     readme = (REPO / "README.md").read_text()
-    return readme[readme.index("## Layout"):readme.index("## Continuous integration")].split("```")[1::2]
+    return readme[readme.index("## Layout") : readme.index("## Continuous integration")].split("```")[1::2]
 
 
 def test_the_readme_layout_names_every_module_of_the_package():
     words = {word.strip("(),;:") for word in _readme_blocks()[1].split()}
     # the modules of the package and of each wing; a wing's sub-package is named as a whole (networks/)
-    modules = {path.name for pattern in ("*.py", "*/*.py") for path in (REPO / "mcs").glob(pattern)} - {"__init__.py"}
+    modules = {path.name for pattern in ("*.py", "*/*.py") for path in (REPO / "mcs").glob(pattern)} - {
+        "__init__.py"
+    }
     packages = {f"{init.parent.name}/" for init in (REPO / "mcs").rglob("*/__init__.py")}
     assert sorted((modules | packages) - words) == []
 
@@ -38,5 +40,7 @@ def test_the_readme_picture_of_the_wings_is_the_contract_that_make_test_checks()
     drawn = [name for name in re.findall(r"\b(\w+)/", _readme_blocks()[0]) if name != "mcs"]
     listed = [name for layer in contract["layers"][1:] for name in layer.replace("|", " ").split()]
     assert drawn == listed  # the same wings, top to bottom (python -m mcs drawn above them)
-    top_level = {path.stem for path in (REPO / "mcs").glob("*.py")} | {p.parent.name for p in (REPO / "mcs").glob("*/__init__.py")}
+    top_level = {path.stem for path in (REPO / "mcs").glob("*.py")} | {
+        p.parent.name for p in (REPO / "mcs").glob("*/__init__.py")
+    }
     assert top_level - {"__init__"} == set(listed) | {"__main__"} and len(top_level) <= 12

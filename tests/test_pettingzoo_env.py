@@ -59,7 +59,8 @@ def test_rewards_and_observations_equal_the_vector_env():
         actions = sample_actions(env, rng)
         obs, rewards, _, _, infos = env.step(actions)
         result = vector.step(
-            np.stack([actions[a] for a in env.user_agents])[None], np.stack([actions[a] for a in env.uav_agents])[None]
+            np.stack([actions[a] for a in env.user_agents])[None],
+            np.stack([actions[a] for a in env.uav_agents])[None],
         )
         user_obs, uav_obs = result.user_obs, result.uav_obs
         assert [rewards[a] for a in env.user_agents] == result.user_rewards[0].tolist()
@@ -85,7 +86,9 @@ def test_infos_truncations_and_the_end_of_the_episode():
             assert 0.0 <= info["processed_mbit"] <= info["objective_mbit"] + 1e-9
             assert isinstance(rewards[agent], float)
         assert infos["user_0"]["association"] in (-1, 0, 1)
-        assert obs["user_0"] in env.observation_space("user_0") and obs["uav_1"] in env.observation_space("uav_1")
+        assert obs["user_0"] in env.observation_space("user_0") and obs["uav_1"] in env.observation_space(
+            "uav_1"
+        )
         assert env.state() in env.state_space
     assert env.agents == []
     with pytest.raises(RuntimeError, match="episode ended; call reset"):

@@ -38,7 +38,8 @@ def test_figure_jobs_count_and_shared_default_scenario():
     assert len({j.name for j in union}) == len(union)
     curves = figure_jobs("3", "paper")
     assert len(union) == len(fig5) + len(fig6) - len(default5) + len(
-        [j for j in curves if j.name not in default5])
+        [j for j in curves if j.name not in default5]
+    )
 
 
 def test_job_validation_names_the_field():
@@ -67,8 +68,13 @@ def _complete_record(job) -> dict:
     from mcs.experiments import run_job
 
     record, _, policy = run_job(make_job("random", 0, "smoke"))
-    return {**record, "job": job.name, "method": job.method, "seed": job.seed,
-            "policy": {"kind": "random", "seed": policy.seed}}
+    return {
+        **record,
+        "job": job.name,
+        "method": job.method,
+        "seed": job.seed,
+        "policy": {"kind": "random", "seed": policy.seed},
+    }
 
 
 def test_a_job_may_carry_a_budget_of_its_own_and_sb3_trainer_overrides():
@@ -159,13 +165,21 @@ def test_moving_average_by_hand():
 
 
 def _record(method, scenario, mbit, viol=0.0):
-    return {"method": method, "scenario": scenario, "curves": {},
-            "evaluation": {"processed_mbit_mean": mbit, "violation_rate": viol}}
+    return {
+        "method": method,
+        "scenario": scenario,
+        "curves": {},
+        "evaluation": {"processed_mbit_mean": mbit, "violation_rate": viol},
+    }
 
 
 def test_point_stats_groups_by_parameter_and_default():
-    records = [_record("heuristic", {"num_uavs": 2}, 500.0), _record("heuristic", {"num_uavs": 2}, 520.0),
-               _record("heuristic", {}, 900.0), _record("heuristic", {"uav_cpu_hz": 2e9}, 1.0)]
+    records = [
+        _record("heuristic", {"num_uavs": 2}, 500.0),
+        _record("heuristic", {"num_uavs": 2}, 520.0),
+        _record("heuristic", {}, 900.0),
+        _record("heuristic", {"uav_cpu_hz": 2e9}, 1.0),
+    ]
     data = point_stats(records, "num_uavs", 5)
     xs, mean, half, counts = data["heuristic"]
     np.testing.assert_array_equal(xs, [2.0, 5.0])
@@ -180,7 +194,7 @@ def test_ablation_jobs_and_records_stay_out_of_the_figures():
     seeds = BUDGETS["paper"].point_seeds
     sources = {"ckan-happo", "heuristic"}  # the default-scenario jobs the mixed policies load
     assert len(jobs) == (len(ABLATIONS) + len(CONTROL_METHODS) + len(sources) + len(MIXED_METHODS)) * seeds
-    assert all_jobs(("ablations",), "paper")[-2 * seeds:] == [j for j in jobs if j.method in MIXED_METHODS]
+    assert all_jobs(("ablations",), "paper")[-2 * seeds :] == [j for j in jobs if j.method in MIXED_METHODS]
     assert len({j.name for j in jobs}) == len(jobs)
     shared = make_job("ckan-happo", 0, "paper", trainer={"critic": "shared"})
     assert "critic=shared" in shared.name and shared.name != make_job("ckan-happo", 0, "paper").name
@@ -206,7 +220,9 @@ def test_select_records_matches_overrides_exactly():
     assert select_records(records, "ckan-happo", trainer={"critic": "shared"}) == [shared]
     assert select_records(records, "ckan-happo", scenario={"num_uavs": 2}) == [swept]
     assert select_records(records, "ckan-happo", scenario={"num_uavs": 3}) == []
-    separate = dict(_record("ckan-happo", {}, 800.0), trainer={"share_actor_types": []}, seed=0)  # as JSON stores ()
+    separate = dict(
+        _record("ckan-happo", {}, 800.0), trainer={"share_actor_types": []}, seed=0
+    )  # as JSON stores ()
     assert select_records([separate], "ckan-happo", trainer={"share_actor_types": ()}) == [separate]
 
 
@@ -229,7 +245,7 @@ def test_contrast_ci95_welch_by_hand():
     a, b = [1.0, 2.0, 3.0], [4.0, 6.0]  # var 1 (n 3) and var 2 (n 2)
     out = contrast_ci95([a, b], [1.0, -1.0])
     se2 = 1.0 / 3 + 2.0 / 2
-    df = se2 ** 2 / ((1.0 / 3) ** 2 / 2 + (2.0 / 2) ** 2 / 1)
+    df = se2**2 / ((1.0 / 3) ** 2 / 2 + (2.0 / 2) ** 2 / 1)
     assert out["estimate"] == pytest.approx(2.0 - 5.0)
     assert out["df"] == pytest.approx(df)
     assert out["ci95"] == pytest.approx(stats.t.ppf(0.975, df) * np.sqrt(se2))
@@ -281,8 +297,11 @@ def test_reproduce_methods_filter_runs_only_those_jobs(tmp_path):
 def test_compute_time_sums_wall_seconds_per_method():
     from mcs.experiments import compute_time
 
-    records = [{"method": "random", "wall_s": 1.5}, {"method": "ckan-happo", "wall_s": 100.0},
-               {"method": "ckan-happo", "wall_s": 140.0}]
+    records = [
+        {"method": "random", "wall_s": 1.5},
+        {"method": "ckan-happo", "wall_s": 100.0},
+        {"method": "ckan-happo", "wall_s": 140.0},
+    ]
     summary = compute_time(records, workers=2)
     assert list(summary["per_method"]) == ["ckan-happo", "random"]
     assert summary["per_method"]["ckan-happo"] == {"jobs": 2, "seconds": 240.0, "mean_s": 120.0}
@@ -302,7 +321,9 @@ def test_cost_by_part_counts_a_shared_job_in_its_first_part():
     assert list(parts) == list(PARTS)
     assert parts["3"]["done"] == 1 and parts["3"]["seconds"] == 30.0
     assert parts["5"]["done"] == 1 and parts["5"]["seconds"] == 2.0 and parts["6"]["done"] == 0
-    assert sum(part["planned"] for name, part in parts.items() if name != "large") == len(all_jobs(FIGURES, "smoke"))
+    assert sum(part["planned"] for name, part in parts.items() if name != "large") == len(
+        all_jobs(FIGURES, "smoke")
+    )
     assert parts["large"]["planned"] == len(figure_jobs("large", "smoke"))  # its jobs are none of the list's
 
 
@@ -311,7 +332,12 @@ def test_a_job_that_reads_other_jobs_waits_for_them(tmp_path, capsys):
 
     mixed = make_job("ckan-users+heuristic-uavs", 0, "smoke")
     assert [j.method for j in sources(mixed)] == ["ckan-happo", "heuristic"]
-    assert [j.method for j in sources(make_job("oracles", 1, "smoke"))] == ["heuristic", "ckan-happo", "cnn-happo", "mlp-happo"]
+    assert [j.method for j in sources(make_job("oracles", 1, "smoke"))] == [
+        "heuristic",
+        "ckan-happo",
+        "cnn-happo",
+        "mlp-happo",
+    ]
     assert sources(make_job("heuristic", 0, "smoke")) == []
     ran = reproduce(("ablations",), budget="smoke", out_dir=tmp_path, methods=("ckan-users+heuristic-uavs",))
     assert ran == [] and not is_done(tmp_path, mixed)
@@ -326,8 +352,13 @@ def test_the_pipeline_runs_on_a_students_own_scenario(tmp_path):
     assert all(dict(j.scenario)["area_x_m"] == 2000.0 for j in jobs)
     # the sweep of Fig. 5 sets its own number of UAVs; the curves keep the base's 3
     assert {dict(j.scenario).get("num_uavs", 5) for j in jobs if j.method == "random"} == {2, 5}
-    assert {dict(j.scenario)["num_uavs"] for j in jobs if j.method == "ckan-happo" and j.seed == 1} == {3}  # Fig. 3 only
-    assert sweep_points(BUDGETS["smoke"], "5", {"num_uavs": 5}) == [{"num_uavs": 2}, {}]  # the default: no overrides
+    assert {dict(j.scenario)["num_uavs"] for j in jobs if j.method == "ckan-happo" and j.seed == 1} == {
+        3
+    }  # Fig. 3 only
+    assert sweep_points(BUDGETS["smoke"], "5", {"num_uavs": 5}) == [
+        {"num_uavs": 2},
+        {},
+    ]  # the default: no overrides
     ran = reproduce(("5",), budget="smoke", out_dir=tmp_path, progress=False, methods=("random",), base=base)
     assert len(ran) == 2 and {r["config"]["area_x_m"] for r in load_results(tmp_path)} == {2000.0}
     with pytest.raises(ValueError, match="not ScenarioConfig fields"):

@@ -20,13 +20,28 @@ PM = report.PM
 
 
 def _record(method, mbit, seed=0, scenario=None, trainer=None, viol=0.01, curve=None, job=None, wall_s=10.0):
-    evaluation = {"processed_mbit_mean": mbit, "processed_mbit_ci95": 2.0, "objective_mbit_mean": 2 * mbit,
-                  "violation_rate": viol}
-    curves = {} if curve is None else {"processed_mbit": list(curve), "user_reward": list(curve),
-                                       "uav_reward": [2 * v for v in curve]}
-    return {"method": method, "seed": seed, "scenario": scenario or {}, "trainer": trainer or {},
-            "evaluation": evaluation, "curves": curves, "job": job or f"{method}-{seed}", "budget": "paper",
-            "wall_s": wall_s}
+    evaluation = {
+        "processed_mbit_mean": mbit,
+        "processed_mbit_ci95": 2.0,
+        "objective_mbit_mean": 2 * mbit,
+        "violation_rate": viol,
+    }
+    curves = (
+        {}
+        if curve is None
+        else {"processed_mbit": list(curve), "user_reward": list(curve), "uav_reward": [2 * v for v in curve]}
+    )
+    return {
+        "method": method,
+        "seed": seed,
+        "scenario": scenario or {},
+        "trainer": trainer or {},
+        "evaluation": evaluation,
+        "curves": curves,
+        "job": job or f"{method}-{seed}",
+        "budget": "paper",
+        "wall_s": wall_s,
+    }
 
 
 @pytest.fixture(autouse=True)
@@ -44,7 +59,7 @@ def test_table_text_and_html_carry_the_same_cells():
     assert text.splitlines()[0] == "T" and text.splitlines()[-1] == "n 3"
     assert "a <b>" in text and text.splitlines()[3].endswith(" 1.5")  # right-aligned number
     html = table._repr_html_()
-    assert "a &lt;b&gt;" in html and "<td style=\"text-align: right\">22.25</td>" in html
+    assert "a &lt;b&gt;" in html and '<td style="text-align: right">22.25</td>' in html
     assert html.count("<tr>") == 3  # the header and two rows
 
 
@@ -52,8 +67,11 @@ def test_table_wraps_and_splits_to_fit_the_width():
     wide = report.Table(("claim", "x"), [("word " * 30, "1")], width=40)
     assert max(len(line) for line in wide.text().splitlines()) <= 40
     assert "word" in wide.text().splitlines()[3]
-    many = report.Table(["name"] + [f"column {i}" for i in range(12)],
-                        [["row"] + [f"{i}.{i}{i}" for i in range(12)]], width=50)
+    many = report.Table(
+        ["name"] + [f"column {i}" for i in range(12)],
+        [["row"] + [f"{i}.{i}{i}" for i in range(12)]],
+        width=50,
+    )
     lines = many.text().splitlines()
     assert max(len(line) for line in lines) <= 50
     assert sum(line.startswith("name") for line in lines) >= 2  # column blocks repeat the first column
@@ -81,11 +99,20 @@ def test_interval_helpers():
         report.interval(1.0, 1.0, digits=-1)
 
 
-@pytest.mark.parametrize("mean, half, shown", [
-    (950.2, 35.2, "950 ± 40"), (1549.8, 136.2, "1550 ± 140"), (-43.2, 21.9, "-40 ± 20"),
-    (403.4, 15.7, "403 ± 16"), (0.5, 0.0123, "0.500 ± 0.012"), (0.5, 0.0456, "0.50 ± 0.05"),
-    (3.0, 0.0, "3 ± 0"), (1.04, float("nan"), "1.0 ± nan"), (2.4e4, 340.0, "24000 ± 300"),
-])
+@pytest.mark.parametrize(
+    "mean, half, shown",
+    [
+        (950.2, 35.2, "950 ± 40"),
+        (1549.8, 136.2, "1550 ± 140"),
+        (-43.2, 21.9, "-40 ± 20"),
+        (403.4, 15.7, "403 ± 16"),
+        (0.5, 0.0123, "0.500 ± 0.012"),
+        (0.5, 0.0456, "0.50 ± 0.05"),
+        (3.0, 0.0, "3 ± 0"),
+        (1.04, float("nan"), "1.0 ± nan"),
+        (2.4e4, 340.0, "24000 ± 300"),
+    ],
+)
 def test_an_interval_to_its_precision(mean, half, shown):
     assert interval_to_its_precision(mean, half) == shown.replace("±", PM)
 
@@ -98,7 +125,9 @@ def test_curve_statistics_and_convergence():
     rec = _record("ckan-happo", 1.0, curve=curve)
     assert report.start_mean(rec, "processed_mbit") == 10.0
     assert report.final_mean(rec, "processed_mbit") == 11.0  # last 10% = last 100 episodes
-    assert report.final_mean(rec, "processed_mbit", fraction=0.3) == pytest.approx((100 * 10 + 200 * 11) / 300)
+    assert report.final_mean(rec, "processed_mbit", fraction=0.3) == pytest.approx(
+        (100 * 10 + 200 * 11) / 300
+    )
     # last 200 episodes (11) against the 200 before the last 20% (10): +10%
     assert report.run_convergence(rec) == pytest.approx(0.1)
     assert report.run_convergence(_record("ckan-happo", 1.0, curve=np.ones(100))) is None
@@ -106,8 +135,13 @@ def test_curve_statistics_and_convergence():
         report.final_mean(rec, "processed_mbit", fraction=0.0)
     with pytest.raises(ValueError, match="window"):
         report.start_mean(rec, "processed_mbit", window=0)
-    table = report.convergence_table({"flat": [_record("ckan-happo", 1.0, seed=s, curve=np.ones(1000))
-                                               for s in (0, 1)], "rising": [rec], "none": []})
+    table = report.convergence_table(
+        {
+            "flat": [_record("ckan-happo", 1.0, seed=s, curve=np.ones(1000)) for s in (0, 1)],
+            "rising": [rec],
+            "none": [],
+        }
+    )
     assert table.rows[0] == ("flat", "0: +0.0%, 1: +0.0%", "True")
     assert table.rows[1] == ("rising", "0: +10.0%", "False")
     assert table.rows[2][1] == report.NOT_MEASURED
@@ -125,20 +159,33 @@ def test_live_run_summary():
 
 
 def test_reward_table_by_hand():
-    runs = {m: [_record(m, 1.0, seed=s, curve=np.full(1000, base + s)) for s in range(3)]
-            for m, base in (("ckan-happo", 20.0), ("cnn-happo", 10.0), ("mlp-happo", 10.0))}
+    runs = {
+        m: [_record(m, 1.0, seed=s, curve=np.full(1000, base + s)) for s in range(3)]
+        for m, base in (("ckan-happo", 20.0), ("cnn-happo", 10.0), ("mlp-happo", 10.0))
+    }
     table = report.reward_table(runs)
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)  # seeds base + 0, 1, 2: s = 1
-    assert table.rows[0] == ("CKAN-HAPPO", "3", f"21.0 {PM} {half:.1f}", f"21.0 {PM} {half:.1f}",
-                             f"42.0 {PM} {2 * half:.1f}", f"42.0 {PM} {2 * half:.1f}")
+    assert table.rows[0] == (
+        "CKAN-HAPPO",
+        "3",
+        f"21.0 {PM} {half:.1f}",
+        f"21.0 {PM} {half:.1f}",
+        f"42.0 {PM} {2 * half:.1f}",
+        f"42.0 {PM} {2 * half:.1f}",
+    )
 
 
 def test_study_groups_samples_and_evaluation_table():
     records = [_record("ckan-happo", 10.0 + s, seed=s) for s in range(3)]
     records += [_record("ckan-happo", 5.0, seed=s, trainer=ABLATIONS["shared-critic"]) for s in range(2)]
-    groups = report.study_groups(records, [("default", "ckan-happo", None),
-                                           ("shared", "ckan-happo", ABLATIONS["shared-critic"]),
-                                           ("control", "cnnmatched-happo", None)])
+    groups = report.study_groups(
+        records,
+        [
+            ("default", "ckan-happo", None),
+            ("shared", "ckan-happo", ABLATIONS["shared-critic"]),
+            ("control", "cnnmatched-happo", None),
+        ],
+    )
     assert [len(g) for g in groups.values()] == [3, 2, 0]
     table = report.evaluation_table(groups, title="t")
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)
@@ -158,22 +205,39 @@ def test_job_status_and_cost_tables():
     assert table.title == f"studies: {len(done)} of {len(jobs)} runs committed"
     trainers = [row[1] for row in table.rows]
     # the studies, then the default-trainer rows: the matched MLP head, the mixed policies and their sources
-    assert trainers[: len(ABLATIONS)] == list(ABLATIONS) and set(trainers[len(ABLATIONS):]) == {"default"}
-    assert report.trainer_label({"critic": "shared"}) == "shared-critic" and report.trainer_label(None) == "default"
+    assert trainers[: len(ABLATIONS)] == list(ABLATIONS) and set(trainers[len(ABLATIONS) :]) == {"default"}
+    assert (
+        report.trainer_label({"critic": "shared"}) == "shared-critic"
+        and report.trainer_label(None) == "default"
+    )
     cost = report.cost_table(records, workers=2)
     assert cost.rows[-1] == ("all", str(len(done)), f"{len(done) * 36 / 3600:.2f}", "")
     assert cost.notes == (f"shared between 2 workers that are never idle: {len(done) * 18 / 3600:.2f} hours",)
 
 
 def test_sb3_tuning_table():
-    tuning = {"episodes": 4, "seed": 0, "best": "b", "rows": [
-        {"name": "a", "diverged": False, "processed_mbit": 1.25, "processed_mbit_ci95": 0.5, "violation_rate": 0.1},
-        {"name": "b", "diverged": True}]}
+    tuning = {
+        "episodes": 4,
+        "seed": 0,
+        "best": "b",
+        "rows": [
+            {
+                "name": "a",
+                "diverged": False,
+                "processed_mbit": 1.25,
+                "processed_mbit_ci95": 0.5,
+                "violation_rate": 0.1,
+            },
+            {"name": "b", "diverged": True},
+        ],
+    }
     table = report.sb3_tuning_table(tuning)
     assert table.rows == [("a", f"1.2 {PM} 0.5", "0.100"), ("b", "diverged (NaN policy)", "")]
     assert table.notes == ("best: b",)
     assert table.title.endswith(f"mean action on {BUDGETS['paper'].eval_episodes} validation episodes")
-    assert report.sb3_tuning_table({**tuning, "eval_episodes": 16}).title.endswith("on 16 validation episodes")
+    assert report.sb3_tuning_table({**tuning, "eval_episodes": 16}).title.endswith(
+        "on 16 validation episodes"
+    )
 
 
 def test_load_report_reads_a_committed_report_and_refuses_other_names():
@@ -217,8 +281,11 @@ def test_sweep_points_and_labels():
 
 def test_coverage_sweep_and_method_tables():
     jobs = figure_jobs("5", "smoke")  # U in (2, 5), one seed
-    records = [_record(j.method, 100.0, scenario=dict(j.scenario), job=j.name) for j in jobs
-               if j.method == "heuristic"]
+    records = [
+        _record(j.method, 100.0, scenario=dict(j.scenario), job=j.name)
+        for j in jobs
+        if j.method == "heuristic"
+    ]
     table = report.coverage_table(records, "5", "smoke")
     assert table.columns == ("method", "U=2", "U=5")
     assert table.rows[4] == ("heuristic", "1/1", "1/1") and table.rows[0] == ("CKAN-HAPPO", "0/1", "0/1")
@@ -230,13 +297,24 @@ def test_coverage_sweep_and_method_tables():
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)
     assert sweep.columns == ("method", "U=1", "U=2", "U=5", "U=6")
     assert sweep.rows[0][1] == f"100 {PM} {half:.0f} (3)" and sweep.rows[1][1] == report.NOT_MEASURED
-    objective = report.sweep_table(plotting.point_stats(_sweep_records(), "num_uavs", 5, "objective_mbit_mean"),
-                                   "num_uavs", what="the paper's objective")
-    assert objective.title.startswith("the paper's objective") and objective.rows[0][1] == f"200 {PM} {2 * half:.0f} (3)"
+    objective = report.sweep_table(
+        plotting.point_stats(_sweep_records(), "num_uavs", 5, "objective_mbit_mean"),
+        "num_uavs",
+        what="the paper's objective",
+    )
+    assert (
+        objective.title.startswith("the paper's objective")
+        and objective.rows[0][1] == f"200 {PM} {2 * half:.0f} (3)"
+    )
     default = [r for r in _sweep_records() if not r["scenario"]]
     summary = report.method_table(default)
-    assert summary.rows[0] == ("CKAN-HAPPO", "3", f"260.0 {PM} {half:.1f}", f"520.0 {PM} {2 * half:.1f}",
-                               f"0.010 {PM} 0.000")
+    assert summary.rows[0] == (
+        "CKAN-HAPPO",
+        "3",
+        f"260.0 {PM} {half:.1f}",
+        f"520.0 {PM} {2 * half:.1f}",
+        f"0.010 {PM} 0.000",
+    )
     assert summary.rows[-1][2] == report.NOT_MEASURED
 
 
@@ -259,15 +337,21 @@ def test_plot_live_run_draws_the_episodes_and_iteration_means():
 
 
 def test_plot_reward_panel_and_processed_curves():
-    records = [_record(m, 1.0, seed=s, curve=np.full(300, 1.0 + s)) for m in ("ckan-happo", "mlp-happo")
-               for s in range(2)]
+    records = [
+        _record(m, 1.0, seed=s, curve=np.full(300, 1.0 + s))
+        for m in ("ckan-happo", "mlp-happo")
+        for s in range(2)
+    ]
     fig, ax = plt.subplots()
     data = plotting.plot_reward_panel(ax, records, "uav_reward", "title", window=10)
     assert set(data) == {"ckan-happo", "mlp-happo"} and len(ax.get_lines()) == 2
     np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), 3.0)  # mean of 2 * (1, 2)
     assert ax.get_title() == "title"
     fig, ax = plt.subplots()
-    assert plotting.plot_reward_panel(ax, [], "user_reward") == {} and "not yet measured" in ax.texts[0].get_text()
+    assert (
+        plotting.plot_reward_panel(ax, [], "user_reward") == {}
+        and "not yet measured" in ax.texts[0].get_text()
+    )
     with pytest.raises(ValueError, match="key"):
         plotting.plot_reward_panel(ax, records, "processed_mbit")
     fig, ax = plt.subplots()
@@ -331,10 +415,13 @@ def test_docstring_is_refilled_to_the_page_width():
 
 
 def test_curve_runs_keeps_the_default_runs_that_have_curves():
-    records = [_record("ckan-happo", 1.0, seed=1, curve=np.ones(10)), _record("ckan-happo", 1.0, seed=0, curve=np.ones(10)),
-               _record("ckan-happo", 1.0, seed=2),  # no curve
-               _record("ckan-happo", 1.0, seed=3, curve=np.ones(10), scenario={"num_uavs": 2}),
-               _record("cnn-happo", 1.0, seed=0, curve=np.ones(10), trainer={"critic": "shared"})]
+    records = [
+        _record("ckan-happo", 1.0, seed=1, curve=np.ones(10)),
+        _record("ckan-happo", 1.0, seed=0, curve=np.ones(10)),
+        _record("ckan-happo", 1.0, seed=2),  # no curve
+        _record("ckan-happo", 1.0, seed=3, curve=np.ones(10), scenario={"num_uavs": 2}),
+        _record("cnn-happo", 1.0, seed=0, curve=np.ones(10), trainer={"critic": "shared"}),
+    ]
     runs = report.curve_runs(records, ("ckan-happo", "cnn-happo"))
     assert [r["seed"] for r in runs["ckan-happo"]] == [0, 1] and runs["cnn-happo"] == []
     assert list(report.by_label(runs)) == ["CKAN-HAPPO", "CNN-HAPPO"]
@@ -362,28 +449,61 @@ def test_network_table_divides_by_each_runs_users_and_marks_missing_networks():
     half = stats.t.ppf(0.975, 2) / np.sqrt(3)
     assert table.columns[:3] == ("method", "network", "seeds")
     assert table.rows[0] == ("CKAN-HAPPO", "K=20", "0", report.NOT_MEASURED, "", "")
-    assert table.rows[2] == ("heuristic", "K=20", "3", f"10.0 {PM} {half / 20:.1f}", f"20.0 {PM} {half / 10:.1f}",
-                             f"0.010 {PM} 0.000")
+    assert table.rows[2] == (
+        "heuristic",
+        "K=20",
+        "3",
+        f"10.0 {PM} {half / 20:.1f}",
+        f"20.0 {PM} {half / 10:.1f}",
+        f"0.010 {PM} 0.000",
+    )
     assert table.rows[3][3] == f"10.0 {PM} {half / 100:.1f}" and table.rows[3][2] == "3"
 
 
 def test_study_cost_table_from_a_benchmark_and_the_records():
     large = {"num_users": 100, "num_uavs": 20, "compact_state": True}
-    bench = {"settings": {"large": large, "job_iterations": 250},
-             "rows": [{"method": m, "scenario": "paper", "iteration_s": 2.0, "update_s": 1.6, "critic_s": 0.4}
-                      for m in ("ckan-happo", "mlp-happo")]
-             + [{"method": m, "scenario": "large", "iteration_s": 36.0, "update_s": 34.0, "critic_s": 22.1}
-                for m in ("ckan-happo", "mlp-happo")]
-             + [{"method": m, "scenario": "large-compact", "iteration_s": 14.4, "update_s": 12.5, "critic_s": 1.0}
-                for m in ("ckan-happo", "mlp-happo")]}
-    records = [_record("heuristic", 1.0, seed=s, scenario=large, wall_s=w) for s, w in ((0, 3000.0), (1, 4200.0))]
-    records += [_record("mlp-happo", 1.0, seed=0, scenario=large, wall_s=5400.0),
-                _record("heuristic", 1.0, seed=2, scenario={"num_users": 100, "num_uavs": 20}, wall_s=9e9)]
+    bench = {
+        "settings": {"large": large, "job_iterations": 250},
+        "rows": [
+            {"method": m, "scenario": "paper", "iteration_s": 2.0, "update_s": 1.6, "critic_s": 0.4}
+            for m in ("ckan-happo", "mlp-happo")
+        ]
+        + [
+            {"method": m, "scenario": "large", "iteration_s": 36.0, "update_s": 34.0, "critic_s": 22.1}
+            for m in ("ckan-happo", "mlp-happo")
+        ]
+        + [
+            {"method": m, "scenario": "large-compact", "iteration_s": 14.4, "update_s": 12.5, "critic_s": 1.0}
+            for m in ("ckan-happo", "mlp-happo")
+        ],
+    }
+    records = [
+        _record("heuristic", 1.0, seed=s, scenario=large, wall_s=w) for s, w in ((0, 3000.0), (1, 4200.0))
+    ]
+    records += [
+        _record("mlp-happo", 1.0, seed=0, scenario=large, wall_s=5400.0),
+        _record("heuristic", 1.0, seed=2, scenario={"num_users": 100, "num_uavs": 20}, wall_s=9e9),
+    ]
     methods = ("ckan-happo", "mlp-happo", "heuristic", "random")
     table = report.study_cost_table(bench, records, methods, seeds=5, scenario=large)
-    assert table.rows[0] == ("CKAN-HAPPO", "250 iterations of 14.4 s", "1.00", "5.0", "2.50", "18.0", "25% / 65% / 8%")
-    assert table.rows[1] == ("MLP-HAPPO", "mean wall time of 1 committed job(s)", "1.50", "7.5", "2.50", "18.0",
-                             "25% / 65% / 8%")
+    assert table.rows[0] == (
+        "CKAN-HAPPO",
+        "250 iterations of 14.4 s",
+        "1.00",
+        "5.0",
+        "2.50",
+        "18.0",
+        "25% / 65% / 8%",
+    )
+    assert table.rows[1] == (
+        "MLP-HAPPO",
+        "mean wall time of 1 committed job(s)",
+        "1.50",
+        "7.5",
+        "2.50",
+        "18.0",
+        "25% / 65% / 8%",
+    )
     assert table.rows[2] == ("heuristic", "mean wall time of 2 committed job(s)", "1.00", "5.0", "", "", "")
     assert table.rows[3] == ("random", report.NOT_MEASURED, "", "", "", "", "")
     assert table.rows[4] == ("all", "", "", "17.5", "", "", "")
@@ -391,7 +511,9 @@ def test_study_cost_table_from_a_benchmark_and_the_records():
 
 def test_network_groups_names_every_method_at_every_point():
     small, large = {"compact_state": True}, {"num_users": 100, "compact_state": True}
-    records = [_record("ckan-happo", 1.0, seed=s, scenario=point) for s in range(2) for point in (small, large)]
+    records = [
+        _record("ckan-happo", 1.0, seed=s, scenario=point) for s in range(2) for point in (small, large)
+    ]
     records.append(_record("ckan-happo", 1.0, seed=0))  # the paper's state: in no group
     groups = report.network_groups(records, ("ckan-happo", "mlp-happo"), {"K=20": small, "K=100": large})
     assert list(groups) == ["CKAN-HAPPO, K=20", "CKAN-HAPPO, K=100", "MLP-HAPPO, K=20", "MLP-HAPPO, K=100"]

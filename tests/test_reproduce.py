@@ -31,13 +31,36 @@ from mcs.reports.comparisons import violation_type_table
 from mcs.reports.plotting import plot_processed_vs, plot_reward_curves
 
 REPO = Path(__file__).resolve().parent.parent
-REQUIRED_KEYS = {"commit", "config", "seed", "seeds", "budget", "method", "wall_s", "machine", "policy",
-                 "validation", "evaluation"}
+REQUIRED_KEYS = {
+    "commit",
+    "config",
+    "seed",
+    "seeds",
+    "budget",
+    "method",
+    "wall_s",
+    "machine",
+    "policy",
+    "validation",
+    "evaluation",
+}
 
 
 def _command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "mcs", "reproduce", "--budget", "smoke", "--figure", "all",
-            "--jobs", "2", "--out", str(out)]
+    return [
+        sys.executable,
+        "-m",
+        "mcs",
+        "reproduce",
+        "--budget",
+        "smoke",
+        "--figure",
+        "all",
+        "--jobs",
+        "2",
+        "--out",
+        str(out),
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +69,14 @@ def smoke_results(tmp_path_factory):
     env = dict(os.environ, PYTHONHASHSEED="0")
     jobs = all_jobs(FIGURES, "smoke")
     # First run: killed (SIGKILL, the whole process group) as soon as a few result files exist.
-    first = subprocess.Popen(_command(out), cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL, start_new_session=True)
+    first = subprocess.Popen(
+        _command(out),
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     deadline = time.monotonic() + 240
     while not list(out.glob("*.json")) and time.monotonic() < deadline and first.poll() is None:
         time.sleep(0.02)
@@ -63,7 +92,9 @@ def smoke_results(tmp_path_factory):
     # Second run: finishes the rest and leaves the finished files alone.
     second = subprocess.run(_command(out), cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
     assert second.returncode == 0, second.stderr[-2000:]
-    assert f"{len(jobs) - len(before)} job(s) run, {len(before)} already done, 0 still to run" in second.stdout
+    assert (
+        f"{len(jobs) - len(before)} job(s) run, {len(before)} already done, 0 still to run" in second.stdout
+    )
     return out, jobs, before, killed_temporaries
 
 
@@ -110,11 +141,14 @@ def test_records_name_disjoint_seeds_and_share_test_episodes(smoke_results):
     for record in records:
         seeds = record["seeds"]
         assert all(s in TRAINING_SEEDS for s in seeds["training"]), record["job"]
-        assert (seeds["validation"] or record["method"] == "upper-bound") and \
-            all(s in VALIDATION_SEEDS for s in seeds["validation"]), record["job"]
+        assert (seeds["validation"] or record["method"] == "upper-bound") and all(
+            s in VALIDATION_SEEDS for s in seeds["validation"]
+        ), record["job"]
         assert seeds["test"] and all(s in TEST_SEEDS for s in seeds["test"]), record["job"]
         tuning |= set(seeds["validation"]) | set(seeds.get("search", []))
-        test_by_point.setdefault(json.dumps(record["config"], sort_keys=True), set()).add(tuple(seeds["test"]))
+        test_by_point.setdefault(json.dumps(record["config"], sort_keys=True), set()).add(
+            tuple(seeds["test"])
+        )
     test = {s for r in records for s in r["seeds"]["test"]}
     assert not tuning & test
     # common random numbers: one set of test episodes per scenario point, whatever the method and seed
@@ -125,13 +159,19 @@ def test_records_name_disjoint_seeds_and_share_test_episodes(smoke_results):
 def test_every_stored_policy_reevaluates_to_its_record_exactly(smoke_results):
     """Made and evaluated again on the same kernels: bitwise, whatever the CPU."""
     out, _, _, _ = smoke_results
-    records = [r for r in load_results(out, budget="smoke")
-               if not r["scenario"] and r["seed"] == 0 and r["method"] not in ANALYSIS_METHODS]
+    records = [
+        r
+        for r in load_results(out, budget="smoke")
+        if not r["scenario"] and r["seed"] == 0 and r["method"] not in ANALYSIS_METHODS
+    ]
     kinds = set()
     for record in records:
         kinds.add(record["policy"]["kind"])
         comparison = reevaluation_check(record, out)
-        assert (comparison.kind, comparison.agrees) == ("bitwise", True), (record["job"], comparison.statement)
+        assert (comparison.kind, comparison.agrees) == ("bitwise", True), (
+            record["job"],
+            comparison.statement,
+        )
     assert kinds == {"happo", "sb3", "heuristic", "random", "mixed"}
 
 
@@ -146,7 +186,9 @@ def test_the_mixed_policies_take_users_and_uavs_from_their_sources(smoke_results
         assert by_job[record["policy"]["uavs"]]["method"] == uavs
         assert by_job[record["policy"]["users"]]["seed"] == record["seed"]
         # mixing changes the outcome: neither source's number
-        sources = {by_job[record["policy"][role]]["evaluation"]["processed_mbit_mean"] for role in ("users", "uavs")}
+        sources = {
+            by_job[record["policy"][role]]["evaluation"]["processed_mbit_mean"] for role in ("users", "uavs")
+        }
         assert record["evaluation"]["processed_mbit_mean"] not in sources
 
 
@@ -175,8 +217,11 @@ def test_a_record_rerun_from_its_fields_is_bitwise_identical(smoke_results, tmp_
     from mcs.__main__ import main
 
     out, _, _, _ = smoke_results
-    record = next(r for r in load_results(out, budget="smoke")
-                  if r["method"] == method and not r["scenario"] and not r["trainer"] and r["seed"] == seed)
+    record = next(
+        r
+        for r in load_results(out, budget="smoke")
+        if r["method"] == method and not r["scenario"] and not r["trainer"] and r["seed"] == seed
+    )
     report_path = tmp_path / "rerun.json"
     assert main(["rerun", str(record_path(out, record["job"])), "--out", str(report_path)]) == 0
     report = json.loads(report_path.read_text())
@@ -195,21 +240,41 @@ def test_a_rerun_on_other_kernels_is_held_to_the_seed_spread_and_the_tolerance(s
     retraining is judged against the spread over the job's seeds, the re-evaluation within the tolerance,
     and both say which kernels differ."""
     out, _, _, _ = smoke_results
-    record = next(r for r in load_results(out, budget="smoke")
-                  if r["method"] == "ckan-happo" and not r["scenario"] and not r["trainer"] and r["seed"] == 1)
+    record = next(
+        r
+        for r in load_results(out, budget="smoke")
+        if r["method"] == "ckan-happo" and not r["scenario"] and not r["trainer"] and r["seed"] == 1
+    )
     made = record["machine"]["kernels"]["torch_cpu_capability"]
     level = "avx2" if made == "DEFAULT" else "default"  # a level below this CPU's, other than the record's
     env = forced_environment(level)
     report_path = tmp_path / "rerun.json"
-    done = subprocess.run([sys.executable, "-m", "mcs", "rerun", str(record_path(out, record["job"])),
-                           "--out", str(report_path)], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mcs",
+            "rerun",
+            str(record_path(out, record["job"])),
+            "--out",
+            str(report_path),
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stdout + done.stderr[-2000:]
     report = json.loads(report_path.read_text())
     other = f"another CPU capability ({level.upper()} here, {made} in the record)"
     assert report["comparison"]["kind"] == "seed spread" and report["comparison"]["agrees"]
     low, high = prediction_interval(seed_means(record_path(out, record["job"])))
     assert low <= report["rerun"]["processed_mbit_mean"] <= high
-    assert other in report["comparison"]["statement"] and "the job's 2 seeds" in report["comparison"]["statement"]
+    assert (
+        other in report["comparison"]["statement"]
+        and "the job's 2 seeds" in report["comparison"]["statement"]
+    )
     assert report["reevaluation"]["kind"] == "tolerance" and report["reevaluation"]["agrees"]
     assert report["reevaluation"]["statement"].startswith(f"within {REEVALUATION_RTOL:g} of the record")
     assert other in report["reevaluation"]["statement"] and other in done.stdout
@@ -238,8 +303,14 @@ def test_no_method_exceeds_the_upper_bound_on_any_test_episode(smoke_results):
             continue
         bound = bounds[json.dumps(record["config"], sort_keys=True)]  # every point has its bound
         assert bound["seeds"]["test"] == record["seeds"]["test"]
-        assert all(p <= b for p, b in zip(record["evaluation"]["processed_mbit_episodes"],
-                                          bound["bound"]["bound_mbit_episodes"], strict=True)), record["job"]
+        assert all(
+            p <= b
+            for p, b in zip(
+                record["evaluation"]["processed_mbit_episodes"],
+                bound["bound"]["bound_mbit_episodes"],
+                strict=True,
+            )
+        ), record["job"]
         checked += 1
     assert checked == sum(r["method"] not in ANALYSIS_METHODS for r in records)
 

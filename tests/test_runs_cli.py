@@ -20,15 +20,29 @@ TINY = ["--set", "num_users=3", "--set", "num_uavs=2", "--set", "num_slots=5"]
 
 def mcs(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "mcs", *args], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "mcs", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
+    )
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "tiny"
-    result = mcs("train", "--algo", "mlp-happo", "--episodes", "8", "--num-envs", "4", "--out", str(out),
-                 "--no-progress", "--eval-episodes", "4", *TINY)
+    result = mcs(
+        "train",
+        "--algo",
+        "mlp-happo",
+        "--episodes",
+        "8",
+        "--num-envs",
+        "4",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--eval-episodes",
+        "4",
+        *TINY,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     return out, result.stdout
 

@@ -21,8 +21,11 @@ def trained():
 
 @pytest.mark.parametrize(
     "cfg",
-    [CFG, ScenarioConfig(num_users=4, num_uavs=3, user_relative_features=True, uav_sees_association=True),
-     ScenarioConfig(num_users=3, num_uavs=2, state_time_feature=False)],
+    [
+        CFG,
+        ScenarioConfig(num_users=4, num_uavs=3, user_relative_features=True, uav_sees_association=True),
+        ScenarioConfig(num_users=3, num_uavs=2, state_time_feature=False),
+    ],
 )
 def test_joint_observation_equals_env_state_exactly(cfg):
     env = VectorUAVMCS(cfg, num_envs=3, seed=5)
@@ -115,7 +118,7 @@ def test_act_is_the_model_on_the_env_state_through_an_episode(trained):
         joint, _ = trained.model.predict(env.state(), deterministic=True)
         user_a, uav_a = trained.act(user_obs, uav_obs)
         assert np.array_equal(user_a.reshape(2, -1), joint[:, : K * (2 + U)])
-        assert np.array_equal(uav_a.reshape(2, -1), joint[:, K * (2 + U):])
+        assert np.array_equal(uav_a.reshape(2, -1), joint[:, K * (2 + U) :])
         step = env.step(user_a, uav_a)
         user_obs, uav_obs = step.user_obs, step.uav_obs
 
@@ -166,8 +169,13 @@ def test_bench_sb3_times_both_environments(capsys, tmp_path):
 
     from benchmarks.bench import bench_sb3
 
-    rows = bench_sb3(num_envs=2, step_episodes=1, train_steps=320, cfg=ScenarioConfig(num_users=4, num_uavs=2),
-                     out=tmp_path / "bench_sb3.json")
+    rows = bench_sb3(
+        num_envs=2,
+        step_episodes=1,
+        train_steps=320,
+        cfg=ScenarioConfig(num_users=4, num_uavs=2),
+        out=tmp_path / "bench_sb3.json",
+    )
     report = json.loads((tmp_path / "bench_sb3.json").read_text())
     assert report["rows"] == rows and report["settings"]["train_steps"] == 320
     assert report["machine"]["threads"] == 1 and report["commit"]
@@ -200,7 +208,9 @@ def test_sb3_tuning_candidates_and_report(tmp_path):
 
     assert len(SB3_CANDIDATES) == 11 and SB3_CANDIDATES["default"] == {}
     assert _candidate_kwargs("hidden layers 256 x 256")["policy_kwargs"] == {
-        "log_std_init": DEFAULT_LOG_STD_INIT, "net_arch": [256, 256]}
+        "log_std_init": DEFAULT_LOG_STD_INIT,
+        "net_arch": [256, 256],
+    }
     assert _candidate_kwargs("SB3's initial std 1.0")["policy_kwargs"] == {"log_std_init": 0.0}
     rows = tune_sb3(episodes=16, jobs=1, out=tmp_path / "tune.json", names=("default", "5 epochs"))
     report = json.loads((tmp_path / "tune.json").read_text())

@@ -34,7 +34,9 @@ def test_batch_seeds_follow_the_evaluation_batches():
 
 def test_seeds_outside_their_range_are_refused():
     assert check_seeds("test", [TEST_SEED, TEST_SEED + 5]) == [TEST_SEED, TEST_SEED + 5]
-    with pytest.raises(ValueError, match=r"validation seed must be an integer in \[10000, 20000\), got 20000"):
+    with pytest.raises(
+        ValueError, match=r"validation seed must be an integer in \[10000, 20000\), got 20000"
+    ):
         check_seeds("validation", [VALIDATION_SEED, 20_000])
     with pytest.raises(ValueError, match="training seed"):
         check_seeds("training", [True])

@@ -55,7 +55,9 @@ def _git_files() -> list[str] | None:
     try:
         out = subprocess.run(
             ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-            cwd=REPO_ROOT, capture_output=True, check=True,
+            cwd=REPO_ROOT,
+            capture_output=True,
+            check=True,
         ).stdout
     except (OSError, subprocess.CalledProcessError):
         return None
@@ -99,14 +101,19 @@ def read_text(path: Path) -> str | None:
 
 def offends(text: str) -> bool:
     lower = text.lower()
-    return (any(pattern.search(lower) for pattern in FORBIDDEN_ANY_CASE)
-            or (_WORD in text and FORBIDDEN_WORD.search(text) is not None) or FORBIDDEN_PATH in text)
+    return (
+        any(pattern.search(lower) for pattern in FORBIDDEN_ANY_CASE)
+        or (_WORD in text and FORBIDDEN_WORD.search(text) is not None)
+        or FORBIDDEN_PATH in text
+    )
 
 
 def offending_lines(text: str) -> list[str]:
     if not offends(text):
         return []  # the common case, without splitting a large file into lines
-    return [f"{number}: {line.strip()[:120]}" for number, line in enumerate(text.splitlines(), 1) if offends(line)]
+    return [
+        f"{number}: {line.strip()[:120]}" for number, line in enumerate(text.splitlines(), 1) if offends(line)
+    ]
 
 
 # ------------------------------------------------------------------ no internal references
@@ -114,8 +121,15 @@ def offending_lines(text: str) -> list[str]:
 
 def test_the_scan_sees_the_repository():
     names = {path.relative_to(REPO_ROOT).as_posix() for path in scanned_files()}
-    for expected in ("mcs/envs/vector_env.py", "book/decisions.md", "book/errata.md", "tests/test_errata.py",
-                     "notebooks/06_pomdp_environment.ipynb", "README.md", "_toc.yml"):
+    for expected in (
+        "mcs/envs/vector_env.py",
+        "book/decisions.md",
+        "book/errata.md",
+        "tests/test_errata.py",
+        "notebooks/06_pomdp_environment.ipynb",
+        "README.md",
+        "_toc.yml",
+    ):
         assert expected in names, f"{expected} is not scanned"
 
 
@@ -133,19 +147,22 @@ def test_no_file_cites_internal_notes_or_issue_numbers():
     )
 
 
-@pytest.mark.parametrize("line, bad", [
-    ("as " + _WORD + " section 3 settles it", True),
-    ("see " + _WORD.lower() + ".md", True),
-    ("the " + _WORD + "-8 preset", True),
-    ("(" + _WORD + ")", True),
-    ("see ../" + "shared/notes", True),
-    ("fixed in " + "Issue" + " 3", True),
-    ("read " + FORBIDDEN_PATH + "/x", True),
-    ("the kernelspec of the notebook", False),
-    ("AGENT_SPACES and a Box spec", False),
-    ("budget_spec: {}", False),
-    ("an issue with the uplink", False),
-])
+@pytest.mark.parametrize(
+    "line, bad",
+    [
+        ("as " + _WORD + " section 3 settles it", True),
+        ("see " + _WORD.lower() + ".md", True),
+        ("the " + _WORD + "-8 preset", True),
+        ("(" + _WORD + ")", True),
+        ("see ../" + "shared/notes", True),
+        ("fixed in " + "Issue" + " 3", True),
+        ("read " + FORBIDDEN_PATH + "/x", True),
+        ("the kernelspec of the notebook", False),
+        ("AGENT_SPACES and a Box spec", False),
+        ("budget_spec: {}", False),
+        ("an issue with the uplink", False),
+    ],
+)
 def test_the_patterns(line, bad):
     assert bool(offending_lines(line)) is bad
 
@@ -194,7 +211,7 @@ def code_pointers() -> list[tuple[Path, str, str]]:
         for match in POINTER.finditer(text):
             page = match.group(1)
             pointers.append((path, page, match.group(3)))
-            tail = text[match.end():match.end() + 200].split(")", 1)[0]
+            tail = text[match.end() : match.end() + 200].split(")", 1)[0]
             pointers.extend((path, page, extra) for extra in EXTRA_HEADING.findall(tail))
     return pointers
 
@@ -209,8 +226,11 @@ def test_the_decisions_page_has_its_entries():
 
 def test_every_referenced_decision_label_exists():
     defined = set(decision_labels())
-    sources = [path for path in scanned_files() if path.suffix in (".md", ".ipynb")
-               and path.relative_to(REPO_ROOT).parts[0] in ("book", "notebooks")]
+    sources = [
+        path
+        for path in scanned_files()
+        if path.suffix in (".md", ".ipynb") and path.relative_to(REPO_ROOT).parts[0] in ("book", "notebooks")
+    ]
     missing = {}
     for path in sources:
         text = notebook_markdown(path) if path.suffix == ".ipynb" else path.read_text(encoding="utf-8")
@@ -221,11 +241,16 @@ def test_every_referenced_decision_label_exists():
 
 
 def test_every_decision_entry_is_referenced_from_a_chapter_or_the_code():
-    chapters = "\n".join(notebook_markdown(path) for path in sorted((REPO_ROOT / "notebooks").glob("*.ipynb")))
+    chapters = "\n".join(
+        notebook_markdown(path) for path in sorted((REPO_ROOT / "notebooks").glob("*.ipynb"))
+    )
     referenced_in_chapters = set(LABEL_USE.findall(chapters))
     pointed_at = {heading for _, page, heading in code_pointers() if page == "Modelling decisions"}
-    orphans = [label for label in decision_labels()
-               if label not in referenced_in_chapters and label_heading(label) not in pointed_at]
+    orphans = [
+        label
+        for label in decision_labels()
+        if label not in referenced_in_chapters and label_heading(label) not in pointed_at
+    ]
     assert not orphans, f"entries of book/decisions.md that no chapter or docstring references: {orphans}"
 
 

@@ -72,7 +72,9 @@ def test_paired_contrast_matches_scipy_ttest_rel():
         assert (out.n, out.df, out.wins) == (6, 5, int(np.sum(a > b)))
     # the half-width by hand: t_{0.975, 5} s_d / sqrt(6)
     d = a - b
-    assert paired_contrast(a, b).half_width == pytest.approx(stats.t.ppf(0.975, 5) * d.std(ddof=1) / np.sqrt(6))
+    assert paired_contrast(a, b).half_width == pytest.approx(
+        stats.t.ppf(0.975, 5) * d.std(ddof=1) / np.sqrt(6)
+    )
     # pairing removes the seed effect: the paired interval is much narrower than Welch's
     welch = contrast_ci95([a, b], [1.0, -1.0])
     assert paired_contrast(a, b).half_width < welch["ci95"] / 5
@@ -260,7 +262,9 @@ def test_probability_of_improvement_interval():
 
 
 def test_probability_of_improvement_rejects_bad_input():
-    with pytest.raises(ValueError, match=r"x and y must have the same number of tasks.*\(3, 2\) and \(3, 3\)"):
+    with pytest.raises(
+        ValueError, match=r"x and y must have the same number of tasks.*\(3, 2\) and \(3, 3\)"
+    ):
         probability_of_improvement(np.ones((3, 2)), np.ones((3, 3)))
     with pytest.raises(ValueError, match=r"y must have shape \(runs, tasks\)"):
         probability_of_improvement(np.ones((3, 2)), np.ones(3))

@@ -28,8 +28,17 @@ from mcs.model.theorem1 import BOUND_NAMES, local_cpu_bounds, optimal_local_cpu
 
 # the arguments of Theorem 1 in order; an instance of the brute force carries kappa and slot_s itself,
 # the theorem reads them from its scenario
-FIELDS = ("sensed_bits", "offloaded_bits", "sensing_energy_j", "tx_energy_j", "xi1", "cycles_per_bit",
-          "energy_budget_j", "f_max_hz", "cfg")
+FIELDS = (
+    "sensed_bits",
+    "offloaded_bits",
+    "sensing_energy_j",
+    "tx_energy_j",
+    "xi1",
+    "cycles_per_bit",
+    "energy_budget_j",
+    "f_max_hz",
+    "cfg",
+)
 INSTANCE_FIELDS = FIELDS[:-1] + ("kappa", "slot_s")
 SLOTS = (0.5, 1.0, 1.5, 2.0)  # delta of the random instances, s
 KAPPAS = (0.5e-28, 1e-28, 2e-28)  # kappa of the random instances, J s^2
@@ -131,9 +140,18 @@ def random_instances(rng, n):
 def boundary_instances():
     """Hand-made instances on the edges: f^1 = 0 exactly (D^t = D^s), f^2 = 0 exactly (dyadic
     energies that add up without rounding), both, and f^1 = f^max."""
-    base = {"sensed_bits": 4e6, "offloaded_bits": 1e6, "sensing_energy_j": 0.03125, "tx_energy_j": 0.0625,
-            "xi1": 0.5, "cycles_per_bit": 200.0, "energy_budget_j": 0.25, "f_max_hz": 1e9, "kappa": 1e-28,
-            "slot_s": 1.0}
+    base = {
+        "sensed_bits": 4e6,
+        "offloaded_bits": 1e6,
+        "sensing_energy_j": 0.03125,
+        "tx_energy_j": 0.0625,
+        "xi1": 0.5,
+        "cycles_per_bit": 200.0,
+        "energy_budget_j": 0.25,
+        "f_max_hz": 1e9,
+        "kappa": 1e-28,
+        "slot_s": 1.0,
+    }
     cases = [
         {"offloaded_bits": 4e6},  # f^1 = 0: only f = 0 is feasible
         {"energy_budget_j": 0.09375},  # f^2 = 0: E^s + E^t = E^max exactly
@@ -187,18 +205,25 @@ def test_theorem_agrees_with_brute_force_on_20000_random_instances():
     # ... and after refinement (step f_max / 65536, then 60 bisections) they agree to 1e-10 f_max
     np.testing.assert_array_less(np.abs(f_star - f_brute)[ok], 1e-10 * f_max[ok])
     # the same in the objective: relative gap of D_loc
-    d_star = local_bits(f_star, inst["xi1"][:, 0], inst["cycles_per_bit"][:, 0], ScenarioConfig()) \
+    d_star = (
+        local_bits(f_star, inst["xi1"][:, 0], inst["cycles_per_bit"][:, 0], ScenarioConfig())
         * inst["slot_s"][:, 0]
-    d_brute = local_bits(f_brute, inst["xi1"][:, 0], inst["cycles_per_bit"][:, 0], ScenarioConfig()) \
+    )
+    d_brute = (
+        local_bits(f_brute, inst["xi1"][:, 0], inst["cycles_per_bit"][:, 0], ScenarioConfig())
         * inst["slot_s"][:, 0]
+    )
     positive = ok & (d_star > 0)
     assert np.max(np.abs(d_star - d_brute)[positive] / d_star[positive]) < 1e-8
 
     # the theorem's value is itself feasible (to rounding) and in [0, f_max]
     assert np.all((f_star >= 0) & (f_star <= f_max))
     column = {k: v[:, 0] for k, v in inst.items()}
-    slack = {**column, "sensed_bits": column["sensed_bits"] * (1 + 1e-12) + 1e-6,
-             "energy_budget_j": column["energy_budget_j"] + 1e-15}
+    slack = {
+        **column,
+        "sensed_bits": column["sensed_bits"] * (1 + 1e-12) + 1e-6,
+        "energy_budget_j": column["energy_budget_j"] + 1e-15,
+    }
     assert np.all(_feasible(slack, f_star)[ok])
 
 
@@ -223,8 +248,17 @@ def test_theorem_on_boundary_instances():
 # ---------------------------------------------------------------- hand values
 
 
-BASE = {"sensed_bits": 4e6, "offloaded_bits": 1e6, "sensing_energy_j": 0.04, "tx_energy_j": 0.05, "xi1": 0.5,
-        "cycles_per_bit": 200.0, "energy_budget_j": 0.25, "f_max_hz": 1e9, "cfg": ScenarioConfig()}
+BASE = {
+    "sensed_bits": 4e6,
+    "offloaded_bits": 1e6,
+    "sensing_energy_j": 0.04,
+    "tx_energy_j": 0.05,
+    "xi1": 0.5,
+    "cycles_per_bit": 200.0,
+    "energy_budget_j": 0.25,
+    "f_max_hz": 1e9,
+    "cfg": ScenarioConfig(),
+}
 
 
 @pytest.mark.parametrize(
@@ -264,8 +298,12 @@ def test_positional_keyword_and_broadcasting():
     positional = optimal_local_cpu(*(BASE[k] for k in FIELDS))
     assert positional == optimal_local_cpu(**BASE)
     rng = np.random.default_rng(1)
-    args = {**BASE, "offloaded_bits": rng.uniform(0, 5e6, (4, 20)),
-            "energy_budget_j": rng.uniform(0, 0.3, (4, 1)), "xi1": np.full((20,), 0.5)}
+    args = {
+        **BASE,
+        "offloaded_bits": rng.uniform(0, 5e6, (4, 20)),
+        "energy_budget_j": rng.uniform(0, 0.3, (4, 1)),
+        "xi1": np.full((20,), 0.5),
+    }
     f = optimal_local_cpu(**args)
     assert f.shape == (4, 20) and f.dtype == np.float64
     bounds = local_cpu_bounds(**args)
@@ -281,8 +319,13 @@ def test_positional_keyword_and_broadcasting():
 
 @pytest.mark.parametrize(
     "changes, field",
-    [({"xi1": 1.0}, "xi1"), ({"xi1": 0.0}, "xi1"), ({"xi1": np.array([0.5, np.nan])}, "xi1"),
-     ({"cfg": 1e-28}, "cfg"), ({"cfg": None}, "cfg")],
+    [
+        ({"xi1": 1.0}, "xi1"),
+        ({"xi1": 0.0}, "xi1"),
+        ({"xi1": np.array([0.5, np.nan])}, "xi1"),
+        ({"cfg": 1e-28}, "cfg"),
+        ({"cfg": None}, "cfg"),
+    ],
 )
 def test_bad_arguments_raise(changes, field):
     with pytest.raises(ValueError, match=field):
@@ -296,8 +339,12 @@ def test_bad_arguments_raise(changes, field):
 
 @settings(max_examples=80, deadline=None)
 @given(
-    xi1=st.floats(0.01, 0.99), xi2=st.floats(0.01, 0.99), rate=st.floats(0.0, 3e7),
-    budget=st.floats(0.0, 0.3), cycles=st.floats(100.0, 500.0), sensing_rate=st.floats(5e6, 1e7),
+    xi1=st.floats(0.01, 0.99),
+    xi2=st.floats(0.01, 0.99),
+    rate=st.floats(0.0, 3e7),
+    budget=st.floats(0.0, 0.3),
+    cycles=st.floats(100.0, 500.0),
+    sensing_rate=st.floats(5e6, 1e7),
     f_max=st.floats(1e8, 2e9),
 )
 def test_optimal_and_feasible_property(xi1, xi2, rate, budget, cycles, sensing_rate, f_max):
@@ -305,10 +352,18 @@ def test_optimal_and_feasible_property(xi1, xi2, rate, budget, cycles, sensing_r
     (D_loc is increasing in f, so a slack constraint would allow a larger f)."""
     cfg = ScenarioConfig()
     d_s = sensed_bits(xi1, sensing_rate, cfg)
-    inst = {"sensed_bits": d_s, "offloaded_bits": offloaded_bits(xi1, xi2, rate, cfg),
-            "sensing_energy_j": sensing_energy(d_s, cfg), "tx_energy_j": transmit_energy(xi1, xi2, cfg),
-            "xi1": xi1, "cycles_per_bit": cycles, "energy_budget_j": budget, "f_max_hz": f_max,
-            "kappa": cfg.kappa, "slot_s": cfg.slot_s}
+    inst = {
+        "sensed_bits": d_s,
+        "offloaded_bits": offloaded_bits(xi1, xi2, rate, cfg),
+        "sensing_energy_j": sensing_energy(d_s, cfg),
+        "tx_energy_j": transmit_energy(xi1, xi2, cfg),
+        "xi1": xi1,
+        "cycles_per_bit": cycles,
+        "energy_budget_j": budget,
+        "f_max_hz": f_max,
+        "kappa": cfg.kappa,
+        "slot_s": cfg.slot_s,
+    }
     f_star = float(optimal_local_cpu(**{k: inst[k] for k in FIELDS[:-1]}, cfg=cfg))
     assert 0.0 <= f_star <= f_max
     column = {k: np.float64(v) for k, v in inst.items()}
@@ -316,8 +371,11 @@ def test_optimal_and_feasible_property(xi1, xi2, rate, budget, cycles, sensing_r
     if not feasible_at_zero:
         assert f_star == 0.0
         return
-    slack = {**column, "sensed_bits": column["sensed_bits"] * (1 + 1e-12) + 1e-6,
-             "energy_budget_j": column["energy_budget_j"] + 1e-15}
+    slack = {
+        **column,
+        "sensed_bits": column["sensed_bits"] * (1 + 1e-12) + 1e-6,
+        "energy_budget_j": column["energy_budget_j"] + 1e-15,
+    }
     assert _feasible(slack, f_star)
     active_time = (1.0 - xi1) * cfg.slot_s
     data_slack = inst["sensed_bits"] - inst["offloaded_bits"] - f_star * active_time / cycles

@@ -24,14 +24,32 @@ TINY = ["--set", "num_users=3", "--set", "num_uavs=2", "--set", "num_slots=5"]
 
 
 def command(out: Path, episodes: int, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "mcs", "train", "--algo", "mlp-happo", "--episodes", str(episodes), "--seed", "4",
-            "--num-envs", "4", "--out", str(out), "--no-progress", *TINY, *extra]
+    return [
+        sys.executable,
+        "-m",
+        "mcs",
+        "train",
+        "--algo",
+        "mlp-happo",
+        "--episodes",
+        str(episodes),
+        "--seed",
+        "4",
+        "--num-envs",
+        "4",
+        "--out",
+        str(out),
+        "--no-progress",
+        *TINY,
+        *extra,
+    ]
 
 
 def run(out: Path, episodes: int, *extra: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run(command(out, episodes, *extra), cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        command(out, episodes, *extra), cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+    )
 
 
 def curves(out: Path) -> dict:
@@ -54,7 +72,12 @@ def uninterrupted(tmp_path_factory):
 
 
 def test_outputs(uninterrupted):
-    assert {p.name for p in uninterrupted.iterdir()} == {"config.json", "curves.json", "checkpoint.pt", "policy.pt"}
+    assert {p.name for p in uninterrupted.iterdir()} == {
+        "config.json",
+        "curves.json",
+        "checkpoint.pt",
+        "policy.pt",
+    }
     config = json.loads((uninterrupted / "config.json").read_text())
     assert config["algo"] == "mlp-happo" and config["seed"] == 4 and config["episodes"] == 96
     assert config["scenario"]["num_users"] == 3 and config["config"]["num_envs"] == 4
@@ -79,8 +102,13 @@ def test_rerun_with_more_episodes_resumes_and_matches(tmp_path, uninterrupted):
 
 def test_killed_run_resumes_from_its_checkpoint_and_matches(tmp_path, uninterrupted):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    process = subprocess.Popen(command(tmp_path, 96, "--checkpoint-every", "1"), cwd=ROOT, env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        command(tmp_path, 96, "--checkpoint-every", "1"),
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and process.poll() is None:
         path = tmp_path / "curves.json"
@@ -105,8 +133,14 @@ def test_ctrl_c_finishes_the_iteration_saves_and_the_resumed_run_matches(tmp_pat
     """SIGINT lands wherever it lands, mostly inside an iteration: the run finishes that iteration,
     saves it, exits with 130, and the run resumed from that checkpoint is the uninterrupted one."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    process = subprocess.Popen(command(tmp_path, 96, "--checkpoint-every", "1"), cwd=ROOT, env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        command(tmp_path, 96, "--checkpoint-every", "1"),
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and process.poll() is None:
         path = tmp_path / "curves.json"
@@ -129,44 +163,70 @@ def test_ctrl_c_finishes_the_iteration_saves_and_the_resumed_run_matches(tmp_pat
 def test_resume_refuses_a_different_configuration(uninterrupted):
     before = (uninterrupted / "checkpoint.pt").read_bytes()
     other = run(uninterrupted, 96, "--set", "clip_eps=0.1")
-    assert other.returncode == 2 and "different run: config.clip_eps: 0.2 in the checkpoint, 0.1 now" in other.stderr
+    assert (
+        other.returncode == 2
+        and "different run: config.clip_eps: 0.2 in the checkpoint, 0.1 now" in other.stderr
+    )
     assert len(other.stderr) < 300  # the differing field only, not two whole configurations
     assert (uninterrupted / "checkpoint.pt").read_bytes() == before
-    files = {name: (uninterrupted / name).read_bytes() for name in ("config.json", "curves.json", "policy.pt")}
+    files = {
+        name: (uninterrupted / name).read_bytes() for name in ("config.json", "curves.json", "policy.pt")
+    }
     fewer = run(uninterrupted, 8)
     assert fewer.returncode == 2 and "more than the 8 asked for" in fewer.stderr
     assert {name: (uninterrupted / name).read_bytes() for name in files} == files  # nothing rewritten
 
 
 def test_parse_overrides():
-    happo, scenario = parse_overrides(["happo.per_type.uav.actor_lr=3e-4", "num_uavs=3", "critic_hidden=[32, 32]",
-                                       "scenario.user_energy_budget_j=[0.1, 0.3]", "critic=shared"])
+    happo, scenario = parse_overrides(
+        [
+            "happo.per_type.uav.actor_lr=3e-4",
+            "num_uavs=3",
+            "critic_hidden=[32, 32]",
+            "scenario.user_energy_budget_j=[0.1, 0.3]",
+            "critic=shared",
+        ]
+    )
     assert happo == {"per_type.uav.actor_lr": 3e-4, "critic_hidden": [32, 32], "critic": "shared"}
     assert scenario == {"num_uavs": 3, "user_energy_budget_j": (0.1, 0.3)}
     with pytest.raises(ValueError, match="no_such_field"):
         parse_overrides(["no_such_field=1"])
     with pytest.raises(ValueError, match="key=value"):
         parse_overrides(["actor_lr"])
-    with pytest.raises(ValueError, match=r"--set share_actor_types: a tuple is written as a JSON list.*got 'user'"):
+    with pytest.raises(
+        ValueError, match=r"--set share_actor_types: a tuple is written as a JSON list.*got 'user'"
+    ):
         parse_overrides(["share_actor_types=user"])
     assert parse_overrides(['share_actor_types=["user"]'])[0] == {"share_actor_types": ["user"]}
     # a name that both configurations have must say which one it means
-    with pytest.raises(ValueError, match=r"--set user_relative_features: both a HAPPOConfig and a ScenarioConfig "
-                                         r"field; write happo.user_relative_features=\.\.\."):
+    with pytest.raises(
+        ValueError,
+        match=r"--set user_relative_features: both a HAPPOConfig and a ScenarioConfig "
+        r"field; write happo.user_relative_features=\.\.\.",
+    ):
         parse_overrides(["user_relative_features=false"])
-    assert parse_overrides(["happo.user_relative_features=false", "scenario.user_relative_features=true"]) == (
-        {"user_relative_features": False}, {"user_relative_features": True})
+    assert parse_overrides(
+        ["happo.user_relative_features=false", "scenario.user_relative_features=true"]
+    ) == ({"user_relative_features": False}, {"user_relative_features": True})
 
 
 def test_parse_overrides_of_the_settings_per_agent_type():
-    happo, _ = parse_overrides(["per_type.scout.gamma=0", "actor_lr_users=1e-2", 'per_type={"uav": {"gamma": 0.5}}'])
+    happo, _ = parse_overrides(
+        ["per_type.scout.gamma=0", "actor_lr_users=1e-2", 'per_type={"uav": {"gamma": 0.5}}']
+    )
     assert happo == {"per_type.scout.gamma": 0, "actor_lr_users": 1e-2, "per_type": {"uav": {"gamma": 0.5}}}
     # one setting under two names (the older spelling and the new one) says which
-    with pytest.raises(ValueError, match=r"--set per_type.user.gamma: gamma_users sets the same setting "
-                                         r"\(gamma of agent type 'user'\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"--set per_type.user.gamma: gamma_users sets the same setting "
+        r"\(gamma of agent type 'user'\)",
+    ):
         parse_overrides(["gamma_users=0.1", "happo.per_type.user.gamma=0.2"])
-    with pytest.raises(ValueError, match=r"--set 'per_type.user': one setting per agent type is written "
-                                         r"per_type.<agent type>.<setting>"):
+    with pytest.raises(
+        ValueError,
+        match=r"--set 'per_type.user': one setting per agent type is written "
+        r"per_type.<agent type>.<setting>",
+    ):
         parse_overrides(["per_type.user=0.5"])
     with pytest.raises(ValueError, match=r"--set per_type: a mapping is written as a JSON object"):
         parse_overrides(["per_type=uav"])
@@ -174,12 +234,20 @@ def test_parse_overrides_of_the_settings_per_agent_type():
 
 def test_train_help_shows_every_default():
     text = " ".join(build_parser()._subparsers._group_actions[0].choices["train"].format_help().split())
-    for option, default in (("--episodes", PAPER_EPISODES), ("--seed", 0), ("--num-envs", None), ("--algo", "ckan-happo")):
+    for option, default in (
+        ("--episodes", PAPER_EPISODES),
+        ("--seed", 0),
+        ("--num-envs", None),
+        ("--algo", "ckan-happo"),
+    ):
         assert re.search(rf"{option} \S+ .*?\(default: {default}\)", text), option
 
 
 def test_a_setting_with_no_effect_is_refused_by_name(tmp_path):
     result = run(tmp_path / "run", 8, "--set", "gamma=0.5")
     assert result.returncode == 2
-    assert "HAPPOConfig.gamma = 0.5 has no effect" in result.stderr and "per_type.user.gamma = 0.0" in result.stderr
+    assert (
+        "HAPPOConfig.gamma = 0.5 has no effect" in result.stderr
+        and "per_type.user.gamma = 0.0" in result.stderr
+    )
     assert not (tmp_path / "run" / "policy.pt").exists()

@@ -62,14 +62,21 @@ def test_dimensions_dtypes_and_bounds():
     assert result.uav_rewards.shape == (3, U) and result.uav_rewards.dtype == np.float64
     assert result.info["processed_mbit"].shape == (3,)
     assert set(result.info["violations"]) == set(VIOLATION_NAMES)
-    for obs, low, high in ((result.user_obs, env.user_obs_low, env.user_obs_high),
-                           (result.uav_obs, env.uav_obs_low, env.uav_obs_high)):
+    for obs, low, high in (
+        (result.user_obs, env.user_obs_low, env.user_obs_high),
+        (result.uav_obs, env.uav_obs_low, env.uav_obs_high),
+    ):
         assert (obs >= low).all() and (obs <= high).all()
 
 
 def test_optional_features_change_dimensions():
-    cfg = ScenarioConfig(num_users=3, num_uavs=2, user_relative_features=True, uav_sees_association=True,
-                         state_time_feature=False)
+    cfg = ScenarioConfig(
+        num_users=3,
+        num_uavs=2,
+        user_relative_features=True,
+        uav_sees_association=True,
+        state_time_feature=False,
+    )
     env = VectorUAVMCS(cfg, num_envs=2)
     assert env.user_obs_dim == 5 + 6 * 2 and env.uav_obs_dim == 3 * 2 + 1 + 3 * 3 + 3
     assert env.state_dim == 3 * env.user_obs_dim + 2 * env.uav_obs_dim
@@ -87,12 +94,16 @@ def test_rejects_bad_construction():
 # ---------------------------------------------------------------- action mapping, by hand
 def hand_actions():
     """K = 4 users, U = 2 UAVs; the decisions these give are derived in the test below."""
-    user = np.array([[
-        [1.0, -1.0, 0.2, 0.6],  # x = (1, 0, .6, .8): xi = (.99, .01), UAV 1
-        [0.0, 0.5, -0.5, -0.2],  # x = (.5, .75, .25, .4): max .4 < .5, not scheduled
-        [-1.0, 0.0, 0.5, 0.5],  # x = (0, .5, .75, .75): tie -> UAV 0
-        [0.2, 0.2, 0.9, -1.0],  # x = (.6, .6, .95, 0): UAV 0
-    ]])
+    user = np.array(
+        [
+            [
+                [1.0, -1.0, 0.2, 0.6],  # x = (1, 0, .6, .8): xi = (.99, .01), UAV 1
+                [0.0, 0.5, -0.5, -0.2],  # x = (.5, .75, .25, .4): max .4 < .5, not scheduled
+                [-1.0, 0.0, 0.5, 0.5],  # x = (0, .5, .75, .75): tie -> UAV 0
+                [0.2, 0.2, 0.9, -1.0],  # x = (.6, .6, .95, 0): UAV 0
+            ]
+        ]
+    )
     uav = np.zeros((1, 2, 3 + 2 * 4))
     uav[0, 0, 3:7] = [1.0, 1.0, 0.0, -0.5]  # bandwidth x = (1, 1, .5, .25); users 2, 3 -> 2/3, 1/3
     uav[0, 0, 7:11] = -1.0  # CPU weights all 0 -> equal split between users 2 and 3
@@ -160,12 +171,20 @@ def test_local_cpu_is_theorem1_of_the_other_decisions():
     sent = info["offloaded_mbit"] * 1e6
     tx_energy = np.where(sched, cfg.tx_power_w * (1 - xi1) * info["xi"][..., 1] * cfg.slot_s, 0.0)
     expected = optimal_local_cpu(
-        sensed_bits=sensed, offloaded_bits=sent, sensing_energy_j=cfg.sensing_energy_j_per_bit * sensed,
-        tx_energy_j=tx_energy, xi1=xi1, cycles_per_bit=env.user_cycles_per_bit,
-        energy_budget_j=env.user_energy_budget_j, f_max_hz=cfg.user_cpu_hz, cfg=cfg,
+        sensed_bits=sensed,
+        offloaded_bits=sent,
+        sensing_energy_j=cfg.sensing_energy_j_per_bit * sensed,
+        tx_energy_j=tx_energy,
+        xi1=xi1,
+        cycles_per_bit=env.user_cycles_per_bit,
+        energy_budget_j=env.user_energy_budget_j,
+        f_max_hz=cfg.user_cpu_hz,
+        cfg=cfg,
     )
     np.testing.assert_array_equal(info["local_cpu_hz"], expected)
-    np.testing.assert_allclose(info["local_mbit"] * 1e6, local_bits(expected, xi1, env.user_cycles_per_bit, cfg))
+    np.testing.assert_allclose(
+        info["local_mbit"] * 1e6, local_bits(expected, xi1, env.user_cycles_per_bit, cfg)
+    )
     assert (info["local_cpu_hz"] <= cfg.user_cpu_hz).all() and (info["local_cpu_hz"] >= 0).all()
 
 
@@ -221,7 +240,11 @@ def test_constraints_hold_for_random_actions(user, uav, seed):
         xy = env.uav_position[..., :2]
         assert (xy >= 0).all() and (xy[..., 0] <= cfg.area_x_m).all() and (xy[..., 1] <= cfg.area_y_m).all()
         users = env.user_position
-        assert (users >= 0).all() and (users[..., 0] <= cfg.area_x_m).all() and (users[..., 1] <= cfg.area_y_m).all()
+        assert (
+            (users >= 0).all()
+            and (users[..., 0] <= cfg.area_x_m).all()
+            and (users[..., 1] <= cfg.area_y_m).all()
+        )
         # the metric's caps (book: Modelling decisions, 'The processed-data metric'):
         # computed <= transmitted <= sensed, nothing from outside the schedule
         processed = info["user_processed_mbit"]
@@ -285,8 +308,10 @@ def test_violating_agents_counts_agents_not_constraints():
     for _ in range(5):
         info = env.step(*random_actions(env, np.random.default_rng(6))).info
         v = info["violations"]
-        assert (info["violating_agents"] <= v["user_energy"] + v["data"] + v["uav_energy"] + v["area"]
-                + v["separation"]).all()
+        assert (
+            info["violating_agents"]
+            <= v["user_energy"] + v["data"] + v["uav_energy"] + v["area"] + v["separation"]
+        ).all()
         assert (info["violating_agents"] <= env.num_users + env.num_uavs).all()
         assert (info["violating_agents"] >= np.maximum(v["user_energy"], v["uav_energy"])).all()
 
@@ -302,26 +327,41 @@ def test_rewards_follow_spec_section_5():
         result = env.step(*random_actions(env, rng))
         info = result.info
         sched = info["scheduled"]
-        local, sent, computed, sensed = (info[k] for k in ("local_mbit", "offloaded_mbit", "computed_mbit",
-                                                           "sensed_mbit"))
+        local, sent, computed, sensed = (
+            info[k] for k in ("local_mbit", "offloaded_mbit", "computed_mbit", "sensed_mbit")
+        )
         served = np.where(sched, local + computed, 0.0)
-        user = (served - cfg.penalty_user_energy * np.maximum(info["user_energy_j"] - env.user_energy_budget_j, 0)
-                - cfg.penalty_user_data * np.maximum(local + sent - sensed, 0)
-                - cfg.penalty_user_compute * np.maximum(computed - sent, 0))
+        user = (
+            served
+            - cfg.penalty_user_energy * np.maximum(info["user_energy_j"] - env.user_energy_budget_j, 0)
+            - cfg.penalty_user_data * np.maximum(local + sent - sensed, 0)
+            - cfg.penalty_user_compute * np.maximum(computed - sent, 0)
+        )
         np.testing.assert_allclose(result.user_rewards, user, rtol=1e-12, atol=1e-12)
         one_hot = info["association"][..., None] == np.arange(cfg.num_uavs)
         gap = env.uav_position[:, :, None, :] - env.uav_position[:, None, :, :]
-        shortfall = np.maximum(cfg.min_separation_m - np.linalg.norm(gap, axis=-1), 0) * (1 - np.eye(cfg.num_uavs))
+        shortfall = np.maximum(cfg.min_separation_m - np.linalg.norm(gap, axis=-1), 0) * (
+            1 - np.eye(cfg.num_uavs)
+        )
         e_uav = info["uav_energy_j"]
         np.testing.assert_allclose(
             e_uav - flight_power(velocity, cfg) * cfg.slot_s,
-            (one_hot * (cfg.kappa * info["uav_cpu_hz"] ** 3 * (1 - info["xi"][..., 0]) * (1 - info["xi"][..., 1])
-                        )[..., None]).sum(axis=1), rtol=1e-9, atol=1e-9)
-        uav = ((one_hot * served[..., None]).sum(axis=1)
-               - cfg.penalty_uav_energy * np.maximum(e_uav - env.uav_energy_budget_j, 0)
-               - cfg.penalty_uav_compute * (one_hot * np.maximum(computed - sent, 0)[..., None]).sum(axis=1)
-               - cfg.penalty_separation * shortfall.sum(axis=-1)
-               - cfg.penalty_area * info["out_of_area_m"])
+            (
+                one_hot
+                * (cfg.kappa * info["uav_cpu_hz"] ** 3 * (1 - info["xi"][..., 0]) * (1 - info["xi"][..., 1]))[
+                    ..., None
+                ]
+            ).sum(axis=1),
+            rtol=1e-9,
+            atol=1e-9,
+        )
+        uav = (
+            (one_hot * served[..., None]).sum(axis=1)
+            - cfg.penalty_uav_energy * np.maximum(e_uav - env.uav_energy_budget_j, 0)
+            - cfg.penalty_uav_compute * (one_hot * np.maximum(computed - sent, 0)[..., None]).sum(axis=1)
+            - cfg.penalty_separation * shortfall.sum(axis=-1)
+            - cfg.penalty_area * info["out_of_area_m"]
+        )
         np.testing.assert_allclose(result.uav_rewards, uav, rtol=1e-9, atol=1e-9)
         np.testing.assert_array_equal(info["violations"]["area"], (info["out_of_area_m"] > 0).sum(axis=1))
 
@@ -338,7 +378,9 @@ def test_objective_and_paper_user_rewards_differ_only_for_unscheduled_users():
     ra, rb = a.step(user, uav), b.step(user, uav)
     unscheduled = ~ra.info["scheduled"]
     assert unscheduled[:, ::2].all()
-    np.testing.assert_allclose((rb.user_rewards - ra.user_rewards)[unscheduled], ra.info["local_mbit"][unscheduled])
+    np.testing.assert_allclose(
+        (rb.user_rewards - ra.user_rewards)[unscheduled], ra.info["local_mbit"][unscheduled]
+    )
     assert (ra.info["local_mbit"][unscheduled] > 0).any()
     np.testing.assert_array_equal(rb.user_rewards[~unscheduled], ra.user_rewards[~unscheduled])
     np.testing.assert_array_equal(rb.uav_rewards, ra.uav_rewards)
@@ -359,7 +401,9 @@ def test_separation_penalty_by_hand():
 
 def test_area_penalty_by_hand():
     """A UAV 1 m from the east wall at 30 m/s east: the unclamped position is 29 m outside (budget ample)."""
-    cfg = ScenarioConfig(num_users=1, num_uavs=1, num_slots=2, penalty_area=1.5, uav_energy_budget_j=(1e3, 1e3))
+    cfg = ScenarioConfig(
+        num_users=1, num_uavs=1, num_slots=2, penalty_area=1.5, uav_energy_budget_j=(1e3, 1e3)
+    )
     env = VectorUAVMCS(cfg, seed=0)
     env.reset()
     park_uavs(env, [[cfg.area_x_m - 1.0, 500.0, 200.0]])
@@ -383,10 +427,16 @@ def test_observations_are_the_scaled_positions():
     np.testing.assert_array_equal(user_obs[..., 0], (up[..., 0] / X).astype(f32))
     np.testing.assert_array_equal(user_obs[..., 1], (up[..., 1] / Y).astype(f32))
     np.testing.assert_array_equal(user_obs[..., 2], 0.0)
-    np.testing.assert_array_equal(user_obs[..., 3], (env.user_energy_budget_j / cfg.user_energy_budget_j[1]).astype(f32))
-    np.testing.assert_array_equal(user_obs[..., 4], (env.sensing_rate_bps / cfg.sensing_rate_bps[1]).astype(f32))
+    np.testing.assert_array_equal(
+        user_obs[..., 3], (env.user_energy_budget_j / cfg.user_energy_budget_j[1]).astype(f32)
+    )
+    np.testing.assert_array_equal(
+        user_obs[..., 4], (env.sensing_rate_bps / cfg.sensing_rate_bps[1]).astype(f32)
+    )
     scaled_uavs = (qp / [X, Y, Z]).astype(f32)  # (E, U, 3)
-    np.testing.assert_array_equal(user_obs[..., 5:11], np.broadcast_to(scaled_uavs.reshape(2, 1, 6), (2, 3, 6)))
+    np.testing.assert_array_equal(
+        user_obs[..., 5:11], np.broadcast_to(scaled_uavs.reshape(2, 1, 6), (2, 3, 6))
+    )
     dx = qp[:, None, :, 0] - up[:, :, None, 0]
     dy = qp[:, None, :, 1] - up[:, :, None, 1]
     rel = np.stack([dx / X, dy / Y, np.hypot(dx, dy) / X], axis=-1).reshape(2, 3, 6)
@@ -394,7 +444,9 @@ def test_observations_are_the_scaled_positions():
     # UAV 1: own position, then UAV 0, then its budget, the users, then the association flags
     np.testing.assert_array_equal(uav_obs[:, 1, 0:3], scaled_uavs[:, 1])
     np.testing.assert_array_equal(uav_obs[:, 1, 3:6], scaled_uavs[:, 0])
-    np.testing.assert_array_equal(uav_obs[:, 1, 6], (env.uav_energy_budget_j[:, 1] / cfg.uav_energy_budget_j[1]).astype(f32))
+    np.testing.assert_array_equal(
+        uav_obs[:, 1, 6], (env.uav_energy_budget_j[:, 1] / cfg.uav_energy_budget_j[1]).astype(f32)
+    )
     users = np.concatenate([up / [X, Y], np.zeros((2, 3, 1))], axis=-1).reshape(2, 9).astype(f32)
     np.testing.assert_array_equal(uav_obs[:, 1, 7:16], users)
     np.testing.assert_array_equal(uav_obs[:, 1, 16:19], result.info["association"] == 1)
@@ -406,7 +458,9 @@ def test_state_is_all_observations_then_time():
     user_obs, uav_obs = env.reset()
     state = env.state()
     assert state.shape == (3, env.state_dim) and state.dtype == np.float32
-    np.testing.assert_array_equal(state[:, :-1], np.concatenate([user_obs.reshape(3, -1), uav_obs.reshape(3, -1)], 1))
+    np.testing.assert_array_equal(
+        state[:, :-1], np.concatenate([user_obs.reshape(3, -1), uav_obs.reshape(3, -1)], 1)
+    )
     assert (state[:, -1] == 0).all()
     result = env.step(*random_actions(env, np.random.default_rng(0)))
     state = env.state()
@@ -514,7 +568,9 @@ def test_huge_finite_actions_are_clipped_not_rejected(sign):
     expected_xi = 1.0 - XI_EPS if sign > 0 else XI_EPS
     np.testing.assert_allclose(huge.info["xi"][0, 0], [expected_xi, expected_xi], rtol=1e-15)
     accel_norm = np.linalg.norm(huge.info["uav_acceleration"][1, 1])
-    np.testing.assert_allclose(accel_norm, SMALL.max_accel_mps2, rtol=1e-12)  # (+-1, +-1, +-1) rescaled to a_max
+    np.testing.assert_allclose(
+        accel_norm, SMALL.max_accel_mps2, rtol=1e-12
+    )  # (+-1, +-1, +-1) rescaled to a_max
 
 
 def test_wrong_shapes_name_the_array_and_expected_shape():
@@ -555,7 +611,9 @@ def test_decide_maps_the_hand_actions():
     np.testing.assert_array_equal(d.scheduled, [[True, False, True, True]])
     np.testing.assert_array_equal(d.sched, d.scheduled.astype(float))
     np.testing.assert_array_equal(d.user_uav, [1, 1, 0, 0])  # an unscheduled user keeps its largest UAV (.4)
-    np.testing.assert_allclose(d.xi1[0], [1 - XI_EPS, 0.5, XI_EPS, XI_EPS + (1 - 2 * XI_EPS) * 0.6], rtol=1e-15)
+    np.testing.assert_allclose(
+        d.xi1[0], [1 - XI_EPS, 0.5, XI_EPS, XI_EPS + (1 - 2 * XI_EPS) * 0.6], rtol=1e-15
+    )
     np.testing.assert_allclose(d.bandwidth[0], [B, 0.0, 2 * B / 3, B / 3], rtol=1e-14)
     np.testing.assert_allclose(d.uav_cpu[0], [F_UAV, 0.0, F_UAV / 2, F_UAV / 2], rtol=1e-14)
     np.testing.assert_array_equal(d.accel_action[0, 1], [1.0, -0.5, 0.0])
@@ -571,11 +629,13 @@ def test_slot_outcome_is_the_physics_of_the_decisions():
     assert o.d_offloaded[0, 1] == 0.0 and o.d_computed[0, 1] == 0.0  # not scheduled: no bandwidth, no CPU
     e_sense = cfg.sensing_energy_j_per_bit * o.d_sensed
     e_tx = cfg.tx_power_w * (1 - d.xi1) * d.xi2 * cfg.slot_s * d.sched
-    e_local = cfg.kappa * o.f_local ** 3 * (1 - d.xi1) * cfg.slot_s
+    e_local = cfg.kappa * o.f_local**3 * (1 - d.xi1) * cfg.slot_s
     np.testing.assert_allclose(o.user_energy, e_sense + e_tx + e_local, rtol=1e-12)
-    e_comp = cfg.kappa * d.uav_cpu ** 3 * (1 - d.xi1) * (1 - d.xi2) * cfg.slot_s
+    e_comp = cfg.kappa * d.uav_cpu**3 * (1 - d.xi1) * (1 - d.xi2) * cfg.slot_s
     per_uav = [e_comp[0, [2, 3]].sum(), e_comp[0, 0]]  # UAV 0 serves users 2 and 3, UAV 1 user 0
-    np.testing.assert_allclose(o.uav_energy[0], per_uav + flight_power(velocity[0], cfg) * cfg.slot_s, rtol=1e-12)
+    np.testing.assert_allclose(
+        o.uav_energy[0], per_uav + flight_power(velocity[0], cfg) * cfg.slot_s, rtol=1e-12
+    )
     np.testing.assert_allclose(o.local_mbit, o.d_local / 1e6)
     np.testing.assert_allclose(o.served_mbit, (o.d_local + o.d_computed) / 1e6 * d.sched)
     assert (o.f_local >= 0).all() and (o.f_local <= cfg.user_cpu_hz).all()
@@ -595,8 +655,9 @@ def test_move_applies_the_kinematics_and_measures_the_separation():
     np.testing.assert_array_equal(motion.out_of_area, [[0.0, 0.0, 0.0]])
     replay = np.random.Generator(np.random.PCG64())
     replay.bit_generator.state = state
-    expected = gauss_markov_step(env.user_position, env.user_speed, env.user_direction, env.user_mean_direction,
-                                 replay, cfg)
+    expected = gauss_markov_step(
+        env.user_position, env.user_speed, env.user_direction, env.user_mean_direction, replay, cfg
+    )
     for got, want in zip(motion.user_state, expected, strict=True):
         np.testing.assert_array_equal(got, want)
     assert env.uav_position[0, 2, 0] == 800.0 and env.slot == 0  # a stage changes nothing
@@ -617,8 +678,14 @@ def test_constraints_and_the_metric_by_hand():
     np.testing.assert_array_equal(c.violating_agents(), (c.user_energy | c.data).sum(1) + 2)
     processed = stages.processed_mbit(env.index, d, o, c)
     # no UAV computes (both over budget): a scheduled user within budget processes D_loc + min(D^t, D^s) - 0
-    expected = np.where(d.scheduled & ~c.user_energy, np.minimum(o.d_local + np.minimum(o.d_offloaded, 0.0),
-                                                                 o.d_sensed), 0.0) / 1e6
+    expected = (
+        np.where(
+            d.scheduled & ~c.user_energy,
+            np.minimum(o.d_local + np.minimum(o.d_offloaded, 0.0), o.d_sensed),
+            0.0,
+        )
+        / 1e6
+    )
     np.testing.assert_allclose(processed, expected, rtol=1e-12)
     assert processed[0, 1] == 0.0 and processed[0, 3] == 0.0
 
@@ -635,8 +702,11 @@ def test_rewards_by_hand():
     user_rewards, uav_rewards = stages.rewards(env, d, o, motion)
     energy = cfg.penalty_uav_energy * np.maximum(o.uav_energy - env.uav_energy_budget_j, 0.0)
     np.testing.assert_allclose(uav_rewards[0], np.array([-40.0, -40.0, -0.5 * 29.0]) - energy[0], atol=1e-9)
-    np.testing.assert_allclose(user_rewards[0], -cfg.penalty_user_energy
-                               * np.maximum(o.user_energy - env.user_energy_budget_j, 0.0)[0], atol=1e-12)
+    np.testing.assert_allclose(
+        user_rewards[0],
+        -cfg.penalty_user_energy * np.maximum(o.user_energy - env.user_energy_budget_j, 0.0)[0],
+        atol=1e-12,
+    )
     info = stages.slot_info(d, o, motion, stages.check_constraints(env, d, o, motion), np.zeros((1, 2)))
     np.testing.assert_array_equal(info["association"], [[-1, -1]])
     np.testing.assert_array_equal(info["out_of_area_m"][0], motion.out_of_area[0])
@@ -672,15 +742,18 @@ def test_step_is_the_stages_in_order():
     user_rewards, uav_rewards = stages.rewards(b, d, o, motion)
     np.testing.assert_array_equal(result.user_rewards, user_rewards)
     np.testing.assert_array_equal(result.uav_rewards, uav_rewards)
-    np.testing.assert_array_equal(result.info["processed_mbit"], stages.processed_mbit(b.index, d, o, c).sum(axis=1))
+    np.testing.assert_array_equal(
+        result.info["processed_mbit"], stages.processed_mbit(b.index, d, o, c).sum(axis=1)
+    )
     np.testing.assert_array_equal(a.uav_position, motion.uav_position)
 
 
 def test_the_state_dict_round_trips_exactly_and_continues_bitwise():
     """An environment restored from another's state_dict (into one built with another seed) steps on,
     across the episode's end and the reset after it, to exactly the arrays the original gives."""
-    cfg = ScenarioConfig(num_users=4, num_uavs=2, num_slots=5, user_relative_features=True,
-                         uav_sees_association=True)
+    cfg = ScenarioConfig(
+        num_users=4, num_uavs=2, num_slots=5, user_relative_features=True, uav_sees_association=True
+    )
     original, restored = VectorUAVMCS(cfg, num_envs=3, seed=7), VectorUAVMCS(cfg, num_envs=3, seed=99)
     assert original.state_dict()["arrays"] == {} and original.state_dict()["needs_reset"]
     original.reset(seed=7)
@@ -728,5 +801,6 @@ def test_loading_a_state_of_another_shape_is_refused_and_changes_nothing():
     with pytest.raises(ValueError, match="not the state of a PCG64 generator"):
         env.load_state_dict({**before, "rng": {"bit_generator": "MT19937"}})
     after = env.state_dict()
-    assert after["rng"] == before["rng"] and all(np.array_equal(after["arrays"][k], v)
-                                                 for k, v in before["arrays"].items())
+    assert after["rng"] == before["rng"] and all(
+        np.array_equal(after["arrays"][k], v) for k, v in before["arrays"].items()
+    )

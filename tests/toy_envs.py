@@ -35,15 +35,18 @@ class TargetEnv(ParallelEnv):
 
     metadata = {"name": "target_v0", "render_modes": []}
 
-    def __init__(self, agents: tuple[str, ...] = ("alpha", "beta"), episode_length: int = 5,
-                 spaces: dict | None = None):
+    def __init__(
+        self, agents: tuple[str, ...] = ("alpha", "beta"), episode_length: int = 5, spaces: dict | None = None
+    ):
         self.possible_agents = list(agents)
         self.agent_spaces = AGENT_SPACES if spaces is None else spaces
         self.agents: list[str] = []
         self.episode_length = episode_length
         self._spaces = {
-            a: (Box(-1.0, 1.0, (self.agent_spaces[a][0],), dtype=np.float32),
-                Box(-1.0, 1.0, (self.agent_spaces[a][1].shape[0],), dtype=np.float32))
+            a: (
+                Box(-1.0, 1.0, (self.agent_spaces[a][0],), dtype=np.float32),
+                Box(-1.0, 1.0, (self.agent_spaces[a][1].shape[0],), dtype=np.float32),
+            )
             for a in agents
         }
         self.rng = np.random.default_rng(0)
@@ -61,7 +64,9 @@ class TargetEnv(ParallelEnv):
         return obs @ self.agent_spaces[agent][1].T
 
     def _draw(self) -> dict:
-        self._obs = {a: self.rng.uniform(-1.0, 1.0, self.agent_spaces[a][0]).astype(np.float32) for a in self.agents}
+        self._obs = {
+            a: self.rng.uniform(-1.0, 1.0, self.agent_spaces[a][0]).astype(np.float32) for a in self.agents
+        }
         return dict(self._obs)
 
     def reset(self, seed=None, options=None):
@@ -72,8 +77,10 @@ class TargetEnv(ParallelEnv):
         return self._draw(), {a: {} for a in self.agents}
 
     def step(self, actions):
-        rewards = {a: -float(np.sum((np.asarray(actions[a], dtype=np.float64) - self.target(a, self._obs[a])) ** 2))
-                   for a in self.agents}
+        rewards = {
+            a: -float(np.sum((np.asarray(actions[a], dtype=np.float64) - self.target(a, self._obs[a])) ** 2))
+            for a in self.agents
+        }
         self._t += 1
         done = self._t >= self.episode_length
         terminations = dict.fromkeys(self.agents, False)

@@ -23,5 +23,6 @@ def _load(entry, cfg, out_dir, load_source):
 
 
 KIND = register_policy_kind(PolicyKind("toy-constant", ConstantPolicy, _store, load=_load))
-METHOD = register_method(Method("toy-constant", "toy constant", dict(color="C9", marker="*"),
-                                train=make_constant, order=10))
+METHOD = register_method(
+    Method("toy-constant", "toy constant", dict(color="C9", marker="*"), train=make_constant, order=10)
+)

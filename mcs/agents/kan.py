@@ -111,7 +111,12 @@ def _cubic_pieces(x: torch.Tensor, grid_size: int, derivative: bool = False):
     if not derivative:
         return index, pieces, None
     # d/dt: -s^2/2, 3t^2/2 - 2t, 2s - 3s^2/2, t^2/2
-    slopes = [(-0.5 * inv_h) * s2, (1.5 * t2 - 2.0 * t) * inv_h, (2.0 * s - 1.5 * s2) * inv_h, (0.5 * inv_h) * t2]
+    slopes = [
+        (-0.5 * inv_h) * s2,
+        (1.5 * t2 - 2.0 * t) * inv_h,
+        (2.0 * s - 1.5 * s2) * inv_h,
+        (0.5 * inv_h) * t2,
+    ]
     return index, pieces, slopes
 
 

@@ -60,7 +60,11 @@ class RunningMeanStd:
         delta = batch_mean - self.mean
         total = self.count + batch_count
         self.mean = self.mean + delta * (batch_count / total)
-        m2 = self.var * self.count + batch_var * batch_count + delta * delta * (self.count * batch_count / total)
+        m2 = (
+            self.var * self.count
+            + batch_var * batch_count
+            + delta * delta * (self.count * batch_count / total)
+        )
         self.var = m2 / total
         self.count = total
 
@@ -69,8 +73,13 @@ class RunningMeanStd:
         return np.clip((x - self.mean) * scale, -self.clip, self.clip).astype(np.float32)
 
     def state_dict(self) -> dict:
-        return {"mean": torch.from_numpy(self.mean.copy()), "var": torch.from_numpy(self.var.copy()),
-                "count": float(self.count), "clip": self.clip, "eps": self.eps}
+        return {
+            "mean": torch.from_numpy(self.mean.copy()),
+            "var": torch.from_numpy(self.var.copy()),
+            "count": float(self.count),
+            "clip": self.clip,
+            "eps": self.eps,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.mean = state["mean"].numpy().astype(np.float64).copy()
@@ -105,7 +114,9 @@ class UserRelativeFeatures:
         return {"num_uavs": self.num_uavs, "aspect": self.aspect}
 
 
-def user_input_features(scenario: ScenarioConfig, actors_see_relative: bool) -> dict[str, UserRelativeFeatures]:
+def user_input_features(
+    scenario: ScenarioConfig, actors_see_relative: bool
+) -> dict[str, UserRelativeFeatures]:
     """The input features of the users' actors for ``scenario``: the one rule joining the two flags.
 
     ``actors_see_relative`` (``HAPPOConfig.user_relative_features``) says whether the users' actors see
@@ -134,8 +145,15 @@ class GroupActors(nn.Module):
     per agent, evaluated in one call with stacked weights during rollouts (:class:`BatchedActors`).
     """
 
-    def __init__(self, group: AgentGroup, kind: str, obs_dim: int, actor_config: ActorConfig, shared: bool,
-                 one_hot: bool = True):
+    def __init__(
+        self,
+        group: AgentGroup,
+        kind: str,
+        obs_dim: int,
+        actor_config: ActorConfig,
+        shared: bool,
+        one_hot: bool = True,
+    ):
         super().__init__()
         self.group_name = group.name
         self.num_agents = n = group.size
@@ -198,8 +216,9 @@ class GroupActors(nn.Module):
         """Training: log-probs and entropies (B, n_sel) of ``actions`` (B, n_sel, act_dim), with grad."""
         B, n_sel = obs.shape[0], obs.shape[1]
         net = self.block_network(agents)
-        log_prob, entropy = net.evaluate_actions(self.inputs(obs, agents).reshape(B * n_sel, -1),
-                                                 actions.reshape(B * n_sel, -1))
+        log_prob, entropy = net.evaluate_actions(
+            self.inputs(obs, agents).reshape(B * n_sel, -1), actions.reshape(B * n_sel, -1)
+        )
         return log_prob.reshape(B, n_sel), entropy.reshape(B, n_sel)
 
 
@@ -217,8 +236,15 @@ class HAPPOPolicy:
     description written with the weights (algorithm, configurations, architecture arguments).
     """
 
-    def __init__(self, groups, actors: dict[str, GroupActors], obs_norm: dict[str, RunningMeanStd],
-                 features: dict[str, UserRelativeFeatures], meta: dict, seed: int = 0):
+    def __init__(
+        self,
+        groups,
+        actors: dict[str, GroupActors],
+        obs_norm: dict[str, RunningMeanStd],
+        features: dict[str, UserRelativeFeatures],
+        meta: dict,
+        seed: int = 0,
+    ):
         self.groups = tuple(groups)
         self.actors = actors
         self.obs_norm = obs_norm
@@ -244,7 +270,9 @@ class HAPPOPolicy:
         return norm.normalize(obs) if norm is not None else obs.astype(np.float32, copy=False)
 
     @torch.no_grad()
-    def sample(self, name: str, x: torch.Tensor, deterministic: bool, generator: torch.Generator | None = None):
+    def sample(
+        self, name: str, x: torch.Tensor, deterministic: bool, generator: torch.Generator | None = None
+    ):
         """Actions (E, n, act_dim) and their log-probs (E, n) for prepared inputs ``x``."""
         mean, std = self.actors[name].mean_std(x)
         if deterministic:
@@ -268,7 +296,9 @@ class HAPPOPolicy:
         """The policy protocol of :mod:`mcs.envs.evaluate`: (user_actions (E, K, 2 + U), uav_actions (E, U, 3 + 2K))."""
         names = [g.name for g in self.groups]
         if names != ["user", "uav"]:
-            raise ValueError(f"act(user_obs, uav_obs) needs the groups ['user', 'uav'], this policy has {names}")
+            raise ValueError(
+                f"act(user_obs, uav_obs) needs the groups ['user', 'uav'], this policy has {names}"
+            )
         actions = self.act_groups({"user": user_obs, "uav": uav_obs}, deterministic)
         return actions["user"], actions["uav"]
 
@@ -286,21 +316,30 @@ class HAPPOPolicy:
     def frozen_copy(self) -> HAPPOPolicy:
         """An independent copy (weights and statistics), e.g. a snapshot of a policy in training."""
         actors = {name: copy.deepcopy(group_actors) for name, group_actors in self.actors.items()}
-        return HAPPOPolicy(self.groups, actors, copy.deepcopy(self.obs_norm), dict(self.features),
-                           copy.deepcopy(self.meta))
+        return HAPPOPolicy(
+            self.groups, actors, copy.deepcopy(self.obs_norm), dict(self.features), copy.deepcopy(self.meta)
+        )
 
     def save(self, path) -> None:
         """Write the policy to ``path`` (a torch file readable with ``weights_only=True``)."""
         payload = {
             "format": POLICY_FORMAT,
             "meta": self.meta,
-            "groups": [{"name": g.name, "agents": list(g.agents), "obs_dim": g.obs_dim, "act_dim": g.act_dim}
-                       for g in self.groups],
-            "actors": {name: {"kind": a.kind, "obs_dim": a.obs_dim, "shared": a.shared,
-                              "one_hot": a.one_hot_dim > 0,
-                              "actor_config": a.networks[0].config.to_dict(),
-                              "state_dict": {k: v.clone() for k, v in a.state_dict().items()}}
-                       for name, a in self.actors.items()},
+            "groups": [
+                {"name": g.name, "agents": list(g.agents), "obs_dim": g.obs_dim, "act_dim": g.act_dim}
+                for g in self.groups
+            ],
+            "actors": {
+                name: {
+                    "kind": a.kind,
+                    "obs_dim": a.obs_dim,
+                    "shared": a.shared,
+                    "one_hot": a.one_hot_dim > 0,
+                    "actor_config": a.networks[0].config.to_dict(),
+                    "state_dict": {k: v.clone() for k, v in a.state_dict().items()},
+                }
+                for name, a in self.actors.items()
+            },
             "obs_norm": {name: norm.state_dict() for name, norm in self.obs_norm.items()},
             "features": {name: f.to_dict() for name, f in self.features.items()},
         }
@@ -312,14 +351,17 @@ def load_policy(path) -> HAPPOPolicy:
     payload = torch.load(Path(path), weights_only=True)
     if not isinstance(payload, dict) or payload.get("format") != POLICY_FORMAT:
         raise ValueError(f"{path} is not a saved HAPPO policy (format {POLICY_FORMAT})")
-    groups = tuple(AgentGroup(g["name"], tuple(g["agents"]), g["obs_dim"], g["act_dim"]) for g in payload["groups"])
+    groups = tuple(
+        AgentGroup(g["name"], tuple(g["agents"]), g["obs_dim"], g["act_dim"]) for g in payload["groups"]
+    )
     by_name = {g.name: g for g in groups}
     actors = {}
     for name, spec in payload["actors"].items():
         config = ActorConfig.from_dict(spec["actor_config"])
         with torch.random.fork_rng():  # the initial weights are overwritten; leave the caller's RNG alone
-            group_actors = GroupActors(by_name[name], spec["kind"], spec["obs_dim"], config, spec["shared"],
-                                       spec["one_hot"])
+            group_actors = GroupActors(
+                by_name[name], spec["kind"], spec["obs_dim"], config, spec["shared"], spec["one_hot"]
+            )
         group_actors.load_state_dict(spec["state_dict"])
         group_actors.refresh()
         actors[name] = group_actors
@@ -328,6 +370,8 @@ def load_policy(path) -> HAPPOPolicy:
         norm = RunningMeanStd(len(state["mean"]))
         norm.load_state_dict(state)
         obs_norm[name] = norm
-    features = {name: UserRelativeFeatures(int(f["num_uavs"]), float(f["aspect"]))
-                for name, f in payload["features"].items()}
+    features = {
+        name: UserRelativeFeatures(int(f["num_uavs"]), float(f["aspect"]))
+        for name, f in payload["features"].items()
+    }
     return HAPPOPolicy(groups, actors, obs_norm, features, payload["meta"])

@@ -48,8 +48,9 @@ WAY_ON = "rerun with --restart to start over (the old files are kept aside), or 
 INVALID_SUFFIX = ".invalid"
 
 
-def save_checkpoint(path: Path | str, run: TrainingRun, commit: str | None = None,
-                    extra: dict | None = None) -> None:
+def save_checkpoint(
+    path: Path | str, run: TrainingRun, commit: str | None = None, extra: dict | None = None
+) -> None:
     """Write the checkpoint of ``run`` to ``path`` atomically, with ``commit`` and ``extra`` (a dict
     of tensors, numbers, strings and such dicts, that :func:`resume` returns)."""
     save_torch_atomic(path, {**run.state_dict(), "commit": commit, "extra": dict(extra or {})})
@@ -72,8 +73,10 @@ def _read(path: Path) -> tuple[dict | None, str | None]:
             state = torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as exc:
         if "Unsupported global" in str(exc):  # a Python object to unpickle, which weights_only refuses
-            return None, ("it holds pickled Python objects (as checkpoints of earlier versions of mcs "
-                          "could), which this version does not load")
+            return None, (
+                "it holds pickled Python objects (as checkpoints of earlier versions of mcs "
+                "could), which this version does not load"
+            )
         return None, f"cannot be read as a checkpoint, it is damaged or not one ({_first_line(exc)})"
     except Exception as exc:  # truncated or foreign: torch raises RuntimeError, EOFError, IndexError, ...
         return None, f"cannot be read as a checkpoint, it is damaged or not one ({_first_line(exc)})"
@@ -152,11 +155,18 @@ def _deferred_interrupt():
         signal.signal(signal.SIGINT, previous)
 
 
-def train_with_checkpoints(run: TrainingRun, path: Path | str | None = None, *, commit: str | None = None,
-                           every_iterations: int | None = None, every_s: float | None = None,
-                           extra: Callable[[], dict] | None = None, save_at_end: bool = False,
-                           after_step: Callable[[TrainingRun], None] | None = None,
-                           after_save: Callable[[TrainingRun], None] | None = None) -> None:
+def train_with_checkpoints(
+    run: TrainingRun,
+    path: Path | str | None = None,
+    *,
+    commit: str | None = None,
+    every_iterations: int | None = None,
+    every_s: float | None = None,
+    extra: Callable[[], dict] | None = None,
+    save_at_end: bool = False,
+    after_step: Callable[[TrainingRun], None] | None = None,
+    after_save: Callable[[TrainingRun], None] | None = None,
+) -> None:
     """Train ``run`` to its end, saving its checkpoint to ``path`` (none without one) on a schedule.
 
     After an iteration that does not end the run, a checkpoint is saved when ``every_iterations``
@@ -169,8 +179,9 @@ def train_with_checkpoints(run: TrainingRun, path: Path | str | None = None, *, 
     iteration it cut may be half done: the last checkpoint stands. Each save stores ``commit`` and
     ``extra()``; ``after_step(run)`` runs after each iteration, ``after_save(run)`` after each save.
     """
-    if every_iterations is not None and (isinstance(every_iterations, bool)
-                                         or not isinstance(every_iterations, int) or every_iterations < 1):
+    if every_iterations is not None and (
+        isinstance(every_iterations, bool) or not isinstance(every_iterations, int) or every_iterations < 1
+    ):
         raise ValueError(f"every_iterations must be an int >= 1 or None, got {every_iterations!r}")
     if every_s is not None and not every_s >= 0:
         raise ValueError(f"every_s must be a number >= 0 or None, got {every_s!r}")
@@ -189,8 +200,9 @@ def train_with_checkpoints(run: TrainingRun, path: Path | str | None = None, *, 
             if path is not None and interrupted():
                 save()
                 raise KeyboardInterrupt
-            due = ((every_iterations is not None and run.iteration % every_iterations == 0)
-                   or (every_s is not None and time.monotonic() - last_save >= every_s))
+            due = (every_iterations is not None and run.iteration % every_iterations == 0) or (
+                every_s is not None and time.monotonic() - last_save >= every_s
+            )
             if path is not None and due and not run.finished:
                 save()
                 last_save = time.monotonic()

@@ -34,7 +34,12 @@ from mcs.core.validation import check_int
 from mcs.envs.multiagent import UAVMCSVecEnv
 from mcs.model.config import ScenarioConfig
 
-ALGORITHMS = {"ckan-happo": "ckan", "cnn-happo": "cnn", "mlp-happo": "mlp", "cnnmatched-happo": "cnn-kanmatched"}
+ALGORITHMS = {
+    "ckan-happo": "ckan",
+    "cnn-happo": "cnn",
+    "mlp-happo": "mlp",
+    "cnnmatched-happo": "cnn-kanmatched",
+}
 # The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
 # measures its cost and whether the runs converge.
 PAPER_EPISODES = 8000
@@ -72,7 +77,9 @@ class TrainResult:
     timings: dict[str, float]  # mean seconds per iteration of "rollout_s" and "update_s"
 
 
-def make_config(algo: str, num_envs: int | None = None, base: HAPPOConfig | None = None, **overrides) -> HAPPOConfig:
+def make_config(
+    algo: str, num_envs: int | None = None, base: HAPPOConfig | None = None, **overrides
+) -> HAPPOConfig:
     """The :class:`HAPPOConfig` of ``algo``: ``base`` (default ``HAPPOConfig()``) with its actor kind,
     ``num_envs`` and ``overrides`` (HAPPOConfig fields, and single per-type settings as
     :meth:`HAPPOConfig.replace` reads them: ``**{"per_type.uav.actor_lr": 3e-4}`` or the older
@@ -83,8 +90,10 @@ def make_config(algo: str, num_envs: int | None = None, base: HAPPOConfig | None
     names = {f.name for f in dataclasses.fields(HAPPOConfig)}
     unknown = sorted(name for name in overrides if name not in names and per_type_key(name) is None)
     if unknown:
-        raise ValueError(f"unknown training option(s) {unknown}; HAPPOConfig fields are {sorted(names)}, and "
-                         "per_type.<agent type>.<setting> one setting of an agent type")
+        raise ValueError(
+            f"unknown training option(s) {unknown}; HAPPOConfig fields are {sorted(names)}, and "
+            "per_type.<agent type>.<setting> one setting of an agent type"
+        )
     changes = {"actor_kind": ALGORITHMS[algo], **overrides}
     if num_envs is not None:
         changes["num_envs"] = num_envs
@@ -98,8 +107,16 @@ class TrainingRun:
     :class:`TrainResult` at any point.
     """
 
-    def __init__(self, algo: str, cfg: ScenarioConfig | None = None, episodes: int = PAPER_EPISODES, seed: int = 0,
-                 num_envs: int | None = None, config: HAPPOConfig | None = None, **overrides):
+    def __init__(
+        self,
+        algo: str,
+        cfg: ScenarioConfig | None = None,
+        episodes: int = PAPER_EPISODES,
+        seed: int = 0,
+        num_envs: int | None = None,
+        config: HAPPOConfig | None = None,
+        **overrides,
+    ):
         check_int("episodes", episodes, 1)
         check_int("seed", seed, 0)
         if cfg is not None and not isinstance(cfg, ScenarioConfig):
@@ -134,26 +151,48 @@ class TrainingRun:
         self.wall_s += time.perf_counter() - start
 
     def curves(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(values[: self.episodes], dtype=np.float64)
-                for name, values in self.trainer.curves.items()}
+        return {
+            name: np.asarray(values[: self.episodes], dtype=np.float64)
+            for name, values in self.trainer.curves.items()
+        }
 
     def result(self) -> TrainResult:
         timings = self.trainer.timings
-        mean = {key: float(np.mean([t[key] for t in timings])) if timings else 0.0
-                for key in ("rollout_s", "update_s")}
-        return TrainResult(self.algo, self.curves(), self.trainer.snapshot(), self.config, self.scenario, self.seed,
-                           min(self.episodes, self.trainer.episodes_done), self.trainer.iteration, self.wall_s, mean)
+        mean = {
+            key: float(np.mean([t[key] for t in timings])) if timings else 0.0
+            for key in ("rollout_s", "update_s")
+        }
+        return TrainResult(
+            self.algo,
+            self.curves(),
+            self.trainer.snapshot(),
+            self.config,
+            self.scenario,
+            self.seed,
+            min(self.episodes, self.trainer.episodes_done),
+            self.trainer.iteration,
+            self.wall_s,
+            mean,
+        )
 
     def describe(self) -> dict:
         """JSON-ready identity of the run (what must match to resume it)."""
-        return {"algo": self.algo, "seed": self.seed, "config": self.config.to_dict(),
-                "scenario": self.scenario.to_dict()}
+        return {
+            "algo": self.algo,
+            "seed": self.seed,
+            "config": self.config.to_dict(),
+            "scenario": self.scenario.to_dict(),
+        }
 
     def state_dict(self) -> dict:
         """The format tag, :meth:`describe`, the seconds trained and the trainer's exact state
         (:meth:`mcs.agents.happo.HAPPOTrainer.state_dict`): named tensors and plain values, no pickled objects."""
-        return {"format": CHECKPOINT_FORMAT, "run": self.describe(), "wall_s": self.wall_s,
-                "trainer": self.trainer.state_dict()}
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "run": self.describe(),
+            "wall_s": self.wall_s,
+            "trainer": self.trainer.state_dict(),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         """Go on from ``state`` (of :meth:`state_dict`). ``ValueError`` for another format,
@@ -162,14 +201,18 @@ class TrainingRun:
         if state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"not a training checkpoint (format {CHECKPOINT_FORMAT})")
         if state["run"] != self.describe():
-            raise RunMismatch("the checkpoint belongs to a different run: "
-                              + "; ".join(run_differences(state["run"], self.describe())))
+            raise RunMismatch(
+                "the checkpoint belongs to a different run: "
+                + "; ".join(run_differences(state["run"], self.describe()))
+            )
         trainer = self._new_trainer()  # a state that fails half-way must not leave a half-loaded run
         trainer.load_state_dict(state["trainer"])
         if trainer.episodes_done > self.episodes:
             done = trainer.episodes_done
-            raise RunMismatch(f"the checkpoint has trained {done} episodes, more than the {self.episodes} "
-                              f"asked for: ask for at least {done} to go on, or train into another folder")
+            raise RunMismatch(
+                f"the checkpoint has trained {done} episodes, more than the {self.episodes} "
+                f"asked for: ask for at least {done} to go on, or train into another folder"
+            )
         self.trainer, self.wall_s = trainer, float(state["wall_s"])
 
 
@@ -186,9 +229,17 @@ def run_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def train(algo: str, cfg: ScenarioConfig | None = None, episodes: int = PAPER_EPISODES, seed: int = 0,
-          num_envs: int | None = None, progress: bool = False, num_threads: int | None = 1,
-          config: HAPPOConfig | None = None, **overrides) -> TrainResult:
+def train(
+    algo: str,
+    cfg: ScenarioConfig | None = None,
+    episodes: int = PAPER_EPISODES,
+    seed: int = 0,
+    num_envs: int | None = None,
+    progress: bool = False,
+    num_threads: int | None = 1,
+    config: HAPPOConfig | None = None,
+    **overrides,
+) -> TrainResult:
     """Train ``algo`` on scenario ``cfg`` for ``episodes`` episodes and return a :class:`TrainResult`.
 
     Args:

@@ -123,7 +123,7 @@ def uav_energy_can_bind(cfg: ScenarioConfig | None = None) -> bool:
     # a grid minimum can overshoot the true minimum by at most max|P'| * spacing
     slope = np.max(np.abs(np.diff(power)))
     least_flight = (power.min() - slope) * cfg.slot_s
-    most_compute = cfg.kappa * cfg.uav_cpu_hz ** 3 * cfg.slot_s
+    most_compute = cfg.kappa * cfg.uav_cpu_hz**3 * cfg.slot_s
     return bool(least_flight + most_compute > cfg.uav_energy_budget_j[0])
 
 
@@ -142,8 +142,14 @@ def _stream_slot_bounds(cfg: ScenarioConfig, seed: int, num_envs: int, **setting
     )
 
 
-def episode_upper_bound(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED, num_envs: int = 1,
-                        per_slot: bool = False, coupled: bool = True, **settings) -> np.ndarray:
+def episode_upper_bound(
+    cfg: ScenarioConfig | None = None,
+    seed: int = EVAL_SEED,
+    num_envs: int = 1,
+    per_slot: bool = False,
+    coupled: bool = True,
+    **settings,
+) -> np.ndarray:
     """The dual bound (Mbit) on the episodes of ``VectorUAVMCS(cfg, num_envs, seed)``, reset with ``seed``.
 
     Returns ``(num_envs,)`` per-episode bounds, or ``(num_envs, N)`` per slot with ``per_slot``;
@@ -154,8 +160,13 @@ def episode_upper_bound(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED
     return values if per_slot else values.sum(axis=1)
 
 
-def upper_bounds(cfg: ScenarioConfig | None = None, episodes: int = 32, seed: int = EVAL_SEED,
-                 num_envs: int | None = None, **settings) -> dict:
+def upper_bounds(
+    cfg: ScenarioConfig | None = None,
+    episodes: int = 32,
+    seed: int = EVAL_SEED,
+    num_envs: int | None = None,
+    **settings,
+) -> dict:
     """Bounds for exactly the episodes of ``mcs.envs.evaluate.evaluate(policy, cfg, episodes, seed, num_envs)``.
 
     Batch ``b`` is ``VectorUAVMCS(cfg, size, seed + b)``, as in ``evaluate``, so

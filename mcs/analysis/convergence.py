@@ -21,6 +21,8 @@ def convergence_change(curve, window: int = CONVERGENCE_WINDOW, tail: float = CO
     n = curve.size
     start = int(round((1.0 - tail) * n))
     if start < window:
-        raise ValueError(f"a curve of {n} episodes is too short for windows of {window} before its last {tail:.0%}")
+        raise ValueError(
+            f"a curve of {n} episodes is too short for windows of {window} before its last {tail:.0%}"
+        )
     before = curve[start - window : start].mean()
     return float((curve[n - window :].mean() - before) / abs(before))

@@ -84,14 +84,22 @@ def slot_state(env: VectorUAVMCS, association: np.ndarray) -> SlotState:
     fading = rician_power_gain(replay, (E, K), cfg)
     uav_xyz = env.uav_position[rows, association]  # (E, K, 3)
     distance = link_distance(env.user_position[:, :, None, :], uav_xyz[:, :, None, :])[..., 0, 0]
-    return SlotState(association, cfg.bandwidth_hz * share, cfg.uav_cpu_hz * share,
-                     large_scale_gain(distance, cfg) * fading, env.sensing_rate_bps, env.user_cycles_per_bit,
-                     env.user_energy_budget_j, env.uav_cycles_per_bit[rows, association])
+    return SlotState(
+        association,
+        cfg.bandwidth_hz * share,
+        cfg.uav_cpu_hz * share,
+        large_scale_gain(distance, cfg) * fading,
+        env.sensing_rate_bps,
+        env.user_cycles_per_bit,
+        env.user_energy_budget_j,
+        env.uav_cycles_per_bit[rows, association],
+    )
 
 
 def slot_values(cfg: ScenarioConfig, state: SlotState, xi1, xi2) -> np.ndarray:
     """Processed Mbit of every user for partitions ``xi1``, ``xi2`` of shape (E, K, G) (or
     broadcastable), composed from the model's functions as the environment composes them."""
+
     def per_user(value):
         return np.asarray(value)[..., None]
 
@@ -100,11 +108,22 @@ def slot_values(cfg: ScenarioConfig, state: SlotState, xi1, xi2) -> np.ndarray:
     d_offloaded = offloaded_bits(xi1, xi2, rate, cfg)
     e_sense = sensing_energy(d_sensed, cfg)
     e_tx = transmit_energy(xi1, xi2, cfg)
-    f_local = optimal_local_cpu(d_sensed, d_offloaded, e_sense, e_tx, xi1, per_user(state.user_cycles_per_bit),
-                                per_user(state.user_energy_budget_j), cfg.user_cpu_hz, cfg)
+    f_local = optimal_local_cpu(
+        d_sensed,
+        d_offloaded,
+        e_sense,
+        e_tx,
+        xi1,
+        per_user(state.user_cycles_per_bit),
+        per_user(state.user_energy_budget_j),
+        cfg.user_cpu_hz,
+        cfg,
+    )
     d_local = local_bits(f_local, xi1, per_user(state.user_cycles_per_bit), cfg)
     energy = e_sense + e_tx + local_cpu_energy(f_local, xi1, cfg)
-    d_computed = uav_computed_bits(per_user(state.uav_cpu_hz), xi1, xi2, per_user(state.uav_cycles_per_bit), cfg)
+    d_computed = uav_computed_bits(
+        per_user(state.uav_cpu_hz), xi1, xi2, per_user(state.uav_cycles_per_bit), cfg
+    )
     over = energy > per_user(state.user_energy_budget_j) + cfg.energy_tolerance_j
     return np.where(over, 0.0, processed_bits(d_local, d_offloaded, d_sensed, d_computed)) / BITS_PER_MBIT
 
@@ -119,23 +138,36 @@ def balance_xi2(cfg: ScenarioConfig, state: SlotState) -> np.ndarray:
 
 def _take(values: np.ndarray, xi1: np.ndarray, xi2: np.ndarray, index: np.ndarray):
     pick = index[..., None]
-    return (np.take_along_axis(values, pick, -1)[..., 0], np.take_along_axis(xi1, pick, -1)[..., 0],
-            np.take_along_axis(xi2, pick, -1)[..., 0])
+    return (
+        np.take_along_axis(values, pick, -1)[..., 0],
+        np.take_along_axis(xi1, pick, -1)[..., 0],
+        np.take_along_axis(xi2, pick, -1)[..., 0],
+    )
 
 
-def best_partition(cfg: ScenarioConfig, state: SlotState, starts: int = STARTS,
-                   iterations: int = ZOOM_ITERATIONS) -> tuple[np.ndarray, np.ndarray]:
+def best_partition(
+    cfg: ScenarioConfig, state: SlotState, starts: int = STARTS, iterations: int = ZOOM_ITERATIONS
+) -> tuple[np.ndarray, np.ndarray]:
     """Per user the best (xi1, xi2): the best of the lattice and of the balance line
     (:func:`balance_xi2`, xi1 on a step of 0.001), then a pattern search from the ``starts`` best of
     them (a 5 x 5 stencil that halves its step when the centre is best); returns
     ``(xi (E, K, 2), Mbit (E, K))``. ``tests/test_oracles.py`` checks it against a brute force."""
     grid = lattice()
     line1 = np.linspace(XI_EPS, 1.0 - XI_EPS, 981)
-    xi1 = np.concatenate([np.broadcast_to(grid[:, 0], state.association.shape + (len(grid),)),
-                          np.broadcast_to(line1, state.association.shape + (len(line1),))], axis=-1)
-    xi2 = np.concatenate([np.broadcast_to(grid[:, 1], xi1.shape[:-1] + (len(grid),)),
-                          np.broadcast_to(balance_xi2(cfg, state)[..., None], xi1.shape[:-1] + (len(line1),))],
-                         axis=-1)
+    xi1 = np.concatenate(
+        [
+            np.broadcast_to(grid[:, 0], state.association.shape + (len(grid),)),
+            np.broadcast_to(line1, state.association.shape + (len(line1),)),
+        ],
+        axis=-1,
+    )
+    xi2 = np.concatenate(
+        [
+            np.broadcast_to(grid[:, 1], xi1.shape[:-1] + (len(grid),)),
+            np.broadcast_to(balance_xi2(cfg, state)[..., None], xi1.shape[:-1] + (len(line1),)),
+        ],
+        axis=-1,
+    )
     values = slot_values(cfg, state, xi1, xi2)
     order = np.argsort(-values, axis=-1, kind="stable")[..., :starts]
     best, b1, b2 = _take(values, xi1, xi2, order[..., 0])
@@ -162,8 +194,9 @@ def best_partition(cfg: ScenarioConfig, state: SlotState, starts: int = STARTS,
 
 
 # ---------------------------------------------------------------------- the reference trajectories
-def record_accelerations(policy, cfg: ScenarioConfig | None = None, episodes: int = 64, seed: int = 0,
-                         num_envs: int | None = None) -> list[np.ndarray]:
+def record_accelerations(
+    policy, cfg: ScenarioConfig | None = None, episodes: int = 64, seed: int = 0, num_envs: int | None = None
+) -> list[np.ndarray]:
     """The raw UAV acceleration actions of ``policy`` on the episodes of ``evaluate(policy, cfg,
     episodes, seed, num_envs)``: one (size, N, U, 3) array per batch."""
     cfg = resolve_cfg(cfg)
@@ -203,8 +236,15 @@ def observed_features(cfg: ScenarioConfig, user_obs: np.ndarray, association: np
     return np.stack([obs[..., USER_SENSING_RATE], obs[..., USER_BUDGET], distance], axis=-1)
 
 
-def run_rule(cfg: ScenarioConfig | None, seed: int, accelerations: np.ndarray, rule: str,
-             xi=None, observed: ObservedRule | None = None, collect: bool = False) -> dict:
+def run_rule(
+    cfg: ScenarioConfig | None,
+    seed: int,
+    accelerations: np.ndarray,
+    rule: str,
+    xi=None,
+    observed: ObservedRule | None = None,
+    collect: bool = False,
+) -> dict:
     """Run one batch (seed ``seed``, ``len(accelerations)`` environments) with the replayed UAV
     accelerations, nearest-UAV association, equal splits and the partitions of ``rule``.
 
@@ -260,26 +300,36 @@ def run_rule(cfg: ScenarioConfig | None, seed: int, accelerations: np.ndarray, r
     return out
 
 
-def fit_rules(values: np.ndarray, features: np.ndarray, bins: int = OBSERVED_BINS) -> tuple[np.ndarray, ObservedRule]:
+def fit_rules(
+    values: np.ndarray, features: np.ndarray, bins: int = OBSERVED_BINS
+) -> tuple[np.ndarray, ObservedRule]:
     """The best fixed partition and the best observed-rule table for the user-slots ``values (M, G)``
     (lattice values) with ``features (M, 3)``: each maximises the total processed data."""
     grid = lattice()
     if values.shape[-1] != len(grid) or features.shape != (len(values), 3):
-        raise ValueError(f"values must be (M, {len(grid)}) and features (M, 3), got {values.shape}, {features.shape}")
+        raise ValueError(
+            f"values must be (M, {len(grid)}) and features (M, 3), got {values.shape}, {features.shape}"
+        )
     fixed = grid[values.sum(axis=0).argmax()]
     quantiles = np.arange(1, bins) / bins
     edges = tuple(np.quantile(features[:, j], quantiles) for j in range(3))
-    rule = ObservedRule(edges, np.tile(fixed, (bins ** 3, 1)))
+    rule = ObservedRule(edges, np.tile(fixed, (bins**3, 1)))
     cells = rule.cells(features)
-    totals = np.zeros((bins ** 3, len(grid)))
+    totals = np.zeros((bins**3, len(grid)))
     np.add.at(totals, cells, values)
-    seen = np.bincount(cells, minlength=bins ** 3) > 0
+    seen = np.bincount(cells, minlength=bins**3) > 0
     table = np.where(seen[:, None], grid[totals.argmax(axis=1)], fixed)  # an empty cell keeps the fixed rule
     return fixed, ObservedRule(edges, table)
 
 
-def oracles(policy, cfg: ScenarioConfig | None, validation_seed: int, test_seed: int, episodes: int = 64,
-            num_envs: int | None = None) -> dict:
+def oracles(
+    policy,
+    cfg: ScenarioConfig | None,
+    validation_seed: int,
+    test_seed: int,
+    episodes: int = 64,
+    num_envs: int | None = None,
+) -> dict:
     """The three rules on ``policy``'s UAV trajectories: fitted on the validation episodes
     (``validation_seed``), scored on the test episodes (``test_seed``), ``episodes`` each.
 
@@ -289,7 +339,9 @@ def oracles(policy, cfg: ScenarioConfig | None, validation_seed: int, test_seed:
     cfg = resolve_cfg(cfg)
     values, features = [], []
     validation = record_accelerations(policy, cfg, episodes, validation_seed, num_envs)
-    for (batch_seed, _), accel in zip(evaluation_batches(episodes, validation_seed, num_envs), validation, strict=True):
+    for (batch_seed, _), accel in zip(
+        evaluation_batches(episodes, validation_seed, num_envs), validation, strict=True
+    ):
         seen = run_rule(cfg, batch_seed, accel, "fixed", xi=(0.5, 0.5), collect=True)
         values.append(seen["values"])
         features.append(seen["features"])
@@ -297,10 +349,16 @@ def oracles(policy, cfg: ScenarioConfig | None, validation_seed: int, test_seed:
     test = record_accelerations(policy, cfg, episodes, test_seed, num_envs)
     out: dict = {"fixed_xi": fixed.tolist(), "observed_table": observed.table.tolist()}
     for rule in RULES:
-        runs = [run_rule(cfg, batch_seed, accel, rule, xi=fixed, observed=observed)
-                for (batch_seed, _), accel in zip(evaluation_batches(episodes, test_seed, num_envs), test, strict=True)]
+        runs = [
+            run_rule(cfg, batch_seed, accel, rule, xi=fixed, observed=observed)
+            for (batch_seed, _), accel in zip(
+                evaluation_batches(episodes, test_seed, num_envs), test, strict=True
+            )
+        ]
         episodes_mbit = [v for run in runs for v in run["processed_mbit_episodes"]]
-        out[rule] = {"processed_mbit_episodes": episodes_mbit,
-                     "predicted_mbit_episodes": [v for run in runs for v in run["predicted_mbit_episodes"]],
-                     "processed_mbit_mean": float(np.mean(episodes_mbit))}
+        out[rule] = {
+            "processed_mbit_episodes": episodes_mbit,
+            "predicted_mbit_episodes": [v for run in runs for v in run["predicted_mbit_episodes"]],
+            "processed_mbit_mean": float(np.mean(episodes_mbit)),
+        }
     return out

@@ -68,8 +68,11 @@ def _stationary_bandwidth(weight, lam, snr_hz, iterations: int = 4):
     positive = lam > 0.0
     target = np.where(positive, lam * _LN2 / np.maximum(weight, 1e-300), 1.0)
     # h(s) = ln(1+s) - s/(1+s) = target: asymptotes s^2/2 (small s) and ln s - 1 (large s), then Newton
-    s = np.where(target < 0.5, np.sqrt(2.0 * target) * (1.0 + np.sqrt(2.0 * target) / 1.5),
-                 np.exp(np.minimum(target, 40.0) + 1.0))
+    s = np.where(
+        target < 0.5,
+        np.sqrt(2.0 * target) * (1.0 + np.sqrt(2.0 * target) / 1.5),
+        np.exp(np.minimum(target, 40.0) + 1.0),
+    )
     s = np.maximum(s, 1e-12)
     for _ in range(iterations):
         h = np.log1p(s) - s / (1.0 + s) - target
@@ -134,8 +137,12 @@ def _cell_bound_raw(xi1_lo, xi1_hi, xi2_lo, xi2_hi, user, lam, nu, cfg: Scenario
     o, cycles, budget, snr = user["o"], user["cycles"], user["budget"], user["snr"]
     sensed = xi1_hi * o * delta
     active = (1.0 - xi1_lo) * delta
-    spare = (budget + cfg.energy_tolerance_j - cfg.sensing_energy_j_per_bit * o * delta * xi1_lo
-             - cfg.tx_power_w * delta * (1.0 - xi1_hi) * xi2_lo)
+    spare = (
+        budget
+        + cfg.energy_tolerance_j
+        - cfg.sensing_energy_j_per_bit * o * delta * xi1_lo
+        - cfg.tx_power_w * delta * (1.0 - xi1_hi) * xi2_lo
+    )
     feasible = spare >= 0.0
     local = np.minimum(cfg.user_cpu_hz * active / cycles, sensed)
     local = np.minimum(local, np.cbrt(np.maximum(spare, 0.0) / cfg.kappa) * active ** (2.0 / 3.0) / cycles)
@@ -146,8 +153,17 @@ def _cell_bound_raw(xi1_lo, xi1_hi, xi2_lo, xi2_hi, user, lam, nu, cfg: Scenario
     return np.where(feasible, local + offload, -np.inf)
 
 
-def _certified_max(user, lam, nu, cfg, initial: int = 8, depth: int = 6, tol_bits: float = 1000.0,
-                   rel_tol: float = 2e-3, chunk: int = 4096):
+def _certified_max(
+    user,
+    lam,
+    nu,
+    cfg,
+    initial: int = 8,
+    depth: int = 6,
+    tol_bits: float = 1000.0,
+    rel_tol: float = 2e-3,
+    chunk: int = 4096,
+):
     """max(0, an upper bound of Phi) for every problem (bits), by branch and bound over xi cells.
 
     Cells start as an ``initial`` x ``initial`` grid of [eps, 1 - eps]^2; a cell that could still beat
@@ -195,7 +211,7 @@ def _certified_max(user, lam, nu, cfg, initial: int = 8, depth: int = 6, tol_bit
 # ---------------------------------------------------------------------- one slot, many slots
 def _problems(cfg, sensing_rate, user_cycles, user_budget, uav_cycles, fading):
     """Per-problem arrays (flattened over leading axes) of the users' inner problems."""
-    snr = cfg.tx_power_w * cfg.gain_at_1m * fading / (cfg.noise_w_per_hz * cfg.altitude_min_m ** 2)
+    snr = cfg.tx_power_w * cfg.gain_at_1m * fading / (cfg.noise_w_per_hz * cfg.altitude_min_m**2)
     uav_bits_rate = cfg.uav_cpu_hz / np.min(uav_cycles, axis=-1)
     shape = fading.shape
     return {
@@ -247,7 +263,11 @@ def _search_multipliers(approx, band_total, cpu_total, iterations: int = 12):
             la, nb = np.full(S, a), np.full(S, b)
             val = dual(la, nb)
             better = val < best_val
-            best_val, lam, nu = np.where(better, val, best_val), np.where(better, la, lam), np.where(better, nb, nu)
+            best_val, lam, nu = (
+                np.where(better, val, best_val),
+                np.where(better, la, lam),
+                np.where(better, nb, nu),
+            )
     step_l, step_n = np.full(S, 0.05), np.full(S, 0.03)
     for _ in range(iterations):
         moved = np.zeros(S, dtype=bool)
@@ -256,15 +276,29 @@ def _search_multipliers(approx, band_total, cpu_total, iterations: int = 12):
             nb = np.maximum(nu + dn * step_n, 0.0)
             val = dual(la, nb)
             better = val < best_val
-            best_val, lam, nu = np.where(better, val, best_val), np.where(better, la, lam), np.where(better, nb, nu)
+            best_val, lam, nu = (
+                np.where(better, val, best_val),
+                np.where(better, la, lam),
+                np.where(better, nb, nu),
+            )
             moved |= better
         step_l = np.where(moved, step_l, step_l / 2.0)
         step_n = np.where(moved, step_n, step_n / 2.0)
     return lam, nu
 
 
-def slot_bounds(cfg, sensing_rate, user_cycles, user_budget, uav_cycles, fading, coupled: bool = True,
-                search_points: int = 5, search_iterations: int = 8, depth: int = 6) -> dict:
+def slot_bounds(
+    cfg,
+    sensing_rate,
+    user_cycles,
+    user_budget,
+    uav_cycles,
+    fading,
+    coupled: bool = True,
+    search_points: int = 5,
+    search_iterations: int = 8,
+    depth: int = 6,
+) -> dict:
     """Upper bounds (Mbit) on the processed data of slots.
 
     Args:

@@ -59,7 +59,9 @@ def _scores(name: str, scores, min_runs: int = 1) -> np.ndarray:
     """``scores`` as a finite float array of shape ``(runs, tasks)`` with at least ``min_runs`` runs."""
     array = _finite(name, scores)
     if array.ndim != 2 or array.shape[1] < 1:
-        raise ValueError(f"{name} must have shape (runs, tasks) with at least one task, got shape {array.shape}")
+        raise ValueError(
+            f"{name} must have shape (runs, tasks) with at least one task, got shape {array.shape}"
+        )
     if array.shape[0] < min_runs:
         raise ValueError(f"{name} needs at least {min_runs} runs (rows), got shape {array.shape}")
     return array
@@ -84,7 +86,9 @@ def mean_ci95(samples: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarra
     samples = np.asarray(samples, dtype=float)
     n = samples.shape[axis]
     if n < 1:
-        raise ValueError(f"mean_ci95 needs at least one sample along axis {axis} of samples, got shape {samples.shape}")
+        raise ValueError(
+            f"mean_ci95 needs at least one sample along axis {axis} of samples, got shape {samples.shape}"
+        )
     mean = samples.mean(axis=axis)
     if n == 1:
         return mean, np.zeros_like(mean)
@@ -103,8 +107,10 @@ def contrast_ci95(groups: list, weights: list[float]) -> dict:
     paired counterpart, with which the chapters compare methods.
     """
     if len(groups) != len(weights) or not groups:
-        raise ValueError(f"groups and weights: contrast_ci95 needs one weight per group, "
-                         f"got {len(groups)} groups, {len(weights)} weights")
+        raise ValueError(
+            f"groups and weights: contrast_ci95 needs one weight per group, "
+            f"got {len(groups)} groups, {len(weights)} weights"
+        )
     samples = [np.asarray(g, dtype=float).ravel() for g in groups]
     counts = [s.size for s in samples]
     if min(counts) < 2:
@@ -114,8 +120,13 @@ def contrast_ci95(groups: list, weights: list[float]) -> dict:
     se2 = float(terms.sum())
     if se2 == 0.0:
         return {"estimate": estimate, "ci95": 0.0, "df": float("inf"), "n": counts}
-    df = se2 ** 2 / float(np.sum(terms ** 2 / (np.asarray(counts) - 1)))
-    return {"estimate": estimate, "ci95": float(stats.t.ppf(0.975, df) * np.sqrt(se2)), "df": float(df), "n": counts}
+    df = se2**2 / float(np.sum(terms**2 / (np.asarray(counts) - 1)))
+    return {
+        "estimate": estimate,
+        "ci95": float(stats.t.ppf(0.975, df) * np.sqrt(se2)),
+        "df": float(df),
+        "n": counts,
+    }
 
 
 # --------------------------------------------------------------------------- paired comparisons
@@ -125,15 +136,15 @@ def contrast_ci95(groups: list, weights: list[float]) -> dict:
 class PairedContrast:
     """The paired comparison of two methods over the same seeds (see :func:`paired_contrast`)."""
 
-    mean: float        # mean of the differences d_s = a_s - b_s
+    mean: float  # mean of the differences d_s = a_s - b_s
     half_width: float  # half-width of the t-interval of the mean difference at ``level``
-    low: float         # mean - half_width
-    high: float        # mean + half_width
-    n: int             # number of pairs (seeds)
-    df: int            # degrees of freedom, n - 1
-    p_value: float     # two-sided p-value of the paired t-test of "mean difference = 0"
-    wins: int          # number of pairs with a_s > b_s
-    level: float       # confidence level of the interval
+    low: float  # mean - half_width
+    high: float  # mean + half_width
+    n: int  # number of pairs (seeds)
+    df: int  # degrees of freedom, n - 1
+    p_value: float  # two-sided p-value of the paired t-test of "mean difference = 0"
+    wins: int  # number of pairs with a_s > b_s
+    level: float  # confidence level of the interval
 
 
 def paired_contrast(a, b, level: float = 0.95) -> PairedContrast:
@@ -152,8 +163,10 @@ def paired_contrast(a, b, level: float = 0.95) -> PairedContrast:
     level = _check_level(level)
     a, b = _finite("a", a), _finite("b", b)
     if a.ndim != 1 or b.ndim != 1 or a.shape != b.shape:
-        raise ValueError(f"a and b must be 1-D with the same length (one value per seed), "
-                         f"got shapes {a.shape} and {b.shape}")
+        raise ValueError(
+            f"a and b must be 1-D with the same length (one value per seed), "
+            f"got shapes {a.shape} and {b.shape}"
+        )
     n = a.size
     if n < 2:
         raise ValueError(f"a and b need at least 2 pairs, got n = {n}")
@@ -172,7 +185,7 @@ class HolmResult(NamedTuple):
     """Adjusted p-values and reject flags of :func:`holm`, in the input order."""
 
     adjusted: np.ndarray  # float, in [0, 1]
-    reject: np.ndarray    # bool, adjusted <= alpha
+    reject: np.ndarray  # bool, adjusted <= alpha
 
 
 def holm(p_values, alpha: float = 0.05) -> HolmResult:
@@ -224,24 +237,34 @@ class BootstrapInterval:
     """A point estimate with its percentile bootstrap interval (see :func:`stratified_bootstrap_ci`)."""
 
     estimate: float  # the statistic of the data themselves
-    low: float       # the (1 - level) / 2 percentile of the bootstrap distribution
-    high: float      # the (1 + level) / 2 percentile
+    low: float  # the (1 - level) / 2 percentile of the bootstrap distribution
+    high: float  # the (1 + level) / 2 percentile
     level: float
     reps: int
 
 
-def _stratified_bootstrap(columns: list[np.ndarray], statistic: Callable, estimate: float,
-                          reps: int, level: float, seed: int) -> BootstrapInterval:
+def _stratified_bootstrap(
+    columns: list[np.ndarray], statistic: Callable, estimate: float, reps: int, level: float, seed: int
+) -> BootstrapInterval:
     """Percentile interval of ``statistic(*columns)``, each column resampled on its own
     (``scipy.stats.bootstrap`` with independent samples), from ``numpy.random.default_rng(seed)``."""
-    result = stats.bootstrap(columns, statistic, n_resamples=reps, vectorized=False, paired=False,
-                             confidence_level=level, method="percentile", rng=np.random.default_rng(seed))
+    result = stats.bootstrap(
+        columns,
+        statistic,
+        n_resamples=reps,
+        vectorized=False,
+        paired=False,
+        confidence_level=level,
+        method="percentile",
+        rng=np.random.default_rng(seed),
+    )
     interval = result.confidence_interval
     return BootstrapInterval(float(estimate), float(interval.low), float(interval.high), level, reps)
 
 
-def stratified_bootstrap_ci(scores, statistic: Callable[[np.ndarray], float], reps: int = 2000,
-                            level: float = 0.95, seed: int = 0) -> BootstrapInterval:
+def stratified_bootstrap_ci(
+    scores, statistic: Callable[[np.ndarray], float], reps: int = 2000, level: float = 0.95, seed: int = 0
+) -> BootstrapInterval:
     """The statistic of a ``(runs, tasks)`` score array with its stratified percentile bootstrap interval.
 
     One bootstrap replicate draws, for each task independently, ``runs`` runs with replacement from
@@ -273,7 +296,9 @@ def _pair_of_scores(x, y, min_runs: int) -> tuple[np.ndarray, np.ndarray]:
     """``x`` and ``y`` as ``(runs, tasks)`` arrays with the same number of tasks."""
     x, y = _scores("x", x, min_runs), _scores("y", y, min_runs)
     if x.shape[1] != y.shape[1]:
-        raise ValueError(f"x and y must have the same number of tasks (columns), got shapes {x.shape} and {y.shape}")
+        raise ValueError(
+            f"x and y must have the same number of tasks (columns), got shapes {x.shape} and {y.shape}"
+        )
     return x, y
 
 
@@ -290,8 +315,9 @@ def probability_of_improvement(x, y) -> float:
     return _improvement(x, y)
 
 
-def probability_of_improvement_ci(x, y, reps: int = 2000, level: float = 0.95,
-                                  seed: int = 0) -> BootstrapInterval:
+def probability_of_improvement_ci(
+    x, y, reps: int = 2000, level: float = 0.95, seed: int = 0
+) -> BootstrapInterval:
     """:func:`probability_of_improvement` with its stratified percentile bootstrap interval.
 
     One replicate resamples, within each task, the runs of ``x`` and the runs of ``y`` with

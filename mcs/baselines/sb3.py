@@ -118,9 +118,14 @@ class CentralizedVecEnv(VecEnv):
         dones = np.full(self.num_envs, bool(result.done))
         if result.done:
             elapsed = round(time.perf_counter() - self._start, 6)
-            infos = [{"terminal_observation": observations[i], "TimeLimit.truncated": True,
-                      "episode": {"r": float(self._returns[i]), "l": self.cfg.num_slots, "t": elapsed}}
-                     for i in range(self.num_envs)]
+            infos = [
+                {
+                    "terminal_observation": observations[i],
+                    "TimeLimit.truncated": True,
+                    "episode": {"r": float(self._returns[i]), "l": self.cfg.num_slots, "t": elapsed},
+                }
+                for i in range(self.num_envs)
+            ]
             observations = self.reset()
         else:
             infos = [{} for _ in range(self.num_envs)]
@@ -158,8 +163,10 @@ class SB3Policy:
         K, U = self.cfg.num_users, self.cfg.num_uavs
         expected = K * (2 + U) + U * (3 + 2 * K)
         if model.action_space.shape != (expected,):
-            raise ValueError(f"model's action space {model.action_space.shape} does not match cfg "
-                             f"(K={K}, U={U}: ({expected},))")
+            raise ValueError(
+                f"model's action space {model.action_space.shape} does not match cfg "
+                f"(K={K}, U={U}: ({expected},))"
+            )
         self._slot = 0
 
     def reset(self, num_envs: int | None = None) -> None:
@@ -172,8 +179,10 @@ class SB3Policy:
         user_obs = np.asarray(user_obs)
         uav_obs = np.asarray(uav_obs)
         if user_obs.ndim != 3 or user_obs.shape[1] != K or uav_obs.ndim != 3 or uav_obs.shape[1] != U:
-            raise ValueError(f"observations must be (E, {K}, du) and (E, {U}, dv), got "
-                             f"{user_obs.shape} and {uav_obs.shape}")
+            raise ValueError(
+                f"observations must be (E, {K}, du) and (E, {U}, dv), got "
+                f"{user_obs.shape} and {uav_obs.shape}"
+            )
         state = joint_observation(user_obs, uav_obs, self._slot, self.cfg)
         actions, _ = self.model.predict(state, deterministic=deterministic)
         self._slot = (self._slot + 1) % self.cfg.num_slots
@@ -200,8 +209,14 @@ class SB3Policy:
         return cls(model, ScenarioConfig.from_dict(model.mcs_scenario))
 
 
-def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_000, seed: int = 0,
-                  num_envs: int = 8, normalize_reward: bool = True, **ppo_kwargs) -> SB3Policy:
+def train_sb3_ppo(
+    cfg: ScenarioConfig | None = None,
+    total_env_steps: int = 160_000,
+    seed: int = 0,
+    num_envs: int = 8,
+    normalize_reward: bool = True,
+    **ppo_kwargs,
+) -> SB3Policy:
     """Train SB3 PPO ("MlpPolicy") on :class:`CentralizedEnv` for ``total_env_steps`` slots.
 
     Args:
@@ -238,8 +253,9 @@ def train_sb3_ppo(cfg: ScenarioConfig | None = None, total_env_steps: int = 160_
     return SB3Policy(model, cfg)
 
 
-def build_ppo(env: VecEnv, cfg: ScenarioConfig, seed: int, normalize_reward: bool = True,
-              **ppo_kwargs) -> PPO:
+def build_ppo(
+    env: VecEnv, cfg: ScenarioConfig, seed: int, normalize_reward: bool = True, **ppo_kwargs
+) -> PPO:
     """The untrained PPO model of :func:`train_sb3_ppo` on ``env`` (any ``VecEnv`` of the scenario).
 
     ``env`` is wrapped in ``VecNormalize(norm_obs=False, norm_reward=True)`` when

@@ -49,8 +49,11 @@ def write_atomic(path: Path | str, write: Callable[[object], None], binary: bool
 def _unwritable(path: Path, exc: OSError) -> OSError:
     """The error of a write that failed: the folder, why (read-only, full, ...), and that nothing changed."""
     reason = exc.strerror or str(exc)
-    return type(exc)(exc.errno, f"cannot write {path.name} into the folder {path.parent} ({reason}); "
-                                f"nothing was written there and every file already in it is unchanged")
+    return type(exc)(
+        exc.errno,
+        f"cannot write {path.name} into the folder {path.parent} ({reason}); "
+        f"nothing was written there and every file already in it is unchanged",
+    )
 
 
 def write_json_atomic(path: Path | str, data) -> None:

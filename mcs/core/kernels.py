@@ -38,10 +38,15 @@ from mcs.core.machine import FORCED_ENVIRONMENTS, cpu_flags, forced_kernels
 REEVALUATION_RTOL = 1e-6
 UNKNOWN = "the record does not name its kernels (it was made before records did)"
 _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as rerun says it
-    "torch_cpu_capability": "another CPU capability", "numpy_dispatch": "other NumPy loops",
-    "cpu_flags": "other CPU flags", "mkl": "another MKL", "onednn": "another oneDNN",
-    "threads": "another number of threads", "forced": "other forced kernels",
-    "torch": "another PyTorch", "numpy": "another NumPy",
+    "torch_cpu_capability": "another CPU capability",
+    "numpy_dispatch": "other NumPy loops",
+    "cpu_flags": "other CPU flags",
+    "mkl": "another MKL",
+    "onednn": "another oneDNN",
+    "threads": "another number of threads",
+    "forced": "other forced kernels",
+    "torch": "another PyTorch",
+    "numpy": "another NumPy",
 }
 
 
@@ -49,8 +54,10 @@ _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as re
 def _library_versions() -> dict[str, str | None]:
     """The MKL and oneDNN versions torch was built with, from its build configuration."""
     config = torch.__config__.show()
-    found = {"mkl": re.search(r"Math Kernel Library Version (\d[\w.]*)", config),
-             "onednn": re.search(r"MKL-DNN v(\d[\w.]*)", config)}
+    found = {
+        "mkl": re.search(r"Math Kernel Library Version (\d[\w.]*)", config),
+        "onednn": re.search(r"MKL-DNN v(\d[\w.]*)", config),
+    }
     return {name: match.group(1) if match else None for name, match in found.items()}
 
 
@@ -63,9 +70,14 @@ def kernel_info() -> dict:
     """What decides the kernels of this process: PyTorch's CPU capability, NumPy's dispatched loops, the
     CPU flags that matter (:data:`mcs.core.machine.KERNEL_CPU_FLAGS`), the MKL and oneDNN versions inside
     torch, torch's thread count and the forcing variables set (:data:`mcs.core.machine.FORCING_VARIABLES`)."""
-    return {"torch_cpu_capability": torch.backends.cpu.get_cpu_capability(), "numpy_dispatch": numpy_dispatch(),
-            "cpu_flags": cpu_flags(), **_library_versions(), "threads": torch.get_num_threads(),
-            "forced": forced_kernels()}
+    return {
+        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "numpy_dispatch": numpy_dispatch(),
+        "cpu_flags": cpu_flags(),
+        **_library_versions(),
+        "threads": torch.get_num_threads(),
+        "forced": forced_kernels(),
+    }
 
 
 def _shown(value) -> str:
@@ -85,8 +97,11 @@ def kernel_difference(recorded: dict, here: dict) -> str:
         return UNKNOWN
     pairs = [(key, recorded.get(key), here.get(key)) for key in ("torch", "numpy")]
     pairs += [(key, recorded["kernels"].get(key), here["kernels"].get(key)) for key in here["kernels"]]
-    return "; ".join(f"{_PHRASES[key]} ({_shown(now)} here, {_shown(then)} in the record)"
-                     for key, then, now in pairs if then != now)
+    return "; ".join(
+        f"{_PHRASES[key]} ({_shown(now)} here, {_shown(then)} in the record)"
+        for key, then, now in pairs
+        if then != now
+    )
 
 
 def relative_difference(a, b) -> float:
@@ -122,7 +137,9 @@ def _bitwise(identical: bool, difference: str) -> Comparison | None:
     """The bitwise verdict where it decides: the numbers are identical (on any kernels), or the kernels are
     the same (:func:`kernel_difference` is empty), so nothing less than identical will do; else None."""
     if identical:
-        return Comparison("bitwise", True, "bitwise identical" + (f", though {difference}" if difference else ""))
+        return Comparison(
+            "bitwise", True, "bitwise identical" + (f", though {difference}" if difference else "")
+        )
     if not difference:
         return Comparison("bitwise", False, "NOT bitwise identical, though the kernels are the same")
     return None
@@ -137,8 +154,12 @@ def compare_evaluation(again: dict, recorded: dict, recorded_machine: dict, here
         return bitwise
     worst = relative_difference(again, recorded)
     agrees = worst <= REEVALUATION_RTOL
-    return Comparison("tolerance", agrees, f"{'within' if agrees else 'NOT within'} {REEVALUATION_RTOL:g} of the "
-                      f"record (largest relative difference {worst:.1e}): {difference}")
+    return Comparison(
+        "tolerance",
+        agrees,
+        f"{'within' if agrees else 'NOT within'} {REEVALUATION_RTOL:g} of the "
+        f"record (largest relative difference {worst:.1e}): {difference}",
+    )
 
 
 def prediction_interval(seed_means: list[float], level: float = 0.95) -> tuple[float, float]:
@@ -152,8 +173,9 @@ def prediction_interval(seed_means: list[float], level: float = 0.95) -> tuple[f
     return float(values.mean() - half), float(values.mean() + half)
 
 
-def compare_retraining(again: dict, record: dict, identical_curves: bool, seed_means: list[float],
-                       here: dict) -> Comparison:
+def compare_retraining(
+    again: dict, record: dict, identical_curves: bool, seed_means: list[float], here: dict
+) -> Comparison:
     """A job trained and evaluated again ``here`` (``again``, its evaluation) against its ``record``:
     bitwise where the kernels are the same; where they differ, its processed Mbit within the 95%
     prediction interval of a new seed from ``seed_means``, the means of every seed of the record's job
@@ -167,22 +189,31 @@ def compare_retraining(again: dict, record: dict, identical_curves: bool, seed_m
         low, high = prediction_interval(seed_means)
         where = f"the 95% prediction interval of a new seed from the job's {len(seed_means)} seeds"
     else:
-        centre, half = record["evaluation"]["processed_mbit_mean"], record["evaluation"]["processed_mbit_ci95"]
+        centre, half = (
+            record["evaluation"]["processed_mbit_mean"],
+            record["evaluation"]["processed_mbit_ci95"],
+        )
         low, high = centre - half, centre + half
         where = "the record's 95% interval over its test episodes (one seed: no spread over seeds)"
     agrees = low <= mean <= high
-    return Comparison("seed spread", agrees, f"{'within' if agrees else 'OUTSIDE'} the seed-to-seed spread: "
-                      f"{mean:.1f} Mbit, {where} [{low:.1f}, {high:.1f}]: {difference}")
+    return Comparison(
+        "seed spread",
+        agrees,
+        f"{'within' if agrees else 'OUTSIDE'} the seed-to-seed spread: "
+        f"{mean:.1f} Mbit, {where} [{low:.1f}, {high:.1f}]: {difference}",
+    )
 
 
 def describe(info: dict) -> list[str]:
     """:func:`kernel_info` as the lines ``python -m mcs kernels`` prints."""
-    return [f"torch CPU capability  {info['torch_cpu_capability']}",
-            f"NumPy loops           {_shown(info['numpy_dispatch'])} (beyond its baseline)",
-            f"CPU flags             {_shown(info['cpu_flags'] or [])}",
-            f"MKL / oneDNN          {info['mkl']} / {info['onednn']}",
-            f"torch threads         {info['threads']}",
-            f"forced                {_shown(info['forced'])}"]
+    return [
+        f"torch CPU capability  {info['torch_cpu_capability']}",
+        f"NumPy loops           {_shown(info['numpy_dispatch'])} (beyond its baseline)",
+        f"CPU flags             {_shown(info['cpu_flags'] or [])}",
+        f"MKL / oneDNN          {info['mkl']} / {info['onednn']}",
+        f"torch threads         {info['threads']}",
+        f"forced                {_shown(info['forced'])}",
+    ]
 
 
 def level_changes_kernels(level: str) -> bool:

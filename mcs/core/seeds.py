@@ -36,7 +36,9 @@ def check_seeds(kind: str, seeds) -> list[int]:
     seeds = list(seeds)
     for seed in seeds:
         if isinstance(seed, bool) or not isinstance(seed, Integral) or seed not in allowed:
-            raise ValueError(f"{kind} seed must be an integer in [{allowed.start}, {allowed.stop}), got {seed!r}")
+            raise ValueError(
+                f"{kind} seed must be an integer in [{allowed.start}, {allowed.stop}), got {seed!r}"
+            )
     return [int(seed) for seed in seeds]
 
 
@@ -48,8 +50,12 @@ def generator_state(rng) -> dict:
     if state.get("bit_generator") != "PCG64":
         raise ValueError(f"only PCG64 generators can be saved, got {state.get('bit_generator')!r}")
     inner = state["state"]
-    return {"bit_generator": "PCG64", "state": {"state": int(inner["state"]), "inc": int(inner["inc"])},
-            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+    return {
+        "bit_generator": "PCG64",
+        "state": {"state": int(inner["state"]), "inc": int(inner["inc"])},
+        "has_uint32": int(state["has_uint32"]),
+        "uinteger": int(state["uinteger"]),
+    }
 
 
 def restore_generator(state: dict):
@@ -58,13 +64,18 @@ def restore_generator(state: dict):
     try:
         inner = state["state"]
         fields = (inner["state"], inner["inc"], state["has_uint32"], state["uinteger"])
-        valid = state["bit_generator"] == "PCG64" and all(isinstance(v, int) and not isinstance(v, bool)
-                                                           for v in fields)
+        valid = state["bit_generator"] == "PCG64" and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in fields
+        )
     except (KeyError, TypeError):
         valid = False
     if not valid:
         raise ValueError(f"not the state of a PCG64 generator: {state!r}")
     rng = np.random.Generator(np.random.PCG64())
-    rng.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": fields[0], "inc": fields[1]},
-                               "has_uint32": fields[2], "uinteger": fields[3]}
+    rng.bit_generator.state = {
+        "bit_generator": "PCG64",
+        "state": {"state": fields[0], "inc": fields[1]},
+        "has_uint32": fields[2],
+        "uinteger": fields[3],
+    }
     return rng

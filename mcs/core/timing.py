@@ -8,8 +8,13 @@ import time
 from collections.abc import Callable
 
 
-def time_interleaved(candidates: dict[str, Callable[[], object]], steps: int, rounds: int,
-                     warmup: int = 5, clock: Callable[[], float] = time.perf_counter) -> dict[str, float]:
+def time_interleaved(
+    candidates: dict[str, Callable[[], object]],
+    steps: int,
+    rounds: int,
+    warmup: int = 5,
+    clock: Callable[[], float] = time.perf_counter,
+) -> dict[str, float]:
     """Microseconds per call of each candidate: fastest of ``rounds`` interleaved rounds of ``steps``.
 
     ``clock`` is wall time by default; ``time.process_time`` (CPU time of this process) is steadier

@@ -38,12 +38,17 @@ def is_number(value) -> bool:
     return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def number_rule(low: float | None = None, high: float | None = None, *, low_open: bool = False,
-                high_open: bool = False) -> Rule:
+def number_rule(
+    low: float | None = None, high: float | None = None, *, low_open: bool = False, high_open: bool = False
+) -> Rule:
     """A finite number within the bounds given (``low_open``: ``low`` itself excluded)."""
+
     def accepts(v) -> bool:
-        return (is_number(v) and (low is None or (v > low if low_open else v >= low))
-                and (high is None or (v < high if high_open else v <= high)))
+        return (
+            is_number(v)
+            and (low is None or (v > low if low_open else v >= low))
+            and (high is None or (v < high if high_open else v <= high))
+        )
 
     if low is not None and high is not None:
         allowed = f"a number in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
@@ -83,18 +88,23 @@ def check_int(name: str, value, minimum: int) -> int:
     """``int(value)``, or ``ValueError`` naming ``name`` unless ``value`` is an integer >= ``minimum``."""
     check(name, value, integer_at_least(minimum))
     return int(value)
+
+
 POSITIVE_INT = Rule("a positive int", lambda v: is_int(v) and v >= 1)
 NON_NEGATIVE_INT = Rule("an int >= 0", lambda v: is_int(v) and v >= 0)
 FINITE = number_rule()
 POSITIVE = number_rule(0.0, low_open=True)
 NON_NEGATIVE = number_rule(0.0)
 PROBABILITY = number_rule(0.0, 1.0)
-SIZES = Rule("a tuple of positive ints", lambda v: isinstance(v, tuple) and all(POSITIVE_INT.accepts(h) for h in v))
+SIZES = Rule(
+    "a tuple of positive ints", lambda v: isinstance(v, tuple) and all(POSITIVE_INT.accepts(h) for h in v)
+)
 NON_EMPTY_SIZES = Rule("a non-empty tuple of positive ints", lambda v: SIZES.accepts(v) and len(v) > 0)
 NAMES = Rule("a tuple of str", lambda v: isinstance(v, tuple) and all(isinstance(s, str) for s in v))
-LOW_HIGH = Rule("a (low, high) tuple of finite numbers with 0 < low <= high",
-                lambda v: isinstance(v, tuple) and len(v) == 2 and all(POSITIVE.accepts(x) for x in v)
-                and v[0] <= v[1])
+LOW_HIGH = Rule(
+    "a (low, high) tuple of finite numbers with 0 < low <= high",
+    lambda v: isinstance(v, tuple) and len(v) == 2 and all(POSITIVE.accepts(x) for x in v) and v[0] <= v[1],
+)
 DICT = Rule("a dict", lambda v: isinstance(v, dict))
 
 

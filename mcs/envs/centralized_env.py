@@ -49,8 +49,10 @@ def split_joint_actions(actions: np.ndarray, num_users: int, num_uavs: int) -> t
     """Joint actions ``(E, K (2 + U) + U (3 + 2K))``, users first, as ``(E, K, 2 + U)`` and ``(E, U, 3 + 2K)``."""
     E = actions.shape[0]
     user_size = num_users * (2 + num_uavs)
-    return (actions[:, :user_size].reshape(E, num_users, 2 + num_uavs),
-            actions[:, user_size:].reshape(E, num_uavs, 3 + 2 * num_users))
+    return (
+        actions[:, :user_size].reshape(E, num_users, 2 + num_uavs),
+        actions[:, user_size:].reshape(E, num_uavs, 3 + 2 * num_users),
+    )
 
 
 def team_rewards(step: VectorStep) -> np.ndarray:
@@ -66,7 +68,9 @@ class CentralizedEnv(gym.Env):
 
     def __init__(self, cfg: ScenarioConfig | None = None, render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.vector = VectorUAVMCS(cfg, num_envs=1, seed=None)
         self.cfg = self.vector.cfg
         self.render_mode = render_mode
@@ -88,7 +92,9 @@ class CentralizedEnv(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        result = self.vector.step(*split_joint_actions(action[None], self.vector.num_users, self.vector.num_uavs))
+        result = self.vector.step(
+            *split_joint_actions(action[None], self.vector.num_users, self.vector.num_uavs)
+        )
         user_sum = float(result.user_rewards.sum())
         uav_sum = float(result.uav_rewards.sum())
         reward = float(team_rewards(result)[0])

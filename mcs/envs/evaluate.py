@@ -48,7 +48,9 @@ USER_CONSTRAINTS = ("user_energy", "data", "uav_idle_cpu")
 UAV_CONSTRAINTS = ("uav_energy", "area", "separation")
 
 
-def evaluation_batches(episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None) -> list[tuple[int, int]]:
+def evaluation_batches(
+    episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None
+) -> list[tuple[int, int]]:
     """The evaluation's episodes as ``(seed, size)`` batches: batch ``b`` is ``size`` lockstep
     environments seeded ``seed + b`` (``num_envs`` each, default ``min(episodes, MAX_BATCH_ENVS)``,
     the last one smaller). :func:`evaluate` and :func:`mcs.analysis.bounds.upper_bounds` both use it, so a
@@ -56,8 +58,10 @@ def evaluation_batches(episodes: int, seed: int = EVAL_SEED, num_envs: int | Non
     episodes = check_int("episodes", episodes, 1)
     seed = check_int("seed", seed, 0)
     num_envs = check_int("num_envs", min(episodes, MAX_BATCH_ENVS) if num_envs is None else num_envs, 1)
-    return [(seed + batch, min(num_envs, episodes - start))
-            for batch, start in enumerate(range(0, episodes, num_envs))]
+    return [
+        (seed + batch, min(num_envs, episodes - start))
+        for batch, start in enumerate(range(0, episodes, num_envs))
+    ]
 
 
 def batch_seeds(first: int, episodes: int, num_envs: int | None) -> list[int]:
@@ -88,8 +92,10 @@ def scenario_for(policy, cfg=None, overrides: dict | None = None) -> ScenarioCon
     if overrides:
         cfg = cfg.replace(**overrides)
     if own is not None and (own.num_users, own.num_uavs) != (cfg.num_users, cfg.num_uavs):
-        raise ValueError(f"the policy was made for K={own.num_users} users and U={own.num_uavs} UAVs, "
-                         f"but the scenario has K={cfg.num_users} and U={cfg.num_uavs}")
+        raise ValueError(
+            f"the policy was made for K={own.num_users} users and U={own.num_uavs} UAVs, "
+            f"but the scenario has K={cfg.num_users} and U={cfg.num_uavs}"
+        )
     return cfg
 
 
@@ -111,8 +117,9 @@ def confidence_half_width(values, level: float = 0.95) -> float:
 class Policy(Protocol):
     """What every policy of ``mcs`` is: ``act`` maps a batch of observations to raw actions in [-1, 1]."""
 
-    def act(self, user_obs: np.ndarray, uav_obs: np.ndarray,
-            deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
+    def act(
+        self, user_obs: np.ndarray, uav_obs: np.ndarray, deterministic: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @runtime_checkable
@@ -131,7 +138,9 @@ class PlayedSlot:
     step: VectorStep
 
 
-def play(policy: Policy, env: VectorUAVMCS, user_obs: np.ndarray, uav_obs: np.ndarray) -> Iterator[PlayedSlot]:
+def play(
+    policy: Policy, env: VectorUAVMCS, user_obs: np.ndarray, uav_obs: np.ndarray
+) -> Iterator[PlayedSlot]:
     """The slots of the episodes that ``env`` has just been reset to (``user_obs``, ``uav_obs``), with
     ``policy``'s mean action (``deterministic=True``), until they end; a :class:`Resettable` policy is
     reset first."""
@@ -145,8 +154,13 @@ def play(policy: Policy, env: VectorUAVMCS, user_obs: np.ndarray, uav_obs: np.nd
         user_obs, uav_obs, done = step.user_obs, step.uav_obs, step.done
 
 
-def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed: int = EVAL_SEED,
-             num_envs: int | None = None) -> dict:
+def evaluate(
+    policy,
+    cfg: ScenarioConfig | None = None,
+    episodes: int = 32,
+    seed: int = EVAL_SEED,
+    num_envs: int | None = None,
+) -> dict:
     """Run ``episodes`` full episodes with ``policy.act(..., deterministic=True)`` and summarise them.
 
     Args:
@@ -184,7 +198,10 @@ def evaluate(policy, cfg: ScenarioConfig | None = None, episodes: int = 32, seed
     if not isinstance(policy, Policy):
         raise ValueError(f"policy must have an act(user_obs, uav_obs, deterministic) method, got {policy!r}")
     cfg = scenario_for(policy, cfg)
-    played = [_play_batch(policy, cfg, batch_seed, size) for batch_seed, size in evaluation_batches(episodes, seed, num_envs)]
+    played = [
+        _play_batch(policy, cfg, batch_seed, size)
+        for batch_seed, size in evaluation_batches(episodes, seed, num_envs)
+    ]
     return _summary(played, cfg)
 
 
@@ -211,9 +228,14 @@ def _play_batch(policy, cfg: ScenarioConfig, batch_seed: int, size: int) -> dict
 def _summary(played: list[dict], cfg: ScenarioConfig) -> dict:
     """The dict :func:`evaluate` returns, from its batches (:func:`_play_batch`)."""
     K, U, N = cfg.num_users, cfg.num_uavs, cfg.num_slots
-    processed, objective = (np.concatenate([batch[key] for batch in played]) for key in ("processed", "objective"))
+    processed, objective = (
+        np.concatenate([batch[key] for batch in played]) for key in ("processed", "objective")
+    )
     episodes = processed.size
-    counts = {name: sum(batch["constraints"][name] for batch in played) for name in USER_CONSTRAINTS + UAV_CONSTRAINTS}
+    counts = {
+        name: sum(batch["constraints"][name] for batch in played)
+        for name in USER_CONSTRAINTS + UAV_CONSTRAINTS
+    }
     result = {
         "processed_mbit_mean": float(processed.mean()),
         "processed_mbit_std": float(processed.std(ddof=1)) if episodes > 1 else 0.0,
@@ -293,13 +315,15 @@ class ConstantPolicy:
         try:
             user_actions = np.broadcast_to(self.user_action, user_shape).copy()
         except ValueError as exc:
-            raise ValueError(f"user_action of shape {self.user_action.shape} does not broadcast to "
-                             f"{user_shape}") from exc
+            raise ValueError(
+                f"user_action of shape {self.user_action.shape} does not broadcast to {user_shape}"
+            ) from exc
         try:
             uav_actions = np.broadcast_to(self.uav_action, uav_shape).copy()
         except ValueError as exc:
-            raise ValueError(f"uav_action of shape {self.uav_action.shape} does not broadcast to "
-                             f"{uav_shape}") from exc
+            raise ValueError(
+                f"uav_action of shape {self.uav_action.shape} does not broadcast to {uav_shape}"
+            ) from exc
         return user_actions, uav_actions
 
 

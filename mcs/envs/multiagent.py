@@ -143,8 +143,12 @@ class UAVMCSVecEnv(MultiAgentVecEnv):
         self.num_envs = self.env.num_envs
         K, U = self.env.num_users, self.env.num_uavs
         self.groups = (
-            AgentGroup("user", tuple(f"user_{k}" for k in range(K)), self.env.user_obs_dim, self.env.user_action_dim),
-            AgentGroup("uav", tuple(f"uav_{u}" for u in range(U)), self.env.uav_obs_dim, self.env.uav_action_dim),
+            AgentGroup(
+                "user", tuple(f"user_{k}" for k in range(K)), self.env.user_obs_dim, self.env.user_action_dim
+            ),
+            AgentGroup(
+                "uav", tuple(f"uav_{u}" for u in range(U)), self.env.uav_obs_dim, self.env.uav_action_dim
+            ),
         )
         self.state_dim = self.env.state_dim
         self.episode_length = self.cfg.num_slots
@@ -249,7 +253,8 @@ class PettingZooVecEnv(MultiAgentVecEnv):
             self._action_low[group.name], self._action_high[group.name] = lows, highs
         self._has_state = self._probe_state(first)
         self.state_dim = (
-            int(np.prod(first.state_space.shape)) if self._has_state
+            int(np.prod(first.state_space.shape))
+            if self._has_state
             else sum(group.size * group.obs_dim for group in self.groups)
         )
         self.episode_length = None
@@ -272,7 +277,10 @@ class PettingZooVecEnv(MultiAgentVecEnv):
         out = {}
         for group in self.groups:
             out[group.name] = np.asarray(
-                [[np.asarray(obs[a], dtype=np.float32).reshape(-1) for a in group.agents] for obs in self._obs],
+                [
+                    [np.asarray(obs[a], dtype=np.float32).reshape(-1) for a in group.agents]
+                    for obs in self._obs
+                ],
                 dtype=np.float32,
             )
         return out
@@ -351,6 +359,8 @@ class PettingZooVecEnv(MultiAgentVecEnv):
         raise NotImplementedError(self._not_checkpointable())
 
     def _not_checkpointable(self) -> str:
-        return (f"PettingZooVecEnv of {type(self.envs[0]).__name__} cannot be checkpointed: its "
-                "environments' state is a Python object, and checkpoints hold named arrays only (no "
-                "pickles); train it without checkpoints")
+        return (
+            f"PettingZooVecEnv of {type(self.envs[0]).__name__} cannot be checkpointed: its "
+            "environments' state is a Python object, and checkpoints hold named arrays only (no "
+            "pickles); train it without checkpoints"
+        )

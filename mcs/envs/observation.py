@@ -80,7 +80,9 @@ class ObservationBuilder:
         self.uav_obs_low, self.uav_obs_high = uav_low.astype(np.float32), uav_high.astype(np.float32)
         K, U = layout.num_users, layout.num_uavs
         time_low, time_high = ([0.0], [1.0]) if layout.state_time_feature else ([], [])
-        self.state_low = np.concatenate([np.tile(user_low, K), np.tile(uav_low, U), time_low]).astype(np.float32)
+        self.state_low = np.concatenate([np.tile(user_low, K), np.tile(uav_low, U), time_low]).astype(
+            np.float32
+        )
         self.state_high = np.concatenate([np.tile(user_high, K), np.tile(uav_high, U), time_high]).astype(
             np.float32
         )
@@ -110,8 +112,9 @@ class ObservationBuilder:
         source[:, self._budgets : self._relative] = uav_budget_j / cfg.uav_energy_budget_j[1]
         return source
 
-    def observe(self, source: np.ndarray, user_position, uav_position,
-                association) -> tuple[np.ndarray, np.ndarray]:
+    def observe(
+        self, source: np.ndarray, user_position, uav_position, association
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(user_obs (E, K, du), uav_obs (E, U, dv)), new float32 arrays, of the given positions in m
         and the previous slot's association (E, K) (-1 = none); the moving entries of ``source`` are
         overwritten."""

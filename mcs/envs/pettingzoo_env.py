@@ -53,11 +53,20 @@ class UAVMCSEnv(ParallelEnv):
     fresh OS entropy); ``reset(seed=...)`` reseeds, as in Gymnasium.
     """
 
-    metadata = {"name": "uav_mcs_v0", "render_modes": ["rgb_array"], "render_fps": 2, "is_parallelizable": True}
+    metadata = {
+        "name": "uav_mcs_v0",
+        "render_modes": ["rgb_array"],
+        "render_fps": 2,
+        "is_parallelizable": True,
+    }
 
-    def __init__(self, cfg: ScenarioConfig | None = None, render_mode: str | None = None, seed: int | None = None):
+    def __init__(
+        self, cfg: ScenarioConfig | None = None, render_mode: str | None = None, seed: int | None = None
+    ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.vector = VectorUAVMCS(cfg, num_envs=1, seed=seed)
         self.cfg = self.vector.cfg
         self.render_mode = render_mode
@@ -142,8 +151,11 @@ class UAVMCSEnv(ParallelEnv):
             uav_actions = np.array([actions[a] for a in self.uav_agents], dtype=np.float64)
         except (ValueError, TypeError):
             user_actions = uav_actions = None  # ragged input: name the culprit below
-        if user_actions is None or user_actions.shape != (v.num_users, v.user_action_dim) \
-                or uav_actions.shape != (v.num_uavs, v.uav_action_dim):
+        if (
+            user_actions is None
+            or user_actions.shape != (v.num_users, v.user_action_dim)
+            or uav_actions.shape != (v.num_uavs, v.uav_action_dim)
+        ):
             for agent in self.possible_agents:
                 expected = self._action_spaces[agent].shape
                 shape = np.shape(actions[agent])
@@ -168,13 +180,20 @@ class UAVMCSEnv(ParallelEnv):
         infos = {}
         for k, agent in enumerate(self.user_agents):
             infos[agent] = {
-                "processed_mbit": processed, "objective_mbit": objective, "violations": dict(counts),
-                "violating_agents": violating, "scheduled": scheduled[k], "association": association[k],
-                "xi": xi[k].copy(), "local_cpu_hz": local_cpu[k],
+                "processed_mbit": processed,
+                "objective_mbit": objective,
+                "violations": dict(counts),
+                "violating_agents": violating,
+                "scheduled": scheduled[k],
+                "association": association[k],
+                "xi": xi[k].copy(),
+                "local_cpu_hz": local_cpu[k],
             }
         for agent in self.uav_agents:
             infos[agent] = {
-                "processed_mbit": processed, "objective_mbit": objective, "violations": dict(counts),
+                "processed_mbit": processed,
+                "objective_mbit": objective,
+                "violations": dict(counts),
                 "violating_agents": violating,
             }
         return infos

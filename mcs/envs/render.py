@@ -64,13 +64,26 @@ def draw_scene(
     ax.add_collection(LineCollection(segments, colors="tab:blue", linewidths=0.8, alpha=0.6))
     ax.scatter(user_xy[scheduled, 0], user_xy[scheduled, 1], s=22, color="tab:blue", label="user (scheduled)")
     ax.scatter(
-        user_xy[~scheduled, 0], user_xy[~scheduled, 1], s=22, facecolors="none", edgecolors="tab:blue",
+        user_xy[~scheduled, 0],
+        user_xy[~scheduled, 1],
+        s=22,
+        facecolors="none",
+        edgecolors="tab:blue",
         label="user (not scheduled)",
     )
     norm = Normalize(cfg.altitude_min_m, cfg.altitude_max_m)
     uavs = ax.scatter(
-        uav_xyz[:, 0], uav_xyz[:, 1], c=uav_xyz[:, 2], cmap=ALTITUDE_CMAP, norm=norm, marker="^", s=110,
-        edgecolors="k", linewidths=0.8, label="UAV", zorder=3,
+        uav_xyz[:, 0],
+        uav_xyz[:, 1],
+        c=uav_xyz[:, 2],
+        cmap=ALTITUDE_CMAP,
+        norm=norm,
+        marker="^",
+        s=110,
+        edgecolors="k",
+        linewidths=0.8,
+        label="UAV",
+        zorder=3,
     )
     if label_uavs:
         for u, (x, y, z) in enumerate(uav_xyz):
@@ -96,7 +109,12 @@ def draw_env(ax, env, index: int = 0, **kwargs):
         raise RuntimeError("call reset() before drawing the environment")
     kwargs.setdefault("title", f"slot {vector.slot} of {vector.cfg.num_slots}")
     return draw_scene(
-        ax, vector.cfg, vector.user_position[index], vector.uav_position[index], vector.association[index], **kwargs
+        ax,
+        vector.cfg,
+        vector.user_position[index],
+        vector.uav_position[index],
+        vector.association[index],
+        **kwargs,
     )
 
 
@@ -130,7 +148,11 @@ def render_env(env, index: int = 0, **kwargs) -> np.ndarray:
         raise RuntimeError("call reset() before rendering the environment")
     kwargs.setdefault("title", f"slot {vector.slot} of {vector.cfg.num_slots}")
     return render_rgb_array(
-        vector.cfg, vector.user_position[index], vector.uav_position[index], vector.association[index], **kwargs
+        vector.cfg,
+        vector.user_position[index],
+        vector.uav_position[index],
+        vector.association[index],
+        **kwargs,
     )
 
 
@@ -150,8 +172,13 @@ def episode_trace(policy, cfg: ScenarioConfig | None = None, seed: int = 10_000)
         uavs.append(env.uav_position[0].copy())
         association.append(step.info["association"][0].copy())
         processed.append(float(step.info["processed_mbit"][0]))
-    return {"cfg": cfg, "user_xy": np.array(users), "uav_xyz": np.array(uavs),
-            "association": np.array(association), "processed_mbit": np.array(processed)}
+    return {
+        "cfg": cfg,
+        "user_xy": np.array(users),
+        "uav_xyz": np.array(uavs),
+        "association": np.array(association),
+        "processed_mbit": np.array(processed),
+    }
 
 
 def draw_trajectories(ax, trace: dict, slot: int | None = None, title: str | None = None):
@@ -168,8 +195,15 @@ def draw_trajectories(ax, trace: dict, slot: int | None = None, title: str | Non
         ax.plot(uavs[: last + 1, u, 0], uavs[: last + 1, u, 1], color="k", lw=1.2, alpha=0.7)
     association = trace["association"][last - 1] if last > 0 else None
     done = float(trace["processed_mbit"][:last].sum())
-    return draw_scene(ax, cfg, users[last], uavs[last], association, colorbar=False,
-                      title=title or f"after slot {last} of {cfg.num_slots}: {done:.0f} Mbit processed")
+    return draw_scene(
+        ax,
+        cfg,
+        users[last],
+        uavs[last],
+        association,
+        colorbar=False,
+        title=title or f"after slot {last} of {cfg.num_slots}: {done:.0f} Mbit processed",
+    )
 
 
 def save_trajectories(trace: dict, out) -> None:
@@ -190,11 +224,14 @@ def save_trajectories(trace: dict, out) -> None:
             fig.tight_layout()
             fig.savefig(tmp)
         else:
+
             def frame(n):
                 ax.clear()
                 draw_trajectories(ax, trace, slot=n)
 
-            FuncAnimation(fig, frame, frames=len(trace["association"]) + 1).save(tmp, writer=PillowWriter(fps=3))
+            FuncAnimation(fig, frame, frames=len(trace["association"]) + 1).save(
+                tmp, writer=PillowWriter(fps=3)
+            )
         os.replace(tmp, out)
     finally:
         Path(tmp).unlink(missing_ok=True)

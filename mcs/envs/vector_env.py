@@ -91,8 +91,14 @@ from mcs.model.slot import (  # noqa: F401 -- the constants are part of this mod
     slot_outcome,
 )
 
-_USER_ARRAYS = ("sensing_rate_bps", "user_cycles_per_bit", "user_energy_budget_j", "user_mean_direction",
-                "user_speed", "user_direction")
+_USER_ARRAYS = (
+    "sensing_rate_bps",
+    "user_cycles_per_bit",
+    "user_energy_budget_j",
+    "user_mean_direction",
+    "user_speed",
+    "user_direction",
+)
 _UAV_ARRAYS = ("uav_cycles_per_bit", "uav_energy_budget_j")
 _ATTRIBUTES = {"source": "_source", "user_obs": "_user_obs", "uav_obs": "_uav_obs"}  # state name -> attribute
 
@@ -146,8 +152,19 @@ class VectorUAVMCS:
         self.layout = layout = self._observations.layout
         self.index = BatchIndex(E, layout)
         self.user_action_dim, self.uav_action_dim = layout.user_action_dim, layout.uav_action_dim
-        self.user_obs_dim, self.uav_obs_dim, self.state_dim = layout.user_obs_dim, layout.uav_obs_dim, layout.state_dim
-        for name in ("user_obs_low", "user_obs_high", "uav_obs_low", "uav_obs_high", "state_low", "state_high"):
+        self.user_obs_dim, self.uav_obs_dim, self.state_dim = (
+            layout.user_obs_dim,
+            layout.uav_obs_dim,
+            layout.state_dim,
+        )
+        for name in (
+            "user_obs_low",
+            "user_obs_high",
+            "uav_obs_low",
+            "uav_obs_high",
+            "state_low",
+            "state_high",
+        ):
             setattr(self, name, getattr(self._observations, name))
         self._user_shape = (E, K, self.user_action_dim)
         self._uav_shape = (E, U, self.uav_action_dim)
@@ -185,8 +202,9 @@ class VectorUAVMCS:
         self.user_direction = self.user_mean_direction + cfg.gm_direction_noise_rad * noise[1]
         self.association = np.full((E, K), -1, dtype=np.intp)
         # the observation source row; entries that stay fixed for the episode are written once here
-        self._source = self._observations.start_episode(self.user_energy_budget_j, self.sensing_rate_bps,
-                                                        self.uav_energy_budget_j)
+        self._source = self._observations.start_episode(
+            self.user_energy_budget_j, self.sensing_rate_bps, self.uav_energy_budget_j
+        )
         self.slot = 0
         self._needs_reset = False
         self._observe()
@@ -196,8 +214,11 @@ class VectorUAVMCS:
     def _state_shapes(self) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
         """Name -> (shape, dtype) of every array an episode changes (what :meth:`state_dict` saves)."""
         E, K, U, f64 = self.num_envs, self.num_users, self.num_uavs, np.dtype(np.float64)
-        shapes = {"user_position": ((E, K, 2), f64), "uav_position": ((E, U, 3), f64),
-                  "uav_velocity": ((E, U, 3), f64)}
+        shapes = {
+            "user_position": ((E, K, 2), f64),
+            "uav_position": ((E, U, 3), f64),
+            "uav_velocity": ((E, U, 3), f64),
+        }
         shapes.update({name: ((E, K), f64) for name in _USER_ARRAYS})
         shapes.update({name: ((E, U), f64) for name in _UAV_ARRAYS})
         shapes["association"] = ((E, K), np.dtype(np.intp))
@@ -212,10 +233,17 @@ class VectorUAVMCS:
         every per-environment array an episode changes: positions, velocities, speeds, directions, the
         episode's constants, the association, the observation source row and the observations; empty
         before the first :meth:`reset`). Plain ints, strings and numpy arrays, no pickled objects."""
-        arrays = {} if self._needs_reset else {name: np.array(getattr(self, _ATTRIBUTES.get(name, name)))
-                                               for name in self._state_shapes()}
-        return {"rng": generator_state(self.rng), "slot": int(self.slot),
-                "needs_reset": bool(self._needs_reset), "arrays": arrays}
+        arrays = (
+            {}
+            if self._needs_reset
+            else {name: np.array(getattr(self, _ATTRIBUTES.get(name, name))) for name in self._state_shapes()}
+        )
+        return {
+            "rng": generator_state(self.rng),
+            "slot": int(self.slot),
+            "needs_reset": bool(self._needs_reset),
+            "arrays": arrays,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         """Inverse of :meth:`state_dict`, on an environment of the same scenario and ``num_envs``; a
@@ -227,8 +255,9 @@ class VectorUAVMCS:
         except (KeyError, TypeError) as exc:
             raise ValueError(f"not an environment state (no {exc})") from exc
         if not isinstance(slot, int) or not 0 <= slot <= self.cfg.num_slots:
-            raise ValueError(f"environment state: slot must be an int in [0, {self.cfg.num_slots}], "
-                             f"got {slot!r}")
+            raise ValueError(
+                f"environment state: slot must be an int in [0, {self.cfg.num_slots}], got {slot!r}"
+            )
         expected = {} if needs_reset else self._state_shapes()
         if set(arrays) != set(expected):
             raise ValueError(f"environment state: arrays {sorted(arrays)}, expected {sorted(expected)}")
@@ -236,8 +265,10 @@ class VectorUAVMCS:
         for name, (shape, dtype) in expected.items():
             array = np.asarray(arrays[name])
             if array.shape != shape or array.dtype != dtype:
-                raise ValueError(f"environment state: {name} is {array.dtype}{list(array.shape)}, "
-                                 f"expected {dtype}{list(shape)} (another scenario or num_envs?)")
+                raise ValueError(
+                    f"environment state: {name} is {array.dtype}{list(array.shape)}, "
+                    f"expected {dtype}{list(shape)} (another scenario or num_envs?)"
+                )
             loaded[_ATTRIBUTES.get(name, name)] = array.copy()
         self.rng = restore_generator(rng)
         for attribute, array in loaded.items():
@@ -248,7 +279,8 @@ class VectorUAVMCS:
     def _observe(self) -> None:
         """The observations of the current positions (new arrays, see :mod:`mcs.envs.observation`)."""
         self._user_obs, self._uav_obs = self._observations.observe(
-            self._source, self.user_position, self.uav_position, self.association)
+            self._source, self.user_position, self.uav_position, self.association
+        )
 
     def state(self) -> np.ndarray:
         """Global state ``(E, state_dim)`` float32: all user obs, all UAV obs, then slot / N (optional)."""
@@ -261,12 +293,16 @@ class VectorUAVMCS:
         """The actions as float64 (no copy when they already are); ValueError on a wrong shape or NaN/inf."""
         array = np.asarray(actions, dtype=np.float64)
         if array.shape != expected:
-            raise ValueError(f"{name} must have shape {expected} (num_envs, agents, action_dim), got {array.shape}")
+            raise ValueError(
+                f"{name} must have shape {expected} (num_envs, agents, action_dim), got {array.shape}"
+            )
         finite = np.isfinite(array)
         if not finite.all():
             env, agent, dim = (int(i) for i in np.argwhere(~finite)[0])
             where = f" in environment {env}" if self.num_envs > 1 else ""
-            raise ValueError(f"{agent_prefix}_{agent}{where}: action[{dim}] = {array[env, agent, dim]!r} is not finite")
+            raise ValueError(
+                f"{agent_prefix}_{agent}{where}: action[{dim}] = {array[env, agent, dim]!r} is not finite"
+            )
         return array
 
     # ------------------------------------------------------------------ step
@@ -286,13 +322,21 @@ class VectorUAVMCS:
         user_rewards, uav_rewards = rewards(self, decisions, outcome, motion)
         info = slot_info(decisions, outcome, motion, constraints, user_processed)
         self._advance(motion, decisions.association)
-        return VectorStep(self._user_obs, self._uav_obs, user_rewards, uav_rewards,
-                          done=self.slot >= self.cfg.num_slots, info=info)
+        return VectorStep(
+            self._user_obs,
+            self._uav_obs,
+            user_rewards,
+            uav_rewards,
+            done=self.slot >= self.cfg.num_slots,
+            info=info,
+        )
 
     def _advance(self, motion, association: np.ndarray) -> None:
         """The next slot starts: the motion's positions, this slot's association, new observations."""
         self.uav_position, self.uav_velocity = motion.uav_position, motion.uav_velocity
-        (self.user_position, self.user_speed, self.user_direction, self.user_mean_direction) = motion.user_state
+        (self.user_position, self.user_speed, self.user_direction, self.user_mean_direction) = (
+            motion.user_state
+        )
         self.association = association
         self.slot += 1
         self._observe()

@@ -111,8 +111,11 @@ def _take_over(path: Path) -> bool:
 
 
 def _cannot_claim(name: str, path: Path, exc: OSError) -> OSError:
-    return OSError(exc.errno, f"cannot claim the job {name} in the folder {path.parent} ({exc.strerror}); "
-                              "nothing was written there")
+    return OSError(
+        exc.errno,
+        f"cannot claim the job {name} in the folder {path.parent} ({exc.strerror}); "
+        "nothing was written there",
+    )
 
 
 def release(out_dir: Path | str, name: str) -> None:

@@ -14,28 +14,55 @@ from mcs.experiments.run import CHECKPOINT_EVERY_S
 
 def add_reproduce_arguments(parser) -> None:
     """The options of ``python -m mcs reproduce``."""
-    parser.add_argument("--figure", default="all", choices=FIGURES + EXTRA_FIGURES + ("all",),
-                        help="which figure's jobs to run (3 and 4 share their jobs; all: every one of "
-                             f"{', '.join(FIGURES)}, so not {', '.join(EXTRA_FIGURES)})")
-    parser.add_argument("--seeds", type=int, default=None,
-                        help="seeds per curve / point (default: the budget's)")
+    parser.add_argument(
+        "--figure",
+        default="all",
+        choices=FIGURES + EXTRA_FIGURES + ("all",),
+        help="which figure's jobs to run (3 and 4 share their jobs; all: every one of "
+        f"{', '.join(FIGURES)}, so not {', '.join(EXTRA_FIGURES)})",
+    )
+    parser.add_argument(
+        "--seeds", type=int, default=None, help="seeds per curve / point (default: the budget's)"
+    )
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--budget", default="paper", choices=tuple(BUDGETS))
     parser.add_argument("--out", type=Path, default=RUNS_DIR, help="result folder")
-    parser.add_argument("--method", action="append", choices=tuple(METHODS), dest="methods",
-                        help="run only this method's jobs (repeatable; default: every method)")
+    parser.add_argument(
+        "--method",
+        action="append",
+        choices=tuple(METHODS),
+        dest="methods",
+        help="run only this method's jobs (repeatable; default: every method)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
-    parser.add_argument("--scheduler", default=None, metavar="local:N|tcp://HOST:PORT",
-                        help="run the jobs on a Dask cluster: a LocalCluster of N workers, or a running "
-                             "dask scheduler (default: --jobs local processes)")
-    parser.add_argument("--checkpoint-every", type=float, default=CHECKPOINT_EVERY_S, metavar="SECONDS",
-                        help="save a running HAPPO job's training state in the result folder this often, "
-                             "and go on from it when run again (default: %(default)g; 0: every iteration)")
-    parser.add_argument("--shared-folder", action="store_true",
-                        help="the Dask workers see --out at the same path (a shared file system): a HAPPO job "
-                             "cut off on one worker goes on from its checkpoint on the next")
-    parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="scenario",
-                        help="start every job from this ScenarioConfig change (repeatable; use your own --out)")
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="local:N|tcp://HOST:PORT",
+        help="run the jobs on a Dask cluster: a LocalCluster of N workers, or a running "
+        "dask scheduler (default: --jobs local processes)",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=CHECKPOINT_EVERY_S,
+        metavar="SECONDS",
+        help="save a running HAPPO job's training state in the result folder this often, "
+        "and go on from it when run again (default: %(default)g; 0: every iteration)",
+    )
+    parser.add_argument(
+        "--shared-folder",
+        action="store_true",
+        help="the Dask workers see --out at the same path (a shared file system): a HAPPO job "
+        "cut off on one worker goes on from its checkpoint on the next",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="scenario",
+        help="start every job from this ScenarioConfig change (repeatable; use your own --out)",
+    )
 
 
 def cmd_reproduce(args) -> int:
@@ -43,17 +70,31 @@ def cmd_reproduce(args) -> int:
     methods = tuple(args.methods) if args.methods else None
     base = parse_scenario(args.scenario or [])
     total = len(all_jobs(figures, args.budget, args.seeds, methods, base))
-    ran = reproduce(figures, budget=args.budget, seeds=args.seeds, jobs=args.jobs, out_dir=args.out,
-                    progress=not args.no_progress, methods=methods, base=base, scheduler=args.scheduler,
-                    checkpoint_every_s=args.checkpoint_every, shared_folder=args.shared_folder)
+    ran = reproduce(
+        figures,
+        budget=args.budget,
+        seeds=args.seeds,
+        jobs=args.jobs,
+        out_dir=args.out,
+        progress=not args.no_progress,
+        methods=methods,
+        base=base,
+        scheduler=args.scheduler,
+        checkpoint_every_s=args.checkpoint_every,
+        shared_folder=args.shared_folder,
+    )
     done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
-    print(f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}")
+    print(
+        f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}"
+    )
     return 0
 
 
 def add_rerun_arguments(parser) -> None:
     """The options of ``python -m mcs rerun``."""
-    parser.add_argument("result", type=Path, help="a result file, e.g. book/results/paper__mlp-happo__...json")
+    parser.add_argument(
+        "result", type=Path, help="a result file, e.g. book/results/paper__mlp-happo__...json"
+    )
     parser.add_argument("--out", type=Path, default=None, help="write the comparison report (JSON) here")
 
 
@@ -62,9 +103,13 @@ def rerun_lines(report: dict) -> list[str]:
     lines = [f"job {report['job']}"]
     for label in ("original", "rerun"):
         run = report[label]
-        lines.append(f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation "
-                     f"rate {run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}")
-    lines.append(f"  retrained: difference {report['difference_mbit']:+.3f} Mbit, {report['comparison']['statement']}")
+        lines.append(
+            f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation "
+            f"rate {run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}"
+        )
+    lines.append(
+        f"  retrained: difference {report['difference_mbit']:+.3f} Mbit, {report['comparison']['statement']}"
+    )
     if report["reevaluation"] is not None:
         lines.append(f"  stored policy evaluated again: {report['reevaluation']['statement']}")
     return lines

@@ -29,11 +29,14 @@ from mcs.experiments.records import write_record
 from mcs.experiments.run import CHECKPOINT_EVERY_S, checkpoint_path, run_job
 
 
-def job_files(job, commit: str, checkpoint: str | None = None,
-              checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> dict[str, bytes]:
+def job_files(
+    job, commit: str, checkpoint: str | None = None, checkpoint_every_s: float = CHECKPOINT_EVERY_S
+) -> dict[str, bytes]:
     """Run ``job`` (checkpointed in ``checkpoint`` if given) and return its files, name -> content, in
     the order to write them (the record last)."""
-    record, curves, policy = run_job(job, commit, checkpoint=checkpoint, checkpoint_every_s=checkpoint_every_s)
+    record, curves, policy = run_job(
+        job, commit, checkpoint=checkpoint, checkpoint_every_s=checkpoint_every_s
+    )
     with tempfile.TemporaryDirectory() as folder:
         json_name = write_record(folder, record, curves, policy).name
         names = sorted(path.name for path in Path(folder).iterdir() if path.name != json_name)
@@ -69,7 +72,9 @@ def dask_client(scheduler: str) -> Iterator:
     from distributed import Client, LocalCluster  # deferred: Dask is optional (pip install mcs[cluster])
 
     if kind == "local":
-        with LocalCluster(n_workers=where, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with LocalCluster(
+            n_workers=where, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
             with Client(cluster) as client:
                 yield client
     else:
@@ -77,9 +82,14 @@ def dask_client(scheduler: str) -> Iterator:
             yield client
 
 
-def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
-             done: Callable[[str], None] = lambda name: None,
-             checkpoint_every_s: float | None = None) -> list[str | None]:
+def run_jobs(
+    jobs: list,
+    out_dir: Path | str,
+    commit: str,
+    scheduler: str,
+    done: Callable[[str], None] = lambda name: None,
+    checkpoint_every_s: float | None = None,
+) -> list[str | None]:
     """Run ``jobs`` on the cluster of ``scheduler`` and write each job's files into ``out_dir`` as its
     result arrives; ``done(name)`` is called after each. The jobs are claimed first (:mod:`mcs.experiments.claims`):
     those another runner holds are skipped. With ``checkpoint_every_s`` the workers, which must see
@@ -88,13 +98,27 @@ def run_jobs(jobs: list, out_dir: Path | str, commit: str, scheduler: str,
     from distributed import as_completed  # deferred: Dask is optional (pip install mcs[cluster])
 
     names, mine = [], [job for job in jobs if claims.claim(out_dir, job.name)]  # the others: another runner's
-    kept = {job.name: None if checkpoint_every_s is None else checkpoint_path(Path(out_dir).resolve(), job.name)
-            for job in mine}
-    every_s = CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s  # unused without a file
+    kept = {
+        job.name: None if checkpoint_every_s is None else checkpoint_path(Path(out_dir).resolve(), job.name)
+        for job in mine
+    }
+    every_s = (
+        CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s
+    )  # unused without a file
     try:
         with dask_client(scheduler) as client:
-            futures = {client.submit(job_files, job, commit, None if kept[job.name] is None else str(kept[job.name]),
-                                     every_s, key=f"mcs-job-{job.name}", pure=False): job for job in mine}
+            futures = {
+                client.submit(
+                    job_files,
+                    job,
+                    commit,
+                    None if kept[job.name] is None else str(kept[job.name]),
+                    every_s,
+                    key=f"mcs-job-{job.name}",
+                    pure=False,
+                ): job
+                for job in mine
+            }
             for future in as_completed(futures):
                 job = futures[future]
                 write_files(out_dir, future.result())

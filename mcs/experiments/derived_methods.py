@@ -14,8 +14,10 @@ from mcs.experiments.jobs import MIXED_METHODS, ORACLE_SOURCES, make_job, mixed_
 from mcs.experiments.methods import Method, PolicyKind, Trained, register_method, register_policy_kind
 from mcs.experiments.run import JobContext
 
-MIXED_LABELS = {"ckan-users+heuristic-uavs": "CKAN users + heuristic UAVs",
-                "heuristic-users+ckan-uavs": "heuristic users + CKAN UAVs"}
+MIXED_LABELS = {
+    "ckan-users+heuristic-uavs": "CKAN users + heuristic UAVs",
+    "heuristic-users+ckan-uavs": "heuristic users + CKAN UAVs",
+}
 
 
 def mix(context: JobContext) -> Trained:
@@ -41,8 +43,9 @@ def oracles_of_sources(context: JobContext) -> dict:
     scored on the test episodes."""
     found = {}
     for source in oracle_sources(context.job).values():
-        found[source.method] = oracles(context.source_policy(source), context.cfg, VALIDATION_SEED, TEST_SEED,
-                                       context.spec.eval_episodes)
+        found[source.method] = oracles(
+            context.source_policy(source), context.cfg, VALIDATION_SEED, TEST_SEED, context.spec.eval_episodes
+        )
     return {"oracles": found}
 
 
@@ -58,5 +61,14 @@ register_policy_kind(PolicyKind("mixed", None, None, load=_load_mixed))
 for _name in MIXED_METHODS:
     register_method(Method(_name, MIXED_LABELS[_name], train=mix, sources=mixed_sources, seeded=True))
 register_method(Method("upper-bound", "upper-bound", analyse=bound, record_key="bound"))
-register_method(Method("oracles", "oracles", analyse=oracles_of_sources, record_key="oracles",
-                       sources=oracle_sources, seeded=True, extra_seeds=_validation_seeds))
+register_method(
+    Method(
+        "oracles",
+        "oracles",
+        analyse=oracles_of_sources,
+        record_key="oracles",
+        sources=oracle_sources,
+        seeded=True,
+        extra_seeds=_validation_seeds,
+    )
+)

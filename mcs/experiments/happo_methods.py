@@ -22,7 +22,12 @@ VARIANTS = {
     "cnn-happo": ("CNN-HAPPO", None, dict(color="C0", marker="s"), 1),
     "mlp-happo": ("MLP-HAPPO", None, dict(color="C2", marker="^"), 2),
     # the KAN head against a parameter-matched MLP head: a control run, not a figure method
-    "cnnmatched-happo": ("CNN + matched MLP head", "CNN + matched\nMLP head", dict(color="C1", marker="P"), 3),
+    "cnnmatched-happo": (
+        "CNN + matched MLP head",
+        "CNN + matched\nMLP head",
+        dict(color="C1", marker="P"),
+        3,
+    ),
 }
 
 
@@ -32,16 +37,27 @@ def train_happo(context: JobContext) -> Trained:
     ``checkpoint_every_s`` seconds with what the job's clock has spent (the entry ``spent``), so a
     resumed job's record counts its earlier sittings and says how many episodes they trained."""
     job, spec, clock, checkpoint = context.job, context.spec, context.clock, context.checkpoint
-    run = TrainingRun(job.method, context.cfg, episodes=spec.episodes, seed=job.seed, num_envs=spec.num_envs,
-                      **dict(job.trainer))
+    run = TrainingRun(
+        job.method,
+        context.cfg,
+        episodes=spec.episodes,
+        seed=job.seed,
+        num_envs=spec.num_envs,
+        **dict(job.trainer),
+    )
     resumed = None
     saved = resume(run, checkpoint, context.commit) if checkpoint is not None else None
     if saved is not None:
         resumed = run.trainer.episodes_done
         spent = saved.get("spent") or {}
         clock.earlier = {key: float(spent.get(key, 0.0)) for key in clock.earlier}
-    train_with_checkpoints(run, checkpoint, commit=context.commit, every_s=context.checkpoint_every_s,
-                           extra=lambda: {"spent": clock.spent()})
+    train_with_checkpoints(
+        run,
+        checkpoint,
+        commit=context.commit,
+        every_s=context.checkpoint_every_s,
+        extra=lambda: {"spent": clock.spent()},
+    )
     result = run.result()
     curves = {k: np.asarray(v) for k, v in result.curves.items()}
     return Trained(result.policy, curves, result.config.to_dict(), resumed, stored=result.policy)
@@ -68,10 +84,28 @@ def _store(policy: HAPPOPolicy, out_dir, name: str) -> dict:
     return {"file": file, "parameters": policy.num_parameters()}
 
 
-register_policy_kind(PolicyKind("happo", HAPPOPolicy, _store, suffix=POLICY_SUFFIX,
-                                load=lambda entry, cfg, out_dir, load_source: load_policy(out_dir / entry["file"])))
+register_policy_kind(
+    PolicyKind(
+        "happo",
+        HAPPOPolicy,
+        _store,
+        suffix=POLICY_SUFFIX,
+        load=lambda entry, cfg, out_dir, load_source: load_policy(out_dir / entry["file"]),
+    )
+)
 for _name, (_label, _short, _style, _order) in VARIANTS.items():
     if _name not in ALGORITHMS:
         raise ValueError(f"{_name!r} is not an actor kind of mcs.agents.train.ALGORITHMS")
-    register_method(Method(_name, _label, _style, short_label=_short, train=train_happo, seeded=True,
-                           overrides=True, spell_overrides=older_spellings, order=_order))
+    register_method(
+        Method(
+            _name,
+            _label,
+            _style,
+            short_label=_short,
+            train=train_happo,
+            seeded=True,
+            overrides=True,
+            spell_overrides=older_spellings,
+            order=_order,
+        )
+    )

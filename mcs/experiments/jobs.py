@@ -85,11 +85,27 @@ class Budget:
 BUDGETS = {
     # The budget the figures use: long enough for the processed-Mbit curve to flatten (see
     # `python -m benchmarks.bench train --report`).
-    "paper": Budget("paper", episodes=PAPER_EPISODES, num_envs=32, eval_episodes=64, curve_seeds=5, point_seeds=5,
-                    heuristic_episodes=64),
+    "paper": Budget(
+        "paper",
+        episodes=PAPER_EPISODES,
+        num_envs=32,
+        eval_episodes=64,
+        curve_seeds=5,
+        point_seeds=5,
+        heuristic_episodes=64,
+    ),
     # Everything shrunk so the whole pipeline runs in a test.
-    "smoke": Budget("smoke", episodes=16, num_envs=8, eval_episodes=4, curve_seeds=2, point_seeds=1,
-                    heuristic_episodes=4, fig5_num_uavs=(2, 5), fig6_uav_cpu_hz=(4e9, 8e9)),
+    "smoke": Budget(
+        "smoke",
+        episodes=16,
+        num_envs=8,
+        eval_episodes=4,
+        curve_seeds=2,
+        point_seeds=1,
+        heuristic_episodes=4,
+        fig5_num_uavs=(2, 5),
+        fig6_uav_cpu_hz=(4e9, 8e9),
+    ),
 }
 
 
@@ -116,8 +132,10 @@ class Job:
         if not isinstance(self.budget, Budget) and self.budget not in BUDGETS:
             raise ValueError(f"Job.budget must be one of {tuple(BUDGETS)} or a Budget, got {self.budget!r}")
         if isinstance(self.budget, Budget) and BUDGETS.get(self.budget.name, self.budget) != self.budget:
-            raise ValueError(f"Job.budget: a Budget of its own needs a name not in {tuple(BUDGETS)}, "
-                             f"got {self.budget.name!r}")
+            raise ValueError(
+                f"Job.budget: a Budget of its own needs a name not in {tuple(BUDGETS)}, "
+                f"got {self.budget.name!r}"
+            )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"Job.seed must be a non-negative integer, got {self.seed!r}")
         check_seeds("training", [self.seed])
@@ -143,8 +161,13 @@ class Job:
         return f"{self.spec.name}__{self.method}__{label}__{digest}__seed{self.seed}"
 
     def to_dict(self) -> dict:
-        return {"method": self.method, "scenario": dict(self.scenario), "trainer": dict(self.trainer),
-                "seed": self.seed, "budget": self.spec.name}
+        return {
+            "method": self.method,
+            "scenario": dict(self.scenario),
+            "trainer": dict(self.trainer),
+            "seed": self.seed,
+            "budget": self.spec.name,
+        }
 
 
 def _format_value(value) -> str:
@@ -158,11 +181,17 @@ def _format_value(value) -> str:
 def make_job(method: str, seed: int, budget: str | Budget, trainer: dict | None = None, **scenario) -> Job:
     """A job; list values (as JSON gives them back) become tuples, so a record's fields remake its name.
     A HAPPO method's per-type settings of users and UAVs are named as :func:`job_trainer` names them."""
+
     def frozen(items):
         return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in items))
 
-    return Job(method=method, scenario=frozen(scenario.items()), seed=seed, budget=budget,
-               trainer=frozen(job_trainer(method, trainer or {}).items()))
+    return Job(
+        method=method,
+        scenario=frozen(scenario.items()),
+        seed=seed,
+        budget=budget,
+        trainer=frozen(job_trainer(method, trainer or {}).items()),
+    )
 
 
 def job_trainer(method: str, trainer: dict) -> dict:
@@ -175,8 +204,13 @@ def job_trainer(method: str, trainer: dict) -> dict:
     return registered.spell_overrides(trainer)
 
 
-def figure_jobs(figure: str, budget: str, seeds: int | None = None,
-                methods: tuple[str, ...] = METHODS, base: dict | None = None) -> list[Job]:
+def figure_jobs(
+    figure: str,
+    budget: str,
+    seeds: int | None = None,
+    methods: tuple[str, ...] = METHODS,
+    base: dict | None = None,
+) -> list[Job]:
     """The jobs one figure needs. ``seeds`` overrides the budget's number of seeds; ``base`` (ScenarioConfig
     fields) changes the scenario every job starts from (a sweep still sets its own parameter)."""
     if figure not in FIGURES + EXTRA_FIGURES:
@@ -185,19 +219,31 @@ def figure_jobs(figure: str, budget: str, seeds: int | None = None,
     start = scenario_overrides(base or {})
     if figure == "large":  # every method of LARGE_METHODS asked for, at both networks of the study
         n = seeds or spec.point_seeds
-        first = sorted(LARGE_METHODS, key=lambda m: m in LEARNED_METHODS)  # the quick ones (no training) first
-        return [make_job(m, s, budget, **point) for point in large_study_points(budget, base).values()
-                for m in first if m in methods for s in range(n)]
+        first = sorted(
+            LARGE_METHODS, key=lambda m: m in LEARNED_METHODS
+        )  # the quick ones (no training) first
+        return [
+            make_job(m, s, budget, **point)
+            for point in large_study_points(budget, base).values()
+            for m in first
+            if m in methods
+            for s in range(n)
+        ]
     if figure in ("3", "4"):  # reward curves of the three HAPPO variants at the default scenario
         n = seeds or spec.curve_seeds
         return [make_job(m, s, budget, **start) for m in LEARNED_METHODS if m in methods for s in range(n)]
     if figure == "ablations":  # CKAN-HAPPO variants, the matched-MLP-head control and the mixed policies
         n = seeds or spec.point_seeds
-        jobs = [make_job("ckan-happo", s, budget, trainer=overrides, **start)
-                for overrides in ABLATIONS.values() for s in range(n)]
+        jobs = [
+            make_job("ckan-happo", s, budget, trainer=overrides, **start)
+            for overrides in ABLATIONS.values()
+            for s in range(n)
+        ]
         jobs += [make_job(m, s, budget, **start) for m in CONTROL_METHODS for s in range(n)]
         sources = sorted({m for pair in MIXED_METHODS.values() for m in pair})  # what the mixed ones load
-        return jobs + [make_job(m, s, budget, **start) for m in sources + list(MIXED_METHODS) for s in range(n)]
+        return jobs + [
+            make_job(m, s, budget, **start) for m in sources + list(MIXED_METHODS) for s in range(n)
+        ]
     n = seeds or spec.point_seeds
     if figure == "optimality":  # the bound at every point of Fig. 5 and 6, the oracles at the default one
         bounds = [make_job("upper-bound", 0, budget, **point) for point in sweep_points(spec, base=base)]
@@ -258,13 +304,20 @@ def sweep_points(spec: Budget, figure: str | None = None, base: dict | None = No
     return unique
 
 
-def all_jobs(figures: tuple[str, ...], budget: str, seeds: int | None = None,
-             methods: tuple[str, ...] | None = None, base: dict | None = None) -> list[Job]:
+def all_jobs(
+    figures: tuple[str, ...],
+    budget: str,
+    seeds: int | None = None,
+    methods: tuple[str, ...] | None = None,
+    base: dict | None = None,
+) -> list[Job]:
     """The union of the figures' jobs, each once, in a stable order (the default scenario's first, the
     jobs that load other jobs' policies last); only ``methods``' jobs if given; every job starting
     from the scenario ``base`` (:func:`figure_jobs`)."""
     if methods is not None and (not methods or any(m not in METHOD_REGISTRY for m in methods)):
-        raise ValueError(f"methods must be a non-empty selection of {tuple(METHOD_REGISTRY)}, got {methods!r}")
+        raise ValueError(
+            f"methods must be a non-empty selection of {tuple(METHOD_REGISTRY)}, got {methods!r}"
+        )
     start = scenario_overrides(base or {})
     seen: dict[str, Job] = {}
     for figure in figures:
@@ -284,9 +337,10 @@ def mixed_sources(job: Job) -> dict[str, Job]:
     """The jobs whose stored policies a mixed job combines: ``{"users": job, "uavs": job}``."""
     users, uavs = MIXED_METHODS[job.method]
     scenario = dict(job.scenario)
-    return {"users": make_job(users, job.seed, job.budget, **scenario),
-            "uavs": make_job(uavs, job.seed, job.budget, **scenario)}
-
+    return {
+        "users": make_job(users, job.seed, job.budget, **scenario),
+        "uavs": make_job(uavs, job.seed, job.budget, **scenario),
+    }
 
 
 def job_from_record(record: dict) -> Job:
@@ -294,9 +348,9 @@ def job_from_record(record: dict) -> Job:
     missing = [key for key in ("job", "method", "seed", "budget", "scenario", "trainer") if key not in record]
     if missing:
         raise ValueError(f"result record lacks the key(s) {missing}")
-    job = make_job(record["method"], record["seed"], record["budget"], trainer=record["trainer"],
-                   **record["scenario"])
+    job = make_job(
+        record["method"], record["seed"], record["budget"], trainer=record["trainer"], **record["scenario"]
+    )
     if job.name != record["job"]:
         raise ValueError(f"result record names job {record['job']!r}, but its fields make {job.name!r}")
     return job
-

@@ -36,28 +36,41 @@ def parse_overrides(items: list[str]) -> tuple[dict, dict]:
         except ValueError:
             value = text
         if key.startswith("happo."):
-            target, key = "happo", key[len("happo."):]
+            target, key = "happo", key[len("happo.") :]
         elif key.startswith("scenario."):
-            target, key = "scenario", key[len("scenario."):]
+            target, key = "scenario", key[len("scenario.") :]
         elif key in happo_fields and key in scenario_fields:
-            raise ValueError(f"--set {key}: both a HAPPOConfig and a ScenarioConfig field; write happo.{key}=... "
-                             f"(the trainer's) or scenario.{key}=... (the environment's)")
+            raise ValueError(
+                f"--set {key}: both a HAPPOConfig and a ScenarioConfig field; write happo.{key}=... "
+                f"(the trainer's) or scenario.{key}=... (the environment's)"
+            )
         else:
-            target = ("happo" if key in happo_fields or _per_type_key(key) else
-                      "scenario" if key in scenario_fields else None)
+            target = (
+                "happo"
+                if key in happo_fields or _per_type_key(key)
+                else "scenario"
+                if key in scenario_fields
+                else None
+            )
         if target == "happo" and key not in happo_fields and (spelled := _per_type_key(key)):
             if settings.get(spelled, key) != key:
-                raise ValueError(f"--set {key}: {settings[spelled]} sets the same setting ({spelled[1]} of agent "
-                                 f"type {spelled[0]!r}); give one of them")
+                raise ValueError(
+                    f"--set {key}: {settings[spelled]} sets the same setting ({spelled[1]} of agent "
+                    f"type {spelled[0]!r}); give one of them"
+                )
             settings[spelled] = key
             happo[key] = value
         elif target == "happo" and key in happo_fields:
             if isinstance(value, str) and key in tuple_fields:
-                raise ValueError(f"--set {key}: a tuple is written as a JSON list, e.g. {key}='[\"user\"]' "
-                                 f"or {key}='[]', got {text!r}")
+                raise ValueError(
+                    f"--set {key}: a tuple is written as a JSON list, e.g. {key}='[\"user\"]' "
+                    f"or {key}='[]', got {text!r}"
+                )
             if isinstance(value, str) and key in dict_fields:
-                raise ValueError(f"--set {key}: a mapping is written as a JSON object, e.g. "
-                                 f"{key}='{MAPPING_EXAMPLES.get(key, '{}')}', got {text!r}")
+                raise ValueError(
+                    f"--set {key}: a mapping is written as a JSON object, e.g. "
+                    f"{key}='{MAPPING_EXAMPLES.get(key, '{}')}', got {text!r}"
+                )
             happo[key] = value
         elif target == "scenario" and key in scenario_fields:
             scenario[key] = tuple(value) if isinstance(value, list) else value

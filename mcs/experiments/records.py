@@ -77,10 +77,27 @@ def write_record(out_dir: Path | str, record: dict, curves: dict | None = None, 
 
 # --------------------------------------------------------------------------- what a complete record holds
 NUMBER = (int, float)
-REQUIRED = {"job": str, "commit": str, "config": dict, "scenario": dict, "trainer": dict, "seed": int,
-            "seeds": dict, "budget": str, "budget_spec": dict, "method": str, "wall_s": NUMBER, "machine": dict}
-EVALUATION = {"processed_mbit_mean": NUMBER, "objective_mbit_mean": NUMBER, "violation_rate": NUMBER,
-              "processed_mbit_episodes": list, "objective_mbit_episodes": list}
+REQUIRED = {
+    "job": str,
+    "commit": str,
+    "config": dict,
+    "scenario": dict,
+    "trainer": dict,
+    "seed": int,
+    "seeds": dict,
+    "budget": str,
+    "budget_spec": dict,
+    "method": str,
+    "wall_s": NUMBER,
+    "machine": dict,
+}
+EVALUATION = {
+    "processed_mbit_mean": NUMBER,
+    "objective_mbit_mean": NUMBER,
+    "violation_rate": NUMBER,
+    "processed_mbit_episodes": list,
+    "objective_mbit_episodes": list,
+}
 
 
 def _kind_problem(owner: str, data: dict, kinds: dict) -> str | None:
@@ -115,7 +132,9 @@ def record_problem(record, path: Path | str) -> str | None:
         if problem:
             return problem
         if len(record[split]["processed_mbit_episodes"]) != episodes:
-            return f"its {split} holds {len(record[split]['processed_mbit_episodes'])} episodes, not {episodes}"
+            return (
+                f"its {split} holds {len(record[split]['processed_mbit_episodes'])} episodes, not {episodes}"
+            )
     entry = record.get("policy")
     if not isinstance(entry, dict) or "kind" not in entry:
         return "it names no stored policy"
@@ -157,7 +176,9 @@ def read_record(path: Path | str) -> dict:
         else:
             lengths = {len(curve) for curve in record["curves"].values()}
             if lengths != {record["budget_spec"]["episodes"]}:
-                problem = f"its curves hold {sorted(lengths)} episodes, not {record['budget_spec']['episodes']}"
+                problem = (
+                    f"its curves hold {sorted(lengths)} episodes, not {record['budget_spec']['episodes']}"
+                )
     if problem:
         raise ValueError(f"result record {path} is incomplete: {problem}")
     record.setdefault("curves", {})
@@ -190,7 +211,8 @@ def load_record_policy(record: dict, out_dir: Path | str):
         raise FileNotFoundError(
             f"{entry['file']} is not in {out_dir}: the repository does not commit the policies of the large "
             f"network's learned jobs; `python -m mcs reproduce --budget {record['budget']} --figure large "
-            f"--method {record['method']} --out DIR` trains them again and writes them into DIR")
+            f"--method {record['method']} --out DIR` trains them again and writes them into DIR"
+        )
 
     def load_source(name: str):
         return load_record_policy(read_record(record_path(out_dir, name)), out_dir)

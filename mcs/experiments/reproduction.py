@@ -33,8 +33,13 @@ def _indexed(task: tuple[Callable, int, object]) -> tuple[int, object]:
     return index, work(item)
 
 
-def run_all(work: Callable, items: list, processes: int = 1, done: Callable[[object], None] = lambda result: None,
-            fresh_workers: bool = False) -> list:
+def run_all(
+    work: Callable,
+    items: list,
+    processes: int = 1,
+    done: Callable[[object], None] = lambda result: None,
+    fresh_workers: bool = False,
+) -> list:
     """``[work(item) for item in items]``, here (``processes == 1``) or in ``processes`` spawned worker
     processes, in the order of ``items``; ``done(result)`` is called as each one finishes.
 
@@ -106,8 +111,9 @@ def _run_and_write(args: tuple[Job, str, str, float]) -> str | None:
         if is_done(Path(out_dir), job):  # finished by another runner since the list was made
             return None
         checkpoint = checkpoint_path(out_dir, job.name)
-        record, curves, policy = run_job(job, commit, out_dir, checkpoint=checkpoint,
-                                         checkpoint_every_s=checkpoint_every_s)
+        record, curves, policy = run_job(
+            job, commit, out_dir, checkpoint=checkpoint, checkpoint_every_s=checkpoint_every_s
+        )
         write_record(out_dir, record, curves, policy)
         checkpoint.unlink(missing_ok=True)  # only once the record is written
     finally:
@@ -121,15 +127,33 @@ def _check_counts(jobs, seeds) -> None:
         check_int("seeds", seeds, 1)
 
 
-def _run_independent(todo: list[Job], out_dir: Path, commit: str, jobs: int, scheduler: str | None,
-                     tick: Callable, checkpoint_every_s: float, shared_folder: bool) -> list[str | None]:
+def _run_independent(
+    todo: list[Job],
+    out_dir: Path,
+    commit: str,
+    jobs: int,
+    scheduler: str | None,
+    tick: Callable,
+    checkpoint_every_s: float,
+    shared_folder: bool,
+) -> list[str | None]:
     """The jobs of ``todo`` that read no other job's policy, on the cluster or in ``jobs`` processes."""
     work = [job for job in todo if not sources(job)]
     if scheduler is not None:
-        return run_jobs(work, out_dir, commit, scheduler, lambda name: tick(),
-                        checkpoint_every_s if shared_folder else None)
-    return run_all(_run_and_write, [(job, str(out_dir), commit, checkpoint_every_s) for job in work], jobs,
-                   lambda name: tick())
+        return run_jobs(
+            work,
+            out_dir,
+            commit,
+            scheduler,
+            lambda name: tick(),
+            checkpoint_every_s if shared_folder else None,
+        )
+    return run_all(
+        _run_and_write,
+        [(job, str(out_dir), commit, checkpoint_every_s) for job in work],
+        jobs,
+        lambda name: tick(),
+    )
 
 
 def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) -> tuple[list, list[str]]:
@@ -146,11 +170,19 @@ def _run_dependent(todo: list[Job], out_dir: Path, commit: str, tick: Callable) 
     return done, waiting
 
 
-def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: int | None = None,
-              jobs: int = 1, out_dir: Path | str = RUNS_DIR, progress: bool = True,
-              methods: tuple[str, ...] | None = None, base: dict | None = None,
-              scheduler: str | None = None, checkpoint_every_s: float = CHECKPOINT_EVERY_S,
-              shared_folder: bool = False) -> list[str]:
+def reproduce(
+    figures: tuple[str, ...] = FIGURES,
+    budget: str = "paper",
+    seeds: int | None = None,
+    jobs: int = 1,
+    out_dir: Path | str = RUNS_DIR,
+    progress: bool = True,
+    methods: tuple[str, ...] | None = None,
+    base: dict | None = None,
+    scheduler: str | None = None,
+    checkpoint_every_s: float = CHECKPOINT_EVERY_S,
+    shared_folder: bool = False,
+) -> list[str]:
     """Run every job of ``figures`` that has no record yet, in ``jobs`` processes.
 
     ``methods`` keeps only the jobs of those methods (default: all), e.g. to split a reproduction
@@ -167,7 +199,6 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
     _check_counts(jobs, seeds)
     check("checkpoint_every_s", checkpoint_every_s, number_rule(0.0))
     if scheduler is not None:  # the cluster's module only when a cluster is asked for
-
         parse_scheduler(scheduler)  # a bad address fails before any work
     out_dir = Path(out_dir)
     planned = all_jobs(tuple(figures), budget, seeds, methods, base)
@@ -176,14 +207,19 @@ def reproduce(figures: tuple[str, ...] = FIGURES, budget: str = "paper", seeds: 
 
     bar = tqdm(total=len(todo), desc=f"reproduce ({budget})", disable=not progress, unit="job")
     commit = git_commit()  # the code the workers import now
-    done = _run_independent(todo, out_dir, commit, jobs, scheduler, bar.update, checkpoint_every_s,
-                            shared_folder)
+    done = _run_independent(
+        todo, out_dir, commit, jobs, scheduler, bar.update, checkpoint_every_s, shared_folder
+    )
     dependent, waiting = _run_dependent(todo, out_dir, commit, bar.update)
     bar.close()
     if waiting:
-        print(f"{len(waiting)} job(s) wait for the results they read (run the command again once those "
-              f"exist): {', '.join(waiting)}")
+        print(
+            f"{len(waiting)} job(s) wait for the results they read (run the command again once those "
+            f"exist): {', '.join(waiting)}"
+        )
     left = (done + dependent).count(None)
     if left:
-        print(f"{left} job(s) left to another runner that holds their claim (see the .claim files in {out_dir})")
+        print(
+            f"{left} job(s) left to another runner that holds their claim (see the .claim files in {out_dir})"
+        )
     return [name for name in done + dependent if name is not None]

@@ -58,14 +58,22 @@ def compute_time(records: list[dict], workers: int = 2) -> dict:
     for row in per_method.values():
         row["mean_s"] = row["seconds"] / row["jobs"]
     total = sum(row["seconds"] for row in per_method.values())
-    return {"per_method": dict(sorted(per_method.items())), "jobs": len(records), "seconds": total,
-            "hours_on_workers": total / workers / 3600}
+    return {
+        "per_method": dict(sorted(per_method.items())),
+        "jobs": len(records),
+        "seconds": total,
+        "hours_on_workers": total / workers / 3600,
+    }
 
 
-PARTS = {"3": "Fig. 3 and Fig. 4 (the curve runs)", "ablations": "the studies of chapters 9 and 11",
-         "5": "Fig. 5 (the number of UAVs)", "6": "Fig. 6 (the UAV CPU frequency)",
-         "optimality": "the bounds and the oracles",
-         "large": "chapter 10's study of a larger network"}  # the job list's parts (FIGURES order), then the extra figures
+PARTS = {
+    "3": "Fig. 3 and Fig. 4 (the curve runs)",
+    "ablations": "the studies of chapters 9 and 11",
+    "5": "Fig. 5 (the number of UAVs)",
+    "6": "Fig. 6 (the UAV CPU frequency)",
+    "optimality": "the bounds and the oracles",
+    "large": "chapter 10's study of a larger network",
+}  # the job list's parts (FIGURES order), then the extra figures
 
 
 def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
@@ -79,10 +87,12 @@ def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
     for figure in PARTS:
         jobs = [job for job in figure_jobs(figure, budget) if job.name not in claimed]
         claimed |= {job.name for job in jobs}
-        parts[figure] = {"planned": len(jobs), "done": sum(job.name in wall for job in jobs),
-                         "seconds": sum(wall.get(job.name, 0.0) for job in jobs)}
+        parts[figure] = {
+            "planned": len(jobs),
+            "done": sum(job.name in wall for job in jobs),
+            "seconds": sum(wall.get(job.name, 0.0) for job in jobs),
+        }
     return parts
-
 
 
 RERUN_KEYS = ("processed_mbit_mean", "processed_mbit_ci95", "violation_rate")
@@ -116,8 +126,12 @@ def reevaluate(record: dict, out_dir: Path | str) -> dict:
     """The evaluation of ``record``'s stored policy (in ``out_dir``) made again on its own test episodes,
     on one torch thread, as :func:`~mcs.experiments.run_job` made it."""
     with _one_torch_thread():
-        return evaluate(load_record_policy(record, out_dir), ScenarioConfig.from_dict(record["config"]),
-                        episodes=record["budget_spec"]["eval_episodes"], seed=record["seeds"]["test"][0])
+        return evaluate(
+            load_record_policy(record, out_dir),
+            ScenarioConfig.from_dict(record["config"]),
+            episodes=record["budget_spec"]["eval_episodes"],
+            seed=record["seeds"]["test"][0],
+        )
 
 
 def reevaluation_check(record: dict, out_dir: Path | str) -> Comparison:
@@ -151,13 +165,20 @@ def rerun_check(path: Path | str, out: Path | str | None = None) -> dict:
     stored_curves = record.get("curves", {})
 
     def summary(r: dict) -> dict:
-        return {"commit": r["commit"], "machine": r["machine"], "wall_s": r["wall_s"],
-                **{key: r["evaluation"][key] for key in RERUN_KEYS}}
+        return {
+            "commit": r["commit"],
+            "machine": r["machine"],
+            "wall_s": r["wall_s"],
+            **{key: r["evaluation"][key] for key in RERUN_KEYS},
+        }
 
     difference = again["evaluation"]["processed_mbit_mean"] - record["evaluation"]["processed_mbit_mean"]
     identical_curves = curves.keys() == stored_curves.keys() and all(  # stored as float32
-        np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves)
-    comparison = compare_retraining(again["evaluation"], record, identical_curves, seed_means(path), again["machine"])
+        np.array_equal(np.asarray(curves[k], dtype=np.float32), stored_curves[k]) for k in curves
+    )
+    comparison = compare_retraining(
+        again["evaluation"], record, identical_curves, seed_means(path), again["machine"]
+    )
     stored = "policy" in record and policy_committed(job)
     reevaluation = reevaluation_check(record, path.parent) if stored else None
     report = {

@@ -54,8 +54,10 @@ class JobClock:
         self.earlier = {"wall_s": 0.0, "cpu_s": 0.0}
 
     def spent(self) -> dict:
-        return {"wall_s": self.earlier["wall_s"] + time.perf_counter() - self.start,
-                "cpu_s": self.earlier["cpu_s"] + time.process_time() - self.cpu_start}
+        return {
+            "wall_s": self.earlier["wall_s"] + time.perf_counter() - self.start,
+            "cpu_s": self.earlier["cpu_s"] + time.process_time() - self.cpu_start,
+        }
 
 
 @dataclass(frozen=True)
@@ -91,7 +93,9 @@ def _scores(method: Method, context: JobContext, policy, splits: tuple[str, ...]
     for name in splits:
         fresh = method.train(context).policy if method.fresh_per_split else policy
         score = evaluate(fresh, context.cfg, episodes=context.spec.eval_episodes, seed=SPLITS[name])
-        scores[name] = {k: (float(v) if isinstance(v, (int, float, np.number)) else v) for k, v in score.items()}
+        scores[name] = {
+            k: (float(v) if isinstance(v, (int, float, np.number)) else v) for k, v in score.items()
+        }
     return scores
 
 
@@ -100,17 +104,24 @@ def _seeds(method: Method, job: Job, spec: Budget, splits: tuple[str, ...]) -> d
     the test episodes) and the method's own (:attr:`Method.extra_seeds`)."""
     validation = not method.is_analysis and "validation" in splits
     test = method.is_analysis or "evaluation" in splits
-    seeds = {"training": [job.seed] if method.seeded else [],
-             "validation": batch_seeds(VALIDATION_SEED, spec.eval_episodes, None) if validation else [],
-             "test": batch_seeds(TEST_SEED, spec.eval_episodes, None) if test else []}
+    seeds = {
+        "training": [job.seed] if method.seeded else [],
+        "validation": batch_seeds(VALIDATION_SEED, spec.eval_episodes, None) if validation else [],
+        "test": batch_seeds(TEST_SEED, spec.eval_episodes, None) if test else [],
+    }
     if method.extra_seeds is not None:
         seeds.update(method.extra_seeds(job, spec))
     return seeds
 
 
-def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = None,
-            splits: tuple[str, ...] = tuple(SPLITS), checkpoint: Path | str | None = None,
-            checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> tuple[dict, dict, object]:
+def run_job(
+    job: Job,
+    commit: str | None = None,
+    out_dir: Path | str | None = None,
+    splits: tuple[str, ...] = tuple(SPLITS),
+    checkpoint: Path | str | None = None,
+    checkpoint_every_s: float = CHECKPOINT_EVERY_S,
+) -> tuple[dict, dict, object]:
     """Train (if the method learns) and evaluate one job; returns ``(record, curves, policy)``.
 
     The policy is scored on the test episodes (``evaluation``) and on the validation episodes
@@ -130,23 +141,43 @@ def run_job(job: Job, commit: str | None = None, out_dir: Path | str | None = No
     torch.set_num_threads(1)
     method = get_method(job.method)
     cfg, spec, commit = job.config(), job.spec, commit or git_commit()
-    context = JobContext(job, cfg, spec, None if out_dir is None else Path(out_dir),
-                         None if checkpoint is None else Path(checkpoint), checkpoint_every_s, commit)
+    context = JobContext(
+        job,
+        cfg,
+        spec,
+        None if out_dir is None else Path(out_dir),
+        None if checkpoint is None else Path(checkpoint),
+        checkpoint_every_s,
+        commit,
+    )
     trained = Trained(None)
     if method.is_analysis:
         results = method.analyse(context)
     else:
         trained = method.train(context)
         results = _scores(method, context, trained.policy, splits)
-    clock, curves, trainer_config, resumed = context.clock, trained.curves, trained.trainer_config, trained.resumed
+    clock, curves, trainer_config, resumed = (
+        context.clock,
+        trained.curves,
+        trained.trainer_config,
+        trained.resumed,
+    )
     record = {
-        "job": job.name, "commit": commit, "config": cfg.to_dict(),
-        "scenario": dict(job.scenario), "trainer": dict(job.trainer), "trainer_config": trainer_config,
-        "seed": job.seed, "seeds": _seeds(method, job, spec, splits), "budget": spec.name,
-        "budget_spec": dataclasses.asdict(spec), "method": job.method,
+        "job": job.name,
+        "commit": commit,
+        "config": cfg.to_dict(),
+        "scenario": dict(job.scenario),
+        "trainer": dict(job.trainer),
+        "trainer_config": trainer_config,
+        "seed": job.seed,
+        "seeds": _seeds(method, job, spec, splits),
+        "budget": spec.name,
+        "budget_spec": dataclasses.asdict(spec),
+        "method": job.method,
         # this job's processes only (cpu_s is less affected by other load)
         **{key: round(value, 3) for key, value in clock.spent().items()},
-        "machine": machine_info(), **results,
+        "machine": machine_info(),
+        **results,
     }
     if resumed is not None:
         record["resumed"] = {"episodes": resumed}

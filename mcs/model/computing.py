@@ -45,8 +45,11 @@ def local_bits(local_cpu_hz, xi1, cycles_per_bit, cfg: ScenarioConfig):
     f_k in Hz (cycles/s), C_k in cycles/bit, delta in s.
     """
     xi1 = check_time_fraction("xi1", xi1)
-    return np.asarray(local_cpu_hz, dtype=np.float64) * ((1.0 - xi1) * cfg.slot_s) \
+    return (
+        np.asarray(local_cpu_hz, dtype=np.float64)
+        * ((1.0 - xi1) * cfg.slot_s)
         / np.asarray(cycles_per_bit, dtype=np.float64)
+    )
 
 
 def uav_computed_bits(uav_cpu_hz, xi1, xi2, cycles_per_bit, cfg: ScenarioConfig):
@@ -56,8 +59,11 @@ def uav_computed_bits(uav_cpu_hz, xi1, xi2, cycles_per_bit, cfg: ScenarioConfig)
     """
     xi1 = check_time_fraction("xi1", xi1)
     xi2 = check_time_fraction("xi2", xi2)
-    return np.asarray(uav_cpu_hz, dtype=np.float64) * ((1.0 - xi1) * (1.0 - xi2) * cfg.slot_s) \
+    return (
+        np.asarray(uav_cpu_hz, dtype=np.float64)
+        * ((1.0 - xi1) * (1.0 - xi2) * cfg.slot_s)
         / np.asarray(cycles_per_bit, dtype=np.float64)
+    )
 
 
 def processed_bits(local_bits, offloaded_bits, sensed_bits, computed_bits):

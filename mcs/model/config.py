@@ -142,8 +142,11 @@ class ScenarioConfig:
             )
         doubts = self.implausible()
         if doubts:
-            warnings.warn("ScenarioConfig looks implausible: " + "; ".join(doubts), ImplausibleScenarioWarning,
-                          stacklevel=3)
+            warnings.warn(
+                "ScenarioConfig looks implausible: " + "; ".join(doubts),
+                ImplausibleScenarioWarning,
+                stacklevel=3,
+            )
 
     def implausible(self) -> list[str]:
         """What looks wrong by orders of magnitude (empty for the paper's scenario and its variants)."""
@@ -152,11 +155,15 @@ class ScenarioConfig:
             (self.uav_cpu_hz < 1e6, f"uav_cpu_hz = {self.uav_cpu_hz:g} is below 1 MHz"),
             (self.user_cpu_hz < 1e6, f"user_cpu_hz = {self.user_cpu_hz:g} is below 1 MHz"),
             (self.sensing_rate_bps[1] < 1e3, f"sensing_rate_bps = {self.sensing_rate_bps} is below 1 kbit/s"),
-            (min(self.area_x_m, self.area_y_m) < 10.0 or max(self.area_x_m, self.area_y_m) > 1e5,
-             f"the area {self.area_x_m:g} m x {self.area_y_m:g} m is outside 10 m to 100 km"),
-            (self.min_separation_m > math.hypot(self.area_x_m, self.area_y_m),
-             f"min_separation_m = {self.min_separation_m:g} exceeds the area's diagonal "
-             f"{math.hypot(self.area_x_m, self.area_y_m):.0f} m"),
+            (
+                min(self.area_x_m, self.area_y_m) < 10.0 or max(self.area_x_m, self.area_y_m) > 1e5,
+                f"the area {self.area_x_m:g} m x {self.area_y_m:g} m is outside 10 m to 100 km",
+            ),
+            (
+                self.min_separation_m > math.hypot(self.area_x_m, self.area_y_m),
+                f"min_separation_m = {self.min_separation_m:g} exceeds the area's diagonal "
+                f"{math.hypot(self.area_x_m, self.area_y_m):.0f} m",
+            ),
             (self.tx_power_w > 100.0, f"tx_power_w = {self.tx_power_w:g} is above 100 W"),
             (self.max_speed_mps > 200.0, f"max_speed_mps = {self.max_speed_mps:g} is above 200 m/s"),
             (self.slot_s > 3600.0, f"slot_s = {self.slot_s:g} is above an hour"),
@@ -195,15 +202,16 @@ class ScenarioConfig:
 
     def to_dict(self) -> dict:
         """The fields as a JSON-ready dict (ranges as lists)."""
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
-                for f in dataclasses.fields(self)}
+        return {
+            f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+            for f in dataclasses.fields(self)
+        }
 
     @classmethod
     def from_dict(cls, data: dict) -> "ScenarioConfig":
         """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
         check_known_fields(cls, data)
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
-
 
 
 DENSITIES = ("uavs", "users")
@@ -226,8 +234,12 @@ def at_paper_density(num_users: int, num_uavs: int, keep: str = "uavs") -> dict:
     paper = ScenarioConfig()
     grown = num_uavs / paper.num_uavs if keep == "uavs" else num_users / paper.num_users
     side = math.sqrt(grown)
-    overrides = {"num_users": num_users, "num_uavs": num_uavs,
-                 "area_x_m": paper.area_x_m * side, "area_y_m": paper.area_y_m * side}
+    overrides = {
+        "num_users": num_users,
+        "num_uavs": num_uavs,
+        "area_x_m": paper.area_x_m * side,
+        "area_y_m": paper.area_y_m * side,
+    }
     ScenarioConfig(**overrides)  # validated like every scenario
     return overrides
 

@@ -49,7 +49,7 @@ def induced_power(horizontal_speed_mps, cfg: ScenarioConfig):
     without the cancellation of the printed form at high speed. P_i at hover, ~ P_i v0 / V at high V.
     """
     speed = np.asarray(horizontal_speed_mps, dtype=np.float64)
-    x = (speed * speed) / (2.0 * cfg.hover_induced_velocity_mps ** 2)
+    x = (speed * speed) / (2.0 * cfg.hover_induced_velocity_mps**2)
     return cfg.induced_power_w / np.sqrt(np.sqrt(1.0 + x * x) + x)
 
 
@@ -59,9 +59,10 @@ def _horizontal_terms(velocity, cfg: ScenarioConfig):
     if velocity.shape[-1:] != (3,):
         raise ValueError(f"velocity must have shape (..., 3), got {velocity.shape}")
     speed_sq = velocity[..., 0] ** 2 + velocity[..., 1] ** 2
-    profile = cfg.blade_profile_power_w * (1.0 + (3.0 / cfg.tip_speed_mps ** 2) * speed_sq)
-    parasite_coeff = 0.5 * cfg.fuselage_drag_ratio * cfg.air_density_kg_m3 * cfg.rotor_solidity \
-        * cfg.rotor_disc_area_m2
+    profile = cfg.blade_profile_power_w * (1.0 + (3.0 / cfg.tip_speed_mps**2) * speed_sq)
+    parasite_coeff = (
+        0.5 * cfg.fuselage_drag_ratio * cfg.air_density_kg_m3 * cfg.rotor_solidity * cfg.rotor_disc_area_m2
+    )
     parasite = parasite_coeff * speed_sq * np.sqrt(speed_sq)
     return speed_sq, profile, parasite, velocity[..., 2]
 
@@ -76,8 +77,12 @@ def flight_power(velocity, cfg: ScenarioConfig):
     clipped at 0 (descending costs nothing extra); both correct errata of the paper's formula.
     """
     speed_sq, profile, parasite, climb = _horizontal_terms(velocity, cfg)
-    return profile + induced_power(np.sqrt(speed_sq), cfg) + parasite \
+    return (
+        profile
+        + induced_power(np.sqrt(speed_sq), cfg)
+        + parasite
         + cfg.climb_weight_n * np.maximum(climb, 0.0)
+    )
 
 
 def flight_power_paper(velocity, cfg: ScenarioConfig):

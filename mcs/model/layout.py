@@ -113,8 +113,14 @@ class ObsLayout:
 
     @classmethod
     def from_config(cls, cfg: ScenarioConfig) -> ObsLayout:
-        return cls(cfg.num_users, cfg.num_uavs, cfg.user_relative_features, cfg.uav_sees_association,
-                   cfg.state_time_feature, cfg.compact_state)
+        return cls(
+            cfg.num_users,
+            cfg.num_uavs,
+            cfg.user_relative_features,
+            cfg.uav_sees_association,
+            cfg.state_time_feature,
+            cfg.compact_state,
+        )
 
     # ---------------------------------------------------------------- user observation
     @property
@@ -212,8 +218,14 @@ class ObsLayout:
         E = user_obs.shape[0]
         if self.compact_state:
             user_obs = user_obs[..., COMPACT_USER]
-            uav_obs = np.concatenate([uav_obs[..., UAV_POSITION], uav_obs[..., [self.uav_budget]],
-                                      uav_obs[..., self.uav_association]], axis=-1)
+            uav_obs = np.concatenate(
+                [
+                    uav_obs[..., UAV_POSITION],
+                    uav_obs[..., [self.uav_budget]],
+                    uav_obs[..., self.uav_association],
+                ],
+                axis=-1,
+            )
         parts = [user_obs.reshape(E, -1), uav_obs.reshape(E, -1)]
         if self.state_time_feature:
             parts.append(np.full((E, 1), time_fraction, dtype=np.float32))

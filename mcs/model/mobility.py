@@ -17,8 +17,9 @@ from mcs.model.config import ScenarioConfig
 _TWO_PI = 2.0 * math.pi
 
 
-def gauss_markov_step(position, speed, direction, mean_direction, rng: np.random.Generator,
-                      cfg: ScenarioConfig):
+def gauss_markov_step(
+    position, speed, direction, mean_direction, rng: np.random.Generator, cfg: ScenarioConfig
+):
     """One slot of Gauss-Markov user mobility with reflection at the area's walls (paper eq. 1-2).
 
     Equations (delta = ``cfg.slot_s`` in s)::
@@ -55,11 +56,17 @@ def gauss_markov_step(position, speed, direction, mean_direction, rng: np.random
     c1, c2 = cfg.gm_speed_memory, cfg.gm_direction_memory
     noise = rng.standard_normal((2,) + np.broadcast_shapes(speed.shape, direction.shape))
     # paper eq. (1)-(2), speed clipped at 0
-    new_speed = c1 * speed + (1.0 - c1) * cfg.gm_mean_speed_mps \
+    new_speed = (
+        c1 * speed
+        + (1.0 - c1) * cfg.gm_mean_speed_mps
         + (math.sqrt(1.0 - c1 * c1) * cfg.gm_speed_noise_mps) * noise[0]
+    )
     np.maximum(new_speed, 0.0, out=new_speed)
-    new_direction = c2 * direction + (1.0 - c2) * mean_direction \
+    new_direction = (
+        c2 * direction
+        + (1.0 - c2) * mean_direction
         + (math.sqrt(1.0 - c2 * c2) * cfg.gm_direction_noise_rad) * noise[1]
+    )
     # position update with the old speed and direction, then reflection at the walls
     step = speed * cfg.slot_s
     new_x, flip_x = _reflect(position[..., 0] + step * np.cos(direction), cfg.area_x_m)
@@ -173,8 +180,9 @@ def uav_reach_m(t_s, cfg: ScenarioConfig):
     return accelerating + cruising
 
 
-def clipped_speed_stationary(cfg: ScenarioConfig, grid_step: float = 0.01, top: float = 10.0,
-                             iterations: int = 200) -> tuple[float, float, float]:
+def clipped_speed_stationary(
+    cfg: ScenarioConfig, grid_step: float = 0.01, top: float = 10.0, iterations: int = 200
+) -> tuple[float, float, float]:
     """Mean, standard deviation and P(v = 0) of the stationary law of the clipped speed chain
     ``v' = max(0, c1 v + (1 - c1) v_bar + sqrt(1 - c1^2) sigma N(0, 1))``, by iterating its transition
     kernel on a grid (book: chapter 1, 'The bias from clipping the speed at zero')."""

@@ -48,8 +48,11 @@ class BatchIndex:
         self.num_envs, self.num_users, self.num_uavs = E, K, U
         self.uav_offset = (np.arange(E) * U)[:, None]  # flat index of (env e, UAV 0)
         # flat index of (env e, UAV 0, bandwidth weight of user k) in the (E, U, 3 + 2K) action
-        self.weight_offset = ((np.arange(E) * U * layout.uav_action_dim)[:, None]
-                              + layout.uav_bandwidth_weights.start + np.arange(K)[None, :])
+        self.weight_offset = (
+            (np.arange(E) * U * layout.uav_action_dim)[:, None]
+            + layout.uav_bandwidth_weights.start
+            + np.arange(K)[None, :]
+        )
         self.uav_action_dim = layout.uav_action_dim
         self.off_diagonal = 1.0 - np.eye(U)
         self.ones_u = np.ones(U)
@@ -74,12 +77,15 @@ class BatchIndex:
         """(E, K, ...) the entry of ``per_uav`` (E, U, ...) at every user's UAV."""
         rest = per_uav.shape[2:]
         return per_uav.reshape((self.num_envs * self.num_uavs,) + rest)[user_uav].reshape(
-            (self.num_envs, self.num_users) + rest)
+            (self.num_envs, self.num_users) + rest
+        )
 
     def sum_per_uav(self, per_user: np.ndarray, user_uav: np.ndarray) -> np.ndarray:
         """(E, U) the sum of ``per_user`` (E, K) over each UAV's users."""
         size = self.num_envs * self.num_uavs
-        return np.bincount(user_uav, weights=per_user.ravel(), minlength=size).reshape(self.num_envs, self.num_uavs)
+        return np.bincount(user_uav, weights=per_user.ravel(), minlength=size).reshape(
+            self.num_envs, self.num_uavs
+        )
 
 
 @dataclass
@@ -129,9 +135,18 @@ def decide(user_raw: np.ndarray, uav_raw: np.ndarray, index: BatchIndex, cfg: Sc
     equal_share = sched / np.maximum(members_k, 1.0)  # equal split when the weights sum to 0
     bw_share = np.where(bw_sum_k > 0.0, bw_weight / np.where(bw_sum_k > 0.0, bw_sum_k, 1.0), equal_share)
     cpu_share = np.where(cpu_sum_k > 0.0, cpu_weight / np.where(cpu_sum_k > 0.0, cpu_sum_k, 1.0), equal_share)
-    return Decisions(xi1=xi1, xi2=xi2, best=best, scheduled=scheduled, sched=sched, user_uav=user_uav,
-                     bandwidth=cfg.bandwidth_hz * bw_share, uav_cpu=cfg.uav_cpu_hz * cpu_share,
-                     association=np.where(scheduled, best, -1), accel_action=accel_action)
+    return Decisions(
+        xi1=xi1,
+        xi2=xi2,
+        best=best,
+        scheduled=scheduled,
+        sched=sched,
+        user_uav=user_uav,
+        bandwidth=cfg.bandwidth_hz * bw_share,
+        uav_cpu=cfg.uav_cpu_hz * cpu_share,
+        association=np.where(scheduled, best, -1),
+        accel_action=accel_action,
+    )
 
 
 @dataclass
@@ -188,11 +203,20 @@ def slot_outcome(net, decisions: Decisions) -> SlotOutcome:
     uav_energy = index.sum_per_uav(e_compute, d.user_uav)
     uav_energy += flight_energy  # E_u
     local_mbit, computed_mbit = d_local / BITS_PER_MBIT, d_computed / BITS_PER_MBIT
-    return SlotOutcome(d_sensed=d_sensed, d_offloaded=d_offloaded, d_local=d_local, d_computed=d_computed,
-                       f_local=f_local, user_energy=user_energy, uav_energy=uav_energy,
-                       sensed_mbit=d_sensed / BITS_PER_MBIT, offloaded_mbit=d_offloaded / BITS_PER_MBIT,
-                       local_mbit=local_mbit, computed_mbit=computed_mbit,
-                       served_mbit=(local_mbit + computed_mbit) * d.sched)
+    return SlotOutcome(
+        d_sensed=d_sensed,
+        d_offloaded=d_offloaded,
+        d_local=d_local,
+        d_computed=d_computed,
+        f_local=f_local,
+        user_energy=user_energy,
+        uav_energy=uav_energy,
+        sensed_mbit=d_sensed / BITS_PER_MBIT,
+        offloaded_mbit=d_offloaded / BITS_PER_MBIT,
+        local_mbit=local_mbit,
+        computed_mbit=computed_mbit,
+        served_mbit=(local_mbit + computed_mbit) * d.sched,
+    )
 
 
 @dataclass
@@ -221,8 +245,14 @@ def move(net, accel_action: np.ndarray) -> Motion:
     user_state = gauss_markov_step(
         net.user_position, net.user_speed, net.user_direction, net.user_mean_direction, net.rng, cfg
     )
-    return Motion(uav_position=position, uav_velocity=velocity, uav_acceleration=acceleration,
-                  out_of_area=out_of_area, shortfall=shortfall @ net.index.ones_u, user_state=user_state)
+    return Motion(
+        uav_position=position,
+        uav_velocity=velocity,
+        uav_acceleration=acceleration,
+        out_of_area=out_of_area,
+        shortfall=shortfall @ net.index.ones_u,
+        user_state=user_state,
+    )
 
 
 @dataclass
@@ -242,7 +272,9 @@ class Constraints:
 
     def violating_agents(self) -> np.ndarray:
         """(E,) agents breaking a hard constraint (all but ``uav_idle_cpu``)."""
-        return (self.user_energy | self.data).sum(axis=1) + (self.uav_energy | self.area | self.separation).sum(axis=1)
+        return (self.user_energy | self.data).sum(axis=1) + (
+            self.uav_energy | self.area | self.separation
+        ).sum(axis=1)
 
 
 def check_constraints(net, decisions: Decisions, outcome: SlotOutcome, motion: Motion) -> Constraints:
@@ -258,8 +290,9 @@ def check_constraints(net, decisions: Decisions, outcome: SlotOutcome, motion: M
     )
 
 
-def processed_mbit(index: BatchIndex, decisions: Decisions, outcome: SlotOutcome,
-                   constraints: Constraints) -> np.ndarray:
+def processed_mbit(
+    index: BatchIndex, decisions: Decisions, outcome: SlotOutcome, constraints: Constraints
+) -> np.ndarray:
     """(E, K) the processed-data metric (book: 'The processed-data metric'): D^t capped at D^s,
     D^comp at D^t, 0 for a user over its budget or not scheduled, no computing by a UAV over its budget."""
     uav_over = index.of_user(constraints.uav_energy, decisions.user_uav)
@@ -290,8 +323,13 @@ def rewards(net, decisions: Decisions, outcome: SlotOutcome, motion: Motion) -> 
     return user_rewards, uav_rewards
 
 
-def slot_info(decisions: Decisions, outcome: SlotOutcome, motion: Motion, constraints: Constraints,
-              user_processed: np.ndarray) -> dict:
+def slot_info(
+    decisions: Decisions,
+    outcome: SlotOutcome,
+    motion: Motion,
+    constraints: Constraints,
+    user_processed: np.ndarray,
+) -> dict:
     """The step's info dict (keys in the :mod:`mcs.envs.vector_env` docstring)."""
     d, o = decisions, outcome
     return {

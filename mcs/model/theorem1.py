@@ -30,22 +30,42 @@ from mcs.model.config import ScenarioConfig
 BOUND_NAMES = ("f_max", "f_data", "f_energy")
 
 
-def _data_and_energy_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1,
-                            cycles_per_bit, energy_budget_j, cfg: ScenarioConfig):
+def _data_and_energy_bounds(
+    sensed_bits,
+    offloaded_bits,
+    sensing_energy_j,
+    tx_energy_j,
+    xi1,
+    cycles_per_bit,
+    energy_budget_j,
+    cfg: ScenarioConfig,
+):
     """f^1 and f^2 of Theorem 1, in Hz."""
     if not isinstance(cfg, ScenarioConfig):
         raise ValueError(f"cfg must be a ScenarioConfig (it holds kappa and slot_s), got {cfg!r}")
     xi1 = check_time_fraction("xi1", xi1)
     active_time = (1.0 - xi1) * cfg.slot_s  # (1 - xi1) delta, s
-    f_data = (np.asarray(sensed_bits, dtype=np.float64) - offloaded_bits) \
-        * np.asarray(cycles_per_bit, dtype=np.float64) / active_time
+    f_data = (
+        (np.asarray(sensed_bits, dtype=np.float64) - offloaded_bits)
+        * np.asarray(cycles_per_bit, dtype=np.float64)
+        / active_time
+    )
     spare_energy = np.asarray(energy_budget_j, dtype=np.float64) - sensing_energy_j - tx_energy_j
     f_energy = np.cbrt(spare_energy / (cfg.kappa * active_time))
     return f_data, f_energy
 
 
-def optimal_local_cpu(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit,
-                      energy_budget_j, f_max_hz, cfg: ScenarioConfig):
+def optimal_local_cpu(
+    sensed_bits,
+    offloaded_bits,
+    sensing_energy_j,
+    tx_energy_j,
+    xi1,
+    cycles_per_bit,
+    energy_budget_j,
+    f_max_hz,
+    cfg: ScenarioConfig,
+):
     """f_k* = max(0, min(f_k^max, f^1, f^2)) in Hz (Theorem 1; see the module docstring).
 
     Args:
@@ -66,14 +86,24 @@ def optimal_local_cpu(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j
     Raises:
         ValueError: xi1 outside (0, 1), or cfg not a ScenarioConfig.
     """
-    f_data, f_energy = _data_and_energy_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j,
-                                               xi1, cycles_per_bit, energy_budget_j, cfg)
+    f_data, f_energy = _data_and_energy_bounds(
+        sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit, energy_budget_j, cfg
+    )
     best = np.minimum(np.minimum(np.asarray(f_max_hz, dtype=np.float64), f_data), f_energy)
     return np.maximum(best, 0.0)
 
 
-def local_cpu_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit,
-                     energy_budget_j, f_max_hz, cfg: ScenarioConfig):
+def local_cpu_bounds(
+    sensed_bits,
+    offloaded_bits,
+    sensing_energy_j,
+    tx_energy_j,
+    xi1,
+    cycles_per_bit,
+    energy_budget_j,
+    f_max_hz,
+    cfg: ScenarioConfig,
+):
     """The three upper bounds of Theorem 1 and which one binds (same arguments as optimal_local_cpu).
 
     Returns:
@@ -82,8 +112,9 @@ def local_cpu_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j,
         0, 1, 2 of the smallest bound in :data:`BOUND_NAMES` order (the first one on ties), or -1
         where f_k* = 0 (a constraint infeasible even at f = 0, or a zero bound).
     """
-    f_data, f_energy = _data_and_energy_bounds(sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j,
-                                               xi1, cycles_per_bit, energy_budget_j, cfg)
+    f_data, f_energy = _data_and_energy_bounds(
+        sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit, energy_budget_j, cfg
+    )
     bounds = np.stack(np.broadcast_arrays(np.asarray(f_max_hz, dtype=np.float64), f_data, f_energy))
     active = np.argmin(bounds, axis=0)
     smallest = np.take_along_axis(bounds, active[None], axis=0)[0]

@@ -47,8 +47,13 @@ class Arm:
         return {r["seed"]: float(r[split][metric]) for r in runs}
 
 
-def contrast_claim(text: str, terms: list[tuple[float, Arm]], records: list[dict],
-                   metric: str = "processed_mbit_mean", split: str = "evaluation") -> dict:
+def contrast_claim(
+    text: str,
+    terms: list[tuple[float, Arm]],
+    records: list[dict],
+    metric: str = "processed_mbit_mean",
+    split: str = "evaluation",
+) -> dict:
     """The paired contrast ``sum_i w_i * arm_i`` over the seeds every arm has; the claim is "> 0".
 
     ``terms``: ``(w_i, arm_i)`` pairs; for each seed ``s`` the contrast is ``c_s = sum_i w_i x_{i,s}``
@@ -70,12 +75,24 @@ def contrast_claim(text: str, terms: list[tuple[float, Arm]], records: list[dict
         return row
     contrast = [sum(weight * by_seed[s] for weight, by_seed in values) for s in seeds]
     result = paired_contrast(contrast, np.zeros(len(seeds)))
-    return {**row, "mean": result.mean, "low": result.low, "high": result.high, "wins": result.wins,
-            "p": result.p_value}
+    return {
+        **row,
+        "mean": result.mean,
+        "low": result.low,
+        "high": result.high,
+        "wins": result.wins,
+        "p": result.p_value,
+    }
 
 
-def paired_claim(text: str, a: Arm, b: Arm, records: list[dict], metric: str = "processed_mbit_mean",
-                 split: str = "evaluation") -> dict:
+def paired_claim(
+    text: str,
+    a: Arm,
+    b: Arm,
+    records: list[dict],
+    metric: str = "processed_mbit_mean",
+    split: str = "evaluation",
+) -> dict:
     """The paired difference ``a - b`` over the seeds both arms have (:func:`contrast_claim`); the claim
     is "a > b"."""
     return contrast_claim(text, [(1.0, a), (-1.0, b)], records, metric, split)
@@ -116,8 +133,11 @@ def kept_claims(rows: list[dict], digits: int = 1) -> str:
         kept = [row for row in of_metric if row["verdict"] in decided]
         measured = sum(row["verdict"] != NOT_MEASURED for row in of_metric)
         lines.append(f"{metric_label(metric)}: {len(kept)} of {measured} measured claims kept")
-        lines += [f"  {row['claim']}: {row['verdict']}, {row['mean']:+.{digits}f} "
-                  f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}]" for row in kept]
+        lines += [
+            f"  {row['claim']}: {row['verdict']}, {row['mean']:+.{digits}f} "
+            f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}]"
+            for row in kept
+        ]
     return "\n".join(lines)
 
 
@@ -126,18 +146,34 @@ def comparison_table(rows: list[dict], title: str = "", digits: int = 1) -> Tabl
     body = []
     for row in rows:
         if "mean" not in row:
-            body.append((row["claim"], metric_label(row["metric"]), "-", f"0/{row['n']}", "-", row["verdict"]))
+            body.append(
+                (row["claim"], metric_label(row["metric"]), "-", f"0/{row['n']}", "-", row["verdict"])
+            )
             continue
         half = (row["high"] - row["low"]) / 2.0
         holm_p = f"{row['p_holm']:.3f}" if "p_holm" in row else "-"
-        body.append((row["claim"], metric_label(row["metric"]), f"{row['mean']:+.{digits}f} {PM} {half:.{digits}f}",
-                     f"{row['wins']}/{row['n']}", holm_p, row["verdict"]))
-    return Table(("claim", "metric", "contrast", "seeds > 0", "Holm p", "verdict"), body, title=title,
-                 notes=(f"contrast: a - b for 'a vs b'; paired by training seed on common episodes; Holm's "
-                        f"correction over the "
-                        f"{rows[0]['family'] if rows else 0} measured rows of the family, at family-wise "
-                        f"level {ALPHA}",),
-                 align="llrrrl")
+        body.append(
+            (
+                row["claim"],
+                metric_label(row["metric"]),
+                f"{row['mean']:+.{digits}f} {PM} {half:.{digits}f}",
+                f"{row['wins']}/{row['n']}",
+                holm_p,
+                row["verdict"],
+            )
+        )
+    return Table(
+        ("claim", "metric", "contrast", "seeds > 0", "Holm p", "verdict"),
+        body,
+        title=title,
+        notes=(
+            f"contrast: a - b for 'a vs b'; paired by training seed on common episodes; Holm's "
+            f"correction over the "
+            f"{rows[0]['family'] if rows else 0} measured rows of the family, at family-wise "
+            f"level {ALPHA}",
+        ),
+        align="llrrrl",
+    )
 
 
 # --------------------------------------------------------------------------- families of claims
@@ -150,7 +186,10 @@ def claims(records: list[dict], pairs: list[tuple[str, Arm, Arm]], split: str = 
 
 def ablation_pairs(ablations: dict[str, dict], reference: str = "ckan-happo") -> list[tuple[str, Arm, Arm]]:
     """Each trainer override of ``ablations`` (name -> HAPPOConfig overrides) against the default trainer."""
-    return [(f"{name} vs default", Arm(reference, trainer=overrides), Arm(reference)) for name, overrides in ablations.items()]
+    return [
+        (f"{name} vs default", Arm(reference, trainer=overrides), Arm(reference))
+        for name, overrides in ablations.items()
+    ]
 
 
 def scenario_pairs(methods: tuple[str, ...], scenario: dict, name: str) -> list[tuple[str, Arm, Arm]]:
@@ -166,7 +205,15 @@ def parameter_table(records: list[dict], arms: dict[str, Arm]) -> Table:
         runs = select_records(records, arm.method, arm.scenario, arm.trainer)
         counts = runs[0]["policy"].get("parameters") if runs else None
         if counts:
-            rows.append((name, *(f"{counts.get(group, 0):,}" for group in ("user", "uav")),
-                         f"{sum(counts.values()):,}"))
-    return Table(("configuration", "users' actors", "UAVs' actors", "all actors"), rows,
-                 title="trained actor parameters (all networks of a group)")
+            rows.append(
+                (
+                    name,
+                    *(f"{counts.get(group, 0):,}" for group in ("user", "uav")),
+                    f"{sum(counts.values()):,}",
+                )
+            )
+    return Table(
+        ("configuration", "users' actors", "UAVs' actors", "all actors"),
+        rows,
+        title="trained actor parameters (all networks of a group)",
+    )

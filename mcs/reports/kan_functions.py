@@ -35,7 +35,9 @@ def layer_inputs(policy, group: str, cfg, episodes: int, seed: int) -> np.ndarra
     """(M, in) the inputs of ``group``'s KAN layer over ``evaluate(policy, cfg, episodes, seed)``."""
     layer = group_layer(policy, group)
     seen: list[np.ndarray] = []
-    handle = layer.register_forward_pre_hook(lambda _module, args: seen.append(args[0].detach().double().numpy()))
+    handle = layer.register_forward_pre_hook(
+        lambda _module, args: seen.append(args[0].detach().double().numpy())
+    )
     try:
         evaluate(policy, cfg, episodes=episodes, seed=seed)
     finally:
@@ -74,7 +76,7 @@ def linear_fits(layer: KANLayer, inputs: np.ndarray) -> dict[str, np.ndarray]:
         coef, *_ = np.linalg.lstsq(design, values.T, rcond=None)  # (2, out)
         residual = values - (design @ coef).T
         total = ((values - values.mean(axis=1, keepdims=True)) ** 2).sum(axis=1)
-        explained = 1.0 - (residual ** 2).sum(axis=1) / np.where(total > 0, total, 1.0)
+        explained = 1.0 - (residual**2).sum(axis=1) / np.where(total > 0, total, 1.0)
         intercept[:, i], slope[:, i], r2[:, i] = coef[0], coef[1], np.where(total > 0, explained, 1.0)
     return {"slope": slope, "intercept": intercept, "r2": r2}
 
@@ -93,8 +95,10 @@ def linearised(policy, group: str, inputs: np.ndarray):
     layer = group_layer(copy, group)
     fits = linear_fits(layer, inputs)
     abscissae = greville_abscissae(layer.grid_size).to(layer.spline_coeff.dtype)
-    line = torch.as_tensor(fits["intercept"], dtype=abscissae.dtype)[..., None] + \
-        torch.as_tensor(fits["slope"], dtype=abscissae.dtype)[..., None] * abscissae
+    line = (
+        torch.as_tensor(fits["intercept"], dtype=abscissae.dtype)[..., None]
+        + torch.as_tensor(fits["slope"], dtype=abscissae.dtype)[..., None] * abscissae
+    )
     layer.spline_coeff.copy_(line)
     layer.base_weight.zero_()
     copy.actors[group].refresh()
@@ -114,7 +118,13 @@ def linearisation_study(records: list[dict], out_dir, group: str = "user") -> li
         inputs = layer_inputs(policy, group, cfg, episodes, record["seeds"]["validation"][0])
         lines = linearised(policy, group, inputs)
         score = evaluate(lines, cfg, episodes=episodes, seed=record["seeds"]["test"][0])
-        rows.append({"seed": record["seed"], "r2": linear_fits(group_layer(policy, group), inputs)["r2"],
-                     "processed": record["evaluation"]["processed_mbit_mean"],
-                     "linearised": score["processed_mbit_mean"], "inputs": inputs})
+        rows.append(
+            {
+                "seed": record["seed"],
+                "r2": linear_fits(group_layer(policy, group), inputs)["r2"],
+                "processed": record["evaluation"]["processed_mbit_mean"],
+                "linearised": score["processed_mbit_mean"],
+                "inputs": inputs,
+            }
+        )
     return rows

@@ -43,8 +43,11 @@ def curve_stats(records: list[dict], key: str, window: int = 200) -> dict[str, t
     """Per learned method: (episodes, mean, ci95, n_seeds) of a smoothed per-episode curve."""
     out = {}
     for method in LEARNED_METHODS:
-        runs = [r["curves"][key] for r in records
-                if r["method"] == method and _default_scenario(r) and len(r["curves"].get(key, ()))]
+        runs = [
+            r["curves"][key]
+            for r in records
+            if r["method"] == method and _default_scenario(r) and len(r["curves"].get(key, ()))
+        ]
         if not runs:
             continue
         length = min(len(run) for run in runs)
@@ -76,8 +79,9 @@ def plot_reward_curves(ax, records: list[dict], key: str, window: int = 200) -> 
     return data
 
 
-def point_stats(records: list[dict], parameter: str, default_value,
-                metric: str = "processed_mbit_mean") -> dict[str, tuple]:
+def point_stats(
+    records: list[dict], parameter: str, default_value, metric: str = "processed_mbit_mean"
+) -> dict[str, tuple]:
     """Per method: (x values, mean, ci95, n seeds per x) of ``metric`` against ``parameter``."""
     out = {}
     for method in METHODS:
@@ -105,13 +109,22 @@ def point_stats(records: list[dict], parameter: str, default_value,
 
 # the metrics of every results figure and comparison, the book's capped processed data and the paper's
 # objective: a key of a record's evaluation -> (its name in the tables, its figures' axis label)
-METRIC_NAMES = {"processed_mbit_mean": ("processed", "processed data per episode (Mbit)"),
-                "objective_mbit_mean": ("objective", "the paper's objective per episode (Mbit)")}
+METRIC_NAMES = {
+    "processed_mbit_mean": ("processed", "processed data per episode (Mbit)"),
+    "objective_mbit_mean": ("objective", "the paper's objective per episode (Mbit)"),
+}
 METRIC_AXES = {metric: axis for metric, (_, axis) in METRIC_NAMES.items()}
 
 
-def plot_processed_vs(ax, records: list[dict], parameter: str, default_value, xscale: float = 1.0,
-                      xlabel: str = "", metric: str = "processed_mbit_mean") -> dict[str, tuple]:
+def plot_processed_vs(
+    ax,
+    records: list[dict],
+    parameter: str,
+    default_value,
+    xscale: float = 1.0,
+    xlabel: str = "",
+    metric: str = "processed_mbit_mean",
+) -> dict[str, tuple]:
     """Fig. 5 (``parameter='num_uavs'``) or Fig. 6 (``parameter='uav_cpu_hz'``, ``xscale=1e-9``), of
     ``metric`` (a key of :data:`METRIC_AXES`)."""
     if metric not in METRIC_AXES:
@@ -121,8 +134,16 @@ def plot_processed_vs(ax, records: list[dict], parameter: str, default_value, xs
         raise ValueError(f"no records varying {parameter!r}")
     for method, (xs, mean, half, counts) in data.items():
         drawn = style(method)
-        ax.errorbar(xs * xscale, mean, yerr=half, capsize=3, label=f"{label(method)} (n={min(counts)})",
-                    color=drawn["color"], marker=drawn["marker"], ls=drawn.get("ls", "-"))
+        ax.errorbar(
+            xs * xscale,
+            mean,
+            yerr=half,
+            capsize=3,
+            label=f"{label(method)} (n={min(counts)})",
+            color=drawn["color"],
+            marker=drawn["marker"],
+            ls=drawn.get("ls", "-"),
+        )
     ax.set_xlabel(xlabel or parameter)
     ax.set_ylabel(METRIC_AXES[metric])
     ax.legend(fontsize=8)
@@ -137,20 +158,25 @@ def plot_processed_vs(ax, records: list[dict], parameter: str, default_value, xs
 NOT_MEASURED = "not yet measured"  # what a table or verdict says while its runs are missing
 
 
-def select_records(records: list[dict], method: str, scenario: dict | None = None,
-                   trainer: dict | None = None) -> list[dict]:
+def select_records(
+    records: list[dict], method: str, scenario: dict | None = None, trainer: dict | None = None
+) -> list[dict]:
     """The records of ``method`` whose scenario and trainer overrides equal ``scenario`` and ``trainer``
     exactly (``None`` means no overrides: the default scenario, the default trainer), sorted by seed.
     The overrides are compared as a record stores them (JSON: a tuple is a list)."""
     scenario = json.loads(json.dumps(scenario or {}))
     trainer = json.loads(json.dumps(trainer or {}))
-    chosen = [r for r in records if r["method"] == method and r.get("scenario", {}) == scenario
-              and (r.get("trainer") or {}) == trainer]
+    chosen = [
+        r
+        for r in records
+        if r["method"] == method and r.get("scenario", {}) == scenario and (r.get("trainer") or {}) == trainer
+    ]
     return sorted(chosen, key=lambda r: r["seed"])
 
 
-def evaluation_summary(records: list[dict],
-                       metrics: tuple[str, ...] = ("processed_mbit_mean", "violation_rate")) -> dict:
+def evaluation_summary(
+    records: list[dict], metrics: tuple[str, ...] = ("processed_mbit_mean", "violation_rate")
+) -> dict:
     """Seeds and, per metric of the records' ``evaluation``, mean and 95% t-interval half-width over the
     records: ``{"n", "seeds", metric: (mean, ci95)}``; a metric is ``None`` when there are no records."""
     out: dict = {"n": len(records), "seeds": sorted(r["seed"] for r in records)}
@@ -175,16 +201,33 @@ def job_status(jobs: list, records: list[dict]) -> list[dict]:
     groups: dict = {}
     for job in jobs:
         key = (job.method, job.scenario, job.trainer)
-        entry = groups.setdefault(key, {"method": job.method, "scenario": dict(job.scenario),
-                                        "trainer": dict(job.trainer), "done": [], "missing": []})
+        entry = groups.setdefault(
+            key,
+            {
+                "method": job.method,
+                "scenario": dict(job.scenario),
+                "trainer": dict(job.trainer),
+                "done": [],
+                "missing": [],
+            },
+        )
         entry["done" if job.name in names else "missing"].append(job.seed)
     return list(groups.values())
 
 
 def draw_not_measured(ax, message: str) -> None:
     """An empty panel that says what is not measured yet (a figure without data must say so)."""
-    ax.text(0.5, 0.5, message, ha="center", va="center", transform=ax.transAxes, fontsize=10, wrap=True,
-            bbox=dict(boxstyle="round", facecolor="0.95", edgecolor="0.6"))
+    ax.text(
+        0.5,
+        0.5,
+        message,
+        ha="center",
+        va="center",
+        transform=ax.transAxes,
+        fontsize=10,
+        wrap=True,
+        bbox=dict(boxstyle="round", facecolor="0.95", edgecolor="0.6"),
+    )
     ax.set_xticks([])
     ax.set_yticks([])
 
@@ -202,12 +245,30 @@ def plot_live_run(ax, curve: np.ndarray, iterations: int, tail: float = CONVERGE
         raise ValueError(f"tail must be in (0, 1), got {tail}")
     per_iteration = curve.reshape(iterations, -1).mean(axis=1)
     size = curve.size // iterations
-    ax.plot(np.arange(1, curve.size + 1), curve, ".", color="C3", alpha=0.25, ms=3,
-            label="training episodes (exploring policy)")
-    ax.plot(np.arange(1, iterations + 1) * size, per_iteration, "-o", color="C3", ms=4,
-            label=f"mean per iteration ({size} episodes)")
-    ax.axvspan(int(round((1 - tail) * curve.size)), curve.size, color="0.85", zorder=0,
-               label=f"last {tail:.0%} of training")
+    ax.plot(
+        np.arange(1, curve.size + 1),
+        curve,
+        ".",
+        color="C3",
+        alpha=0.25,
+        ms=3,
+        label="training episodes (exploring policy)",
+    )
+    ax.plot(
+        np.arange(1, iterations + 1) * size,
+        per_iteration,
+        "-o",
+        color="C3",
+        ms=4,
+        label=f"mean per iteration ({size} episodes)",
+    )
+    ax.axvspan(
+        int(round((1 - tail) * curve.size)),
+        curve.size,
+        color="0.85",
+        zorder=0,
+        label=f"last {tail:.0%} of training",
+    )
     ax.set_xlabel("training episode")
     ax.set_ylabel("processed data per episode (Mbit)")
     ax.legend(fontsize=8, loc="lower right")
@@ -215,7 +276,9 @@ def plot_live_run(ax, curve: np.ndarray, iterations: int, tail: float = CONVERGE
     return per_iteration
 
 
-def plot_reward_panel(ax, records: list[dict], key: str, title: str = "", window: int = 200) -> dict[str, tuple]:
+def plot_reward_panel(
+    ax, records: list[dict], key: str, title: str = "", window: int = 200
+) -> dict[str, tuple]:
     """Chapter 9, "Fig. 3 and Fig. 4": :func:`plot_reward_curves`, or a panel that says the curves are
     not measured yet when no record has them. Returns the curves drawn (``{}`` for none)."""
     if key not in ("user_reward", "uav_reward"):
@@ -246,8 +309,9 @@ def plot_processed_curves(ax, records: list[dict], window: int = 200, tail: floa
     return data
 
 
-def record_bars(records: list[dict], order: tuple[str, ...] | None = None,
-                metric: str = "processed_mbit_mean") -> list[tuple[str, float, float, int]]:
+def record_bars(
+    records: list[dict], order: tuple[str, ...] | None = None, metric: str = "processed_mbit_mean"
+) -> list[tuple[str, float, float, int]]:
     """Chapter 10, "The default scenario": ``(method, mean, ci95, seeds)`` of ``metric`` of the records
     at the default scenario and trainer, every method of ``order`` (default: the registered methods'
     bar order, :func:`mcs.experiments.methods.bar_order`) that has any."""
@@ -260,8 +324,12 @@ def record_bars(records: list[dict], order: tuple[str, ...] | None = None,
     return bars
 
 
-def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "",
-              ylabel: str = METRIC_AXES["processed_mbit_mean"]) -> None:
+def plot_bars(
+    ax,
+    bars: list[tuple[str, float, float, int]],
+    title: str = "",
+    ylabel: str = METRIC_AXES["processed_mbit_mean"],
+) -> None:
     """Chapter 10, "The default scenario": one bar per method with its 95% interval, the mean and the
     number of seeds above it (``bars`` from :func:`record_bars`)."""
     if not bars:
@@ -269,8 +337,14 @@ def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "",
         ax.set_title(title, fontsize=10)
         return
     xs = np.arange(len(bars))
-    ax.bar(xs, [b[1] for b in bars], yerr=[b[2] for b in bars], capsize=4,
-           color=[style(b[0])["color"] for b in bars], alpha=0.85)
+    ax.bar(
+        xs,
+        [b[1] for b in bars],
+        yerr=[b[2] for b in bars],
+        capsize=4,
+        color=[style(b[0])["color"] for b in bars],
+        alpha=0.85,
+    )
     for x, (_, mean, half, n) in zip(xs, bars, strict=True):
         ax.text(x, mean + half + 15, f"{mean:.0f}\nn={n}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(xs, [short_label(b[0]) for b in bars], rotation=35, ha="right", fontsize=8)
@@ -280,8 +354,16 @@ def plot_bars(ax, bars: list[tuple[str, float, float, int]], title: str = "",
     ax.grid(alpha=0.3, axis="y")
 
 
-def plot_sweep(ax, records: list[dict], parameter: str, values: tuple, xscale: float = 1.0, xlabel: str = "",
-               title: str = "", metric: str = "processed_mbit_mean") -> dict[str, tuple]:
+def plot_sweep(
+    ax,
+    records: list[dict],
+    parameter: str,
+    values: tuple,
+    xscale: float = 1.0,
+    xlabel: str = "",
+    title: str = "",
+    metric: str = "processed_mbit_mean",
+) -> dict[str, tuple]:
     """Chapter 10, "Fig. 5" (``parameter='num_uavs'``) and "Fig. 6" (``'uav_cpu_hz'``, ``xscale=1e-9``):
     :func:`plot_processed_vs` with every planned point ``values`` as a tick, measured or not, or a panel
     that says the sweep is not measured yet. Returns :func:`point_stats` of the sweep."""
@@ -318,5 +400,7 @@ def plot_kan_edges(ax, layer, inputs: np.ndarray, output: int, title: str = "") 
     ax.set_xlabel("KAN input z_i (its observed range)")
     ax.set_ylabel("phi(z) - phi(median z)")
     ax.set_title(title)
-    ax.figure.colorbar(plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1)), ax=ax, label="R^2 of a line")
+    ax.figure.colorbar(
+        plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1)), ax=ax, label="R^2 of a line"
+    )
     return r2

@@ -36,14 +36,46 @@ from mcs.reports.table import PM, TEXT_WIDTH, Table, docstring, interval, mean_i
 
 __all__ = [
     # re-exported: the table object and its cells, the sweeps' tables, the interval of a mean
-    "NOT_MEASURED", "PM", "SWEEPS", "TEXT_WIDTH", "Table", "coverage_table", "docstring", "interval", "label",
-    "mean_ci95", "mean_interval", "point_label", "scenario_summary", "sweep_point", "sweep_table",
+    "NOT_MEASURED",
+    "PM",
+    "SWEEPS",
+    "TEXT_WIDTH",
+    "Table",
+    "coverage_table",
+    "docstring",
+    "interval",
+    "label",
+    "mean_ci95",
+    "mean_interval",
+    "point_label",
+    "scenario_summary",
+    "sweep_point",
+    "sweep_table",
     # this module's
-    "UAV_SLOT", "USER_SLOT", "budget_summary", "by_label", "convergence_table", "cost_table", "curve_runs",
-    "evaluation_table", "final_mean", "job_status_table", "live_run_summary", "method_table", "network_groups",
+    "UAV_SLOT",
+    "USER_SLOT",
+    "budget_summary",
+    "by_label",
+    "convergence_table",
+    "cost_table",
+    "curve_runs",
+    "evaluation_table",
+    "final_mean",
+    "job_status_table",
+    "live_run_summary",
+    "method_table",
+    "network_groups",
     "network_table",
-    "reward_table", "run_convergence", "sb3_tuning_table", "seed_spread_table",
-    "seed_table", "start_mean", "study_cost_table", "study_groups", "trainer_label", "violation_type_table",
+    "reward_table",
+    "run_convergence",
+    "sb3_tuning_table",
+    "seed_spread_table",
+    "seed_table",
+    "start_mean",
+    "study_cost_table",
+    "study_groups",
+    "trainer_label",
+    "violation_type_table",
 ]
 
 
@@ -55,10 +87,12 @@ def budget_summary(records: list[dict], budget: str = "paper") -> str:
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {tuple(BUDGETS)}, got {budget!r}")
     spec = BUDGETS[budget]
-    return (f"{len(records)} result records of the {budget!r} budget\n"
-            f"budget {budget!r}: {spec.episodes} training episodes per run ({spec.num_envs} environments), "
-            f"{spec.eval_episodes} test episodes\n(and as many validation episodes); seeds planned: "
-            f"{spec.curve_seeds} per curve, {spec.point_seeds} per study")
+    return (
+        f"{len(records)} result records of the {budget!r} budget\n"
+        f"budget {budget!r}: {spec.episodes} training episodes per run ({spec.num_envs} environments), "
+        f"{spec.eval_episodes} test episodes\n(and as many validation episodes); seeds planned: "
+        f"{spec.curve_seeds} per curve, {spec.point_seeds} per study"
+    )
 
 
 def trainer_label(trainer: dict | None) -> str:
@@ -74,26 +108,44 @@ def job_status_table(title: str, jobs: list, records: list[dict]) -> Table:
     (chapter 9, "The committed runs"; ``mcs.reports.plotting.job_status``)."""
     status = job_status(jobs, records)
     done = sum(len(s["done"]) for s in status)
-    rows = [(label(s["method"]), trainer_label(s["trainer"]), ", ".join(map(str, s["done"])) or "-",
-             ", ".join(map(str, s["missing"])) or "none") for s in status]
-    return Table(("method", "trainer", "seeds done", "seeds missing"), rows,
-                 title=f"{title}: {done} of {len(jobs)} runs committed", align="llll")
+    rows = [
+        (
+            label(s["method"]),
+            trainer_label(s["trainer"]),
+            ", ".join(map(str, s["done"])) or "-",
+            ", ".join(map(str, s["missing"])) or "none",
+        )
+        for s in status
+    ]
+    return Table(
+        ("method", "trainer", "seeds done", "seeds missing"),
+        rows,
+        title=f"{title}: {done} of {len(jobs)} runs committed",
+        align="llll",
+    )
 
 
 def cost_table(records: list[dict], workers: int = 2) -> Table:
     """What the result files cost, per method and in total, from their ``wall_s``
     (chapter 9, "The committed runs"; ``mcs.experiments.compute_time``)."""
     cost = compute_time(records, workers=workers)
-    rows = [(label(m), str(r["jobs"]), f"{r['seconds'] / 3600:.2f}", f"{r['mean_s']:.0f}")
-            for m, r in cost["per_method"].items()]
+    rows = [
+        (label(m), str(r["jobs"]), f"{r['seconds'] / 3600:.2f}", f"{r['mean_s']:.0f}")
+        for m, r in cost["per_method"].items()
+    ]
     rows.append(("all", str(cost["jobs"]), f"{cost['seconds'] / 3600:.2f}", ""))
-    return Table(("method", "jobs", "CPU-hours", "s per job"), rows,
-                 notes=(f"shared between {workers} workers that are never idle: "
-                        f"{cost['hours_on_workers']:.2f} hours",))
+    return Table(
+        ("method", "jobs", "CPU-hours", "s per job"),
+        rows,
+        notes=(
+            f"shared between {workers} workers that are never idle: {cost['hours_on_workers']:.2f} hours",
+        ),
+    )
 
 
-def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...], seeds: int,
-                     scenario: dict) -> Table:
+def study_cost_table(
+    bench: dict, records: list[dict], methods: tuple[str, ...], seeds: int, scenario: dict
+) -> Table:
     """What ``seeds`` jobs of each method cost at the large network of the study (``scenario``, its
     overrides, the compact state among them), from a training benchmark (``bench``, the report of
     ``python -m benchmarks.large``) and the committed records (chapter 10, "A network five times
@@ -121,15 +173,28 @@ def study_cost_table(bench: dict, records: list[dict], methods: tuple[str, ...],
             paper, large = measured[(method, "paper")], measured[(method, "large")]
             paper_state = f"{large['iteration_s'] * iterations / 3600:.2f}"
             ratio = f"{large['iteration_s'] / paper['iteration_s']:.1f}"
-            critics = " / ".join(f"{100 * row['critic_s'] / row['update_s']:.0f}%" for row in (paper, large, compact))
+            critics = " / ".join(
+                f"{100 * row['critic_s'] / row['update_s']:.0f}%" for row in (paper, large, compact)
+            )
         total += seeds * hours
-        rows.append((label(method), source, f"{hours:.2f}", f"{seeds * hours:.1f}", paper_state, ratio, critics))
+        rows.append(
+            (label(method), source, f"{hours:.2f}", f"{seeds * hours:.1f}", paper_state, ratio, critics)
+        )
     rows.append(("all", "", "", f"{total:.1f}", "", "", ""))
-    return Table(("method", "one job (compact state)", "CPU-hours per job", f"CPU-hours, {seeds} seeds",
-                  "CPU-hours per job, paper's state", "x the paper's network's iteration, paper's state",
-                  "critics' share of the update (paper's network / large / large, compact)"),
-                 rows, title="the cost of the large network's jobs, one torch thread per job",
-                 notes=("a learned method's hours from the benchmark count its training alone, not its evaluation",))
+    return Table(
+        (
+            "method",
+            "one job (compact state)",
+            "CPU-hours per job",
+            f"CPU-hours, {seeds} seeds",
+            "CPU-hours per job, paper's state",
+            "x the paper's network's iteration, paper's state",
+            "critics' share of the update (paper's network / large / large, compact)",
+        ),
+        rows,
+        title="the cost of the large network's jobs, one torch thread per job",
+        notes=("a learned method's hours from the benchmark count its training alone, not its evaluation",),
+    )
 
 
 # --------------------------------------------------------------------------- chapter 9: curves
@@ -143,11 +208,13 @@ def live_run_summary(curve: np.ndarray, iterations: int) -> str:
         raise ValueError(f"iterations must divide the {curve.size} episodes of the curve, got {iterations}")
     per_iteration = curve.reshape(iterations, -1).mean(axis=1)
     change = convergence_change(curve)
-    return (f"processed data of the exploring policy (Mbit per episode): first iteration "
-            f"{10 * round(per_iteration[0] / 10):.0f},\n  last iteration {10 * round(per_iteration[-1] / 10):.0f}\n"
-            f"convergence check (windows of {CONVERGENCE_WINDOW} episodes, last {CONVERGENCE_TAIL:.0%}): "
-            f"change {100 * change:+.0f}%,\n  converged (|change| < {CONVERGENCE_TOLERANCE:.0%}): "
-            f"{abs(change) < CONVERGENCE_TOLERANCE}")
+    return (
+        f"processed data of the exploring policy (Mbit per episode): first iteration "
+        f"{10 * round(per_iteration[0] / 10):.0f},\n  last iteration {10 * round(per_iteration[-1] / 10):.0f}\n"
+        f"convergence check (windows of {CONVERGENCE_WINDOW} episodes, last {CONVERGENCE_TAIL:.0%}): "
+        f"change {100 * change:+.0f}%,\n  converged (|change| < {CONVERGENCE_TOLERANCE:.0%}): "
+        f"{abs(change) < CONVERGENCE_TOLERANCE}"
+    )
 
 
 def start_mean(record: dict, key: str, window: int = CONVERGENCE_WINDOW) -> float:
@@ -164,7 +231,7 @@ def final_mean(record: dict, key: str, fraction: float = 0.1) -> float:
     if not 0 < fraction <= 1:
         raise ValueError(f"fraction must be in (0, 1], got {fraction}")
     curve = np.asarray(record["curves"][key])
-    return float(curve[-max(1, int(round(fraction * curve.size))):].mean())
+    return float(curve[-max(1, int(round(fraction * curve.size))) :].mean())
 
 
 def run_convergence(record: dict) -> float | None:
@@ -184,7 +251,10 @@ def by_label(groups: dict[str, list]) -> dict[str, list]:
 def curve_runs(records: list[dict], methods: tuple[str, ...] = LEARNED_METHODS) -> dict[str, list[dict]]:
     """Per method, its default-scenario, default-trainer runs that have training curves, by seed
     (chapter 9, the curve runs of the paper's Fig. 3 and Fig. 4)."""
-    return {m: [r for r in select_records(records, m) if len(r["curves"].get("processed_mbit", ()))] for m in methods}
+    return {
+        m: [r for r in select_records(records, m) if len(r["curves"].get("processed_mbit", ()))]
+        for m in methods
+    }
 
 
 def reward_table(runs: dict[str, list[dict]]) -> Table:
@@ -194,12 +264,24 @@ def reward_table(runs: dict[str, list[dict]]) -> Table:
     for m, rs in runs.items():
         cells = []
         for key in ("user_reward", "uav_reward"):
-            cells += [mean_interval([start_mean(r, key) for r in rs]), mean_interval([final_mean(r, key) for r in rs])]
+            cells += [
+                mean_interval([start_mean(r, key) for r in rs]),
+                mean_interval([final_mean(r, key) for r in rs]),
+            ]
         rows.append((label(m), str(len(rs)), *cells))
-    return Table(("method", "seeds", f"user: first {CONVERGENCE_WINDOW}", "user: last 10%",
-                  f"UAV: first {CONVERGENCE_WINDOW}", "UAV: last 10%"), rows,
-                 title=f"episode reward, first {CONVERGENCE_WINDOW} episodes and last 10% of training, "
-                       f"mean {PM} 95% CI over seeds")
+    return Table(
+        (
+            "method",
+            "seeds",
+            f"user: first {CONVERGENCE_WINDOW}",
+            "user: last 10%",
+            f"UAV: first {CONVERGENCE_WINDOW}",
+            "UAV: last 10%",
+        ),
+        rows,
+        title=f"episode reward, first {CONVERGENCE_WINDOW} episodes and last 10% of training, "
+        f"mean {PM} 95% CI over seeds",
+    )
 
 
 def convergence_table(groups: dict[str, list[dict]]) -> Table:
@@ -214,10 +296,17 @@ def convergence_table(groups: dict[str, list[dict]]) -> Table:
             continue
         per_seed = ", ".join(f"{s}: {100 * c:+.1f}%" for s, c in measured)
         rows.append((name, per_seed, str(all(abs(c) < CONVERGENCE_TOLERANCE for _, c in measured))))
-    return Table(("runs", f"change over the last {CONVERGENCE_TAIL:.0%}, per seed",
-                  f"all below {CONVERGENCE_TOLERANCE:.0%}"), rows, align="llr",
-                 title=f"convergence check of the processed data (eq-ch9-conv): windows of "
-                       f"{CONVERGENCE_WINDOW} episodes")
+    return Table(
+        (
+            "runs",
+            f"change over the last {CONVERGENCE_TAIL:.0%}, per seed",
+            f"all below {CONVERGENCE_TOLERANCE:.0%}",
+        ),
+        rows,
+        align="llr",
+        title=f"convergence check of the processed data (eq-ch9-conv): windows of "
+        f"{CONVERGENCE_WINDOW} episodes",
+    )
 
 
 # --------------------------------------------------------------------------- chapter 9: evaluations and studies
@@ -229,11 +318,16 @@ def study_groups(records: list[dict], spec: list[tuple[str, str, dict | None]]) 
     return {name: select_records(records, method, trainer=trainer) for name, method, trainer in spec}
 
 
-def network_groups(records: list[dict], methods: tuple[str, ...], points: dict[str, dict]) -> dict[str, list[dict]]:
+def network_groups(
+    records: list[dict], methods: tuple[str, ...], points: dict[str, dict]
+) -> dict[str, list[dict]]:
     """``{"METHOD, POINT": runs}`` for every method at every named point (``{name: scenario overrides}``;
     chapter 10, "A network five times larger")."""
-    return {f"{label(method)}, {name}": select_records(records, method, point)
-            for method in methods for name, point in points.items()}
+    return {
+        f"{label(method)}, {name}": select_records(records, method, point)
+        for method in methods
+        for name, point in points.items()
+    }
 
 
 def evaluation_table(groups: dict[str, list[dict]], title: str = "") -> Table:
@@ -245,17 +339,30 @@ def evaluation_table(groups: dict[str, list[dict]], title: str = "") -> Table:
             rows.append((name, NOT_MEASURED, "", ""))
             continue
         s = evaluation_summary(runs)
-        rows.append((name, ", ".join(map(str, s["seeds"])), interval(*s["processed_mbit_mean"]),
-                     interval(*s["violation_rate"], digits=3)))
+        rows.append(
+            (
+                name,
+                ", ".join(map(str, s["seeds"])),
+                interval(*s["processed_mbit_mean"]),
+                interval(*s["violation_rate"], digits=3),
+            )
+        )
     return Table(("runs", "seeds", "processed (Mbit)", "violation rate"), rows, title=title, align="llrr")
 
 
 def seed_table(runs: dict[str, list[dict]]) -> Table:
     """Every run's own evaluation: processed data with its 95% interval over the evaluation episodes,
     and the violation rate (chapter 9, "Sensitivity to the learning rate and to the seed")."""
-    rows = [(label(m), str(r["seed"]), interval(r["evaluation"]["processed_mbit_mean"],
-                                                r["evaluation"]["processed_mbit_ci95"]),
-             f"{r['evaluation']['violation_rate']:.3f}") for m, rs in runs.items() for r in rs]
+    rows = [
+        (
+            label(m),
+            str(r["seed"]),
+            interval(r["evaluation"]["processed_mbit_mean"], r["evaluation"]["processed_mbit_ci95"]),
+            f"{r['evaluation']['violation_rate']:.3f}",
+        )
+        for m, rs in runs.items()
+        for r in rs
+    ]
     return Table(("method", "seed", "processed (Mbit, over episodes)", "violation rate"), rows, align="lrrr")
 
 
@@ -281,23 +388,41 @@ def sb3_tuning_table(tuning: dict) -> Table:
     validation episodes (chapter 9, "What was tuned, and on what")."""
     # a record without the count ran on the figures' budget's evaluation episodes (benchmark_budget)
     episodes = tuning.get("eval_episodes", BUDGETS["paper"].eval_episodes)
-    rows = [(row["name"], "diverged (NaN policy)", "") if row["diverged"] else
-            (row["name"], interval(row["processed_mbit"], row["processed_mbit_ci95"]), f"{row['violation_rate']:.3f}")
-            for row in tuning["rows"]]
-    return Table(("SB3 PPO variant", "processed (Mbit)", "violation rate"), rows,
-                 title=f"SB3 PPO tuning: {tuning['episodes']} episodes, seed {tuning['seed']}, "
-                       f"mean action on {episodes} validation episodes", notes=(f"best: {tuning['best']}",))
+    rows = [
+        (row["name"], "diverged (NaN policy)", "")
+        if row["diverged"]
+        else (
+            row["name"],
+            interval(row["processed_mbit"], row["processed_mbit_ci95"]),
+            f"{row['violation_rate']:.3f}",
+        )
+        for row in tuning["rows"]
+    ]
+    return Table(
+        ("SB3 PPO variant", "processed (Mbit)", "violation rate"),
+        rows,
+        title=f"SB3 PPO tuning: {tuning['episodes']} episodes, seed {tuning['seed']}, "
+        f"mean action on {episodes} validation episodes",
+        notes=(f"best: {tuning['best']}",),
+    )
 
 
 # --------------------------------------------------------------------------- chapter 10: every method at one point
 
 
-def method_table(records: list[dict], methods: tuple[str, ...] = METHODS, scenario: dict | None = None) -> Table:
+def method_table(
+    records: list[dict], methods: tuple[str, ...] = METHODS, scenario: dict | None = None
+) -> Table:
     """Processed data, the paper's objective and the violation rate per method at one point (default:
     the paper's scenario), mean and 95% interval over seeds (chapter 10, "The default scenario")."""
-    rows = [(label(method), *_evaluation_cells(select_records(records, method, scenario))) for method in methods]
-    return Table(("method", "seeds", "processed (Mbit)", "objective (Mbit)", "violation rate"), rows,
-                 title=f"test episodes, mean {PM} 95% CI over seeds")
+    rows = [
+        (label(method), *_evaluation_cells(select_records(records, method, scenario))) for method in methods
+    ]
+    return Table(
+        ("method", "seeds", "processed (Mbit)", "objective (Mbit)", "violation rate"),
+        rows,
+        title=f"test episodes, mean {PM} 95% CI over seeds",
+    )
 
 
 def network_table(records: list[dict], methods: tuple[str, ...], networks: dict[str, dict | None]) -> Table:
@@ -308,9 +433,21 @@ def network_table(records: list[dict], methods: tuple[str, ...], networks: dict[
     for method in methods:
         for name, scenario in networks.items():
             runs = select_records(records, method, scenario)
-            rows.append((label(method), name, *_evaluation_cells(runs, [r["config"]["num_users"] for r in runs])))
-    return Table(("method", "network", "seeds", "processed per user (Mbit)", "objective per user (Mbit)",
-                  "violation rate"), rows, title=f"test episodes, mean {PM} 95% CI over seeds")
+            rows.append(
+                (label(method), name, *_evaluation_cells(runs, [r["config"]["num_users"] for r in runs]))
+            )
+    return Table(
+        (
+            "method",
+            "network",
+            "seeds",
+            "processed per user (Mbit)",
+            "objective per user (Mbit)",
+            "violation rate",
+        ),
+        rows,
+        title=f"test episodes, mean {PM} 95% CI over seeds",
+    )
 
 
 def _evaluation_cells(runs: list[dict], divisors: list[float] | None = None) -> tuple[str, ...]:
@@ -318,8 +455,10 @@ def _evaluation_cells(runs: list[dict], divisors: list[float] | None = None) -> 
     if not runs:
         return "0", NOT_MEASURED, "", ""
     divisors = divisors or [1] * len(runs)
-    data = [mean_interval([r["evaluation"][key] / d for r, d in zip(runs, divisors, strict=True)], digits)
-            for key, digits in (("processed_mbit_mean", 1), ("objective_mbit_mean", 1))]
+    data = [
+        mean_interval([r["evaluation"][key] / d for r, d in zip(runs, divisors, strict=True)], digits)
+        for key, digits in (("processed_mbit_mean", 1), ("objective_mbit_mean", 1))
+    ]
     return str(len(runs)), *data, mean_interval([r["evaluation"]["violation_rate"] for r in runs], 3)
 
 
@@ -327,7 +466,9 @@ USER_SLOT = ("user_energy", "data")  # violation rates per user-slot
 UAV_SLOT = ("uav_energy", "area", "separation")  # per UAV-slot
 
 
-def violation_type_table(records: list[dict], methods: tuple[str, ...], scenario: dict | None = None) -> Table:
+def violation_type_table(
+    records: list[dict], methods: tuple[str, ...], scenario: dict | None = None
+) -> Table:
     """Violation rates in percent by constraint, per user-slot and per UAV-slot, mean over seeds, and
     the UAV-slots with idle CPU (cycles allotted beyond the data received: no data lost, so not a
     violation; book: Modelling decisions, 'The violation rate')."""
@@ -335,10 +476,24 @@ def violation_type_table(records: list[dict], methods: tuple[str, ...], scenario
     for method in methods:
         runs = select_records(records, method, scenario)
         if runs:
-            values = [100.0 * np.mean([r["evaluation"][f"violation_rate_{c}"] for r in runs])
-                      for c in USER_SLOT + UAV_SLOT + ("uav_idle_cpu",)]
+            values = [
+                100.0 * np.mean([r["evaluation"][f"violation_rate_{c}"] for r in runs])
+                for c in USER_SLOT + UAV_SLOT + ("uav_idle_cpu",)
+            ]
             rows.append((label(method), str(len(runs)), *(f"{v:.2f}" for v in values)))
-    columns = ("method", "seeds", "user energy", "user data", "UAV energy", "UAV area", "UAV separation",
-               "UAV idle CPU")
-    return Table(columns, rows, title="violations (% of user-slots, % of UAV-slots)",
-                 notes=("UAV idle CPU: UAV-slots whose CPU shares exceed the data received; not a violation",))
+    columns = (
+        "method",
+        "seeds",
+        "user energy",
+        "user data",
+        "UAV energy",
+        "UAV area",
+        "UAV separation",
+        "UAV idle CPU",
+    )
+    return Table(
+        columns,
+        rows,
+        title="violations (% of user-slots, % of UAV-slots)",
+        notes=("UAV idle CPU: UAV-slots whose CPU shares exceed the data received; not a violation",),
+    )

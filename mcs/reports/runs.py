@@ -28,9 +28,11 @@ from mcs.envs.evaluate import EVAL_SEED, RandomPolicy, evaluate, scenario_for
 from mcs.reports.plotting import moving_average
 from mcs.reports.table import Table, interval_to_its_precision
 
-DETERMINISTIC_NOTE = ("the trained policy acts with its mean action (no exploration noise) on held-out "
-                      "episodes; the training curve is the exploring policy on its training episodes, so "
-                      "the two can differ, most after a short run")
+DETERMINISTIC_NOTE = (
+    "the trained policy acts with its mean action (no exploration noise) on held-out "
+    "episodes; the training curve is the exploring policy on its training episodes, so "
+    "the two can differ, most after a short run"
+)
 
 
 def policy_file(path: Path | str) -> Path:
@@ -39,7 +41,9 @@ def policy_file(path: Path | str) -> Path:
     if path.is_dir():
         path = path / "policy.pt"
     if not path.is_file():
-        raise ValueError(f"no trained policy at {path} (train to the end first: python -m mcs train --out DIR)")
+        raise ValueError(
+            f"no trained policy at {path} (train to the end first: python -m mcs train --out DIR)"
+        )
     return path
 
 
@@ -59,8 +63,14 @@ def run_label(path: Path | str) -> str:
     return folder.name
 
 
-def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: int = 32, seed: int = EVAL_SEED,
-            overrides: dict | None = None) -> Table:
+def compare(
+    paths: list,
+    heuristic: bool = True,
+    random: bool = True,
+    episodes: int = 32,
+    seed: int = EVAL_SEED,
+    overrides: dict | None = None,
+) -> Table:
     """Every run of ``paths`` (folders or policy files) and the chosen baselines on the same episodes of
     the first run's scenario (with ``overrides``): processed data and paper objective per episode with
     95% intervals over the episodes, the violation rate, and each run's paired difference from the
@@ -89,13 +99,25 @@ def compare(paths: list, heuristic: bool = True, random: bool = True, episodes: 
             difference = interval_to_its_precision(pair.mean, pair.half_width)
         mean, half = mean_ci95(processed)
         objective, objective_half = mean_ci95(score["objective_mbit_episodes"])
-        rows.append((name, interval_to_its_precision(float(mean), float(half)),
-                     interval_to_its_precision(float(objective), float(objective_half)),
-                     f"{score['violation_rate']:.3f}", difference))
-    return Table(("policy", "processed (Mbit)", "objective (Mbit)", "violations", "- heuristic (Mbit)"), rows,
-                 title=f"{episodes} episodes from seed {seed}, K={cfg.num_users}, U={cfg.num_uavs}",
-                 notes=("intervals: 95% over the episodes; the difference is paired episode by episode",
-                        DETERMINISTIC_NOTE), align="lrrrr")
+        rows.append(
+            (
+                name,
+                interval_to_its_precision(float(mean), float(half)),
+                interval_to_its_precision(float(objective), float(objective_half)),
+                f"{score['violation_rate']:.3f}",
+                difference,
+            )
+        )
+    return Table(
+        ("policy", "processed (Mbit)", "objective (Mbit)", "violations", "- heuristic (Mbit)"),
+        rows,
+        title=f"{episodes} episodes from seed {seed}, K={cfg.num_users}, U={cfg.num_uavs}",
+        notes=(
+            "intervals: 95% over the episodes; the difference is paired episode by episode",
+            DETERMINISTIC_NOTE,
+        ),
+        align="lrrrr",
+    )
 
 
 def run_curves(path: Path | str) -> dict:

@@ -39,12 +39,14 @@ def scenario_summary(records: list[dict], budget: str = "paper") -> str:
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {tuple(BUDGETS)}, got {budget!r}")
     spec, default = BUDGETS[budget], ScenarioConfig()
-    return (f"{len(records)} result records of the {budget!r} budget\n"
-            f"default scenario: K = {default.num_users} users, U = {default.num_uavs} UAVs, "
-            f"f_u^max = {default.uav_cpu_hz / 1e9:g} GHz, B_u = {default.bandwidth_hz / 1e6:g} MHz\n"
-            f"the paper's Fig. 5: U in {spec.fig5_num_uavs}\n"
-            f"the paper's Fig. 6: f_u^max in {tuple(f / 1e9 for f in spec.fig6_uav_cpu_hz)} GHz\n"
-            f"{spec.point_seeds} seeds planned per point and method")
+    return (
+        f"{len(records)} result records of the {budget!r} budget\n"
+        f"default scenario: K = {default.num_users} users, U = {default.num_uavs} UAVs, "
+        f"f_u^max = {default.uav_cpu_hz / 1e9:g} GHz, B_u = {default.bandwidth_hz / 1e6:g} MHz\n"
+        f"the paper's Fig. 5: U in {spec.fig5_num_uavs}\n"
+        f"the paper's Fig. 6: f_u^max in {tuple(f / 1e9 for f in spec.fig6_uav_cpu_hz)} GHz\n"
+        f"{spec.point_seeds} seeds planned per point and method"
+    )
 
 
 def coverage_table(records: list[dict], figure: str, budget: str = "paper") -> Table:
@@ -60,17 +62,24 @@ def coverage_table(records: list[dict], figure: str, budget: str = "paper") -> T
     for method in METHODS:
         cells = []
         for x in values:
-            entry = next(s for s in status if s["method"] == method and s["scenario"] == sweep_point(parameter, x))
+            entry = next(
+                s for s in status if s["method"] == method and s["scenario"] == sweep_point(parameter, x)
+            )
             done, planned = len(entry["done"]), len(entry["done"]) + len(entry["missing"])
             done_total, planned_total = done_total + done, planned_total + planned
             cells.append(f"{done}/{planned}")
         rows.append((label(method), *cells))
-    return Table(("method", *(point_label(parameter, x) for x in values)), rows,
-                 title=f"the paper's Fig. {figure} ({parameter}): done / planned seeds",
-                 notes=(f"{done_total} of {planned_total} planned runs committed",))
+    return Table(
+        ("method", *(point_label(parameter, x) for x in values)),
+        rows,
+        title=f"the paper's Fig. {figure} ({parameter}): done / planned seeds",
+        notes=(f"{done_total} of {planned_total} planned runs committed",),
+    )
 
 
-def sweep_table(data: dict[str, tuple], parameter: str, xscale: float = 1.0, what: str = "processed data") -> Table:
+def sweep_table(
+    data: dict[str, tuple], parameter: str, xscale: float = 1.0, what: str = "processed data"
+) -> Table:
     """Mean and 95% interval (rounded to Mbit) and seeds of every point of a sweep, one row per method,
     from :func:`mcs.reports.plotting.point_stats` or :func:`mcs.reports.plotting.plot_sweep` (chapter 10, "The number
     of UAVs" and "The UAVs' CPU frequency")."""
@@ -81,7 +90,9 @@ def sweep_table(data: dict[str, tuple], parameter: str, xscale: float = 1.0, wha
             rows.append((label(method), *([NOT_MEASURED] + [""] * (len(xs) - 1))))
             continue
         px, mean, half, counts = data[method]
-        by_x = {float(x): f"{m:.0f} {PM} {h:.0f} ({n})" for x, m, h, n in zip(px, mean, half, counts, strict=True)}
+        by_x = {
+            float(x): f"{m:.0f} {PM} {h:.0f} ({n})" for x, m, h, n in zip(px, mean, half, counts, strict=True)
+        }
         rows.append((label(method), *(by_x.get(x, "-") for x in xs)))
     names = [point_label(parameter, int(x) if parameter == "num_uavs" else x) for x in xs]
     return Table(("method", *names), rows, title=f"{what} (Mbit per episode), mean {PM} 95% CI (seeds)")

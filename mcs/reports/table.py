@@ -65,6 +65,7 @@ class Table:
         """Each column as wide as its header and its longest cell; while the table is wider than
         ``width``, first headers wrap (down to their longest word or the column's longest cell), then
         the widest column's cells wrap at spaces (down to 12 characters or their longest word)."""
+
         def longest_word(texts) -> int:
             return max([len(w) for text in texts for w in text.split()] + [1])
 
@@ -78,8 +79,10 @@ class Table:
             cut = min(widths[i] - floors[i], excess)
             widths[i] -= cut
             excess -= cut
-        floors = [max(min(12, w), longest_word([c, *(row[i] for row in self.rows)]))
-                  for i, (c, w) in enumerate(zip(self.columns, widths, strict=True))]
+        floors = [
+            max(min(12, w), longest_word([c, *(row[i] for row in self.rows)]))
+            for i, (c, w) in enumerate(zip(self.columns, widths, strict=True))
+        ]
         while excess > 0:  # one character at a time from the widest column that can still wrap
             shrinkable = [i for i in range(len(widths)) if widths[i] > floors[i]]
             if not shrinkable:
@@ -141,11 +144,15 @@ class Table:
             return f"<{tag}{style}>{html.escape(text)}</{tag}>"
 
         head = "".join(cell("th", c, i) for i, c in enumerate(self.columns))
-        body = "".join("<tr>" + "".join(cell("td", c, i) for i, c in enumerate(row)) + "</tr>" for row in self.rows)
+        body = "".join(
+            "<tr>" + "".join(cell("td", c, i) for i, c in enumerate(row)) + "</tr>" for row in self.rows
+        )
         title = f"<p><strong>{html.escape(self.title)}</strong></p>" if self.title else ""
         notes = "".join(f"<p>{html.escape(n)}</p>" for n in self.notes)
-        return (f'<div class="mcs-table">{title}<table class="dataframe" style="font-size: 0.85em">'
-                f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{notes}</div>")
+        return (
+            f'<div class="mcs-table">{title}<table class="dataframe" style="font-size: 0.85em">'
+            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{notes}</div>"
+        )
 
 
 # --------------------------------------------------------------------------- the cells

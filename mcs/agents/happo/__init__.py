@@ -65,7 +65,20 @@ from mcs.agents.happo.critics import StackedCritics, ValueNorm
 from mcs.agents.happo.trainer import AgentBlock, HAPPOTrainer
 
 __all__ = [
-    "ACTOR_SIZES", "CRITIC_MODES", "DEFAULT_PER_TYPE", "OLDER_SPELLINGS", "SETTINGS", "TUNED_ACTOR", "AgentBlock",
-    "HAPPOConfig", "HAPPOTrainer", "StackedCritics", "TypeSettings", "ValueNorm", "ignored_settings",
-    "load_trainer_state", "per_type_key", "trainer_state",
+    "ACTOR_SIZES",
+    "CRITIC_MODES",
+    "DEFAULT_PER_TYPE",
+    "OLDER_SPELLINGS",
+    "SETTINGS",
+    "TUNED_ACTOR",
+    "AgentBlock",
+    "HAPPOConfig",
+    "HAPPOTrainer",
+    "StackedCritics",
+    "TypeSettings",
+    "ValueNorm",
+    "ignored_settings",
+    "load_trainer_state",
+    "per_type_key",
+    "trainer_state",
 ]

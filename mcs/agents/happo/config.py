@@ -91,10 +91,12 @@ def per_type_key(key: str) -> tuple[str, str] | None:
         return OLDER_SPELLINGS[key]
     if not key.startswith(PER_TYPE_PREFIX):
         return None
-    parts = key[len(PER_TYPE_PREFIX):].split(".")
+    parts = key[len(PER_TYPE_PREFIX) :].split(".")
     if len(parts) != 2 or not all(parts):
-        raise ValueError(f"HAPPOConfig: {key!r}: one setting per agent type is written "
-                         f"per_type.<agent type>.<setting>, e.g. per_type.uav.gamma")
+        raise ValueError(
+            f"HAPPOConfig: {key!r}: one setting per agent type is written "
+            f"per_type.<agent type>.<setting>, e.g. per_type.uav.gamma"
+        )
     return parts[0], parts[1]
 
 
@@ -110,7 +112,9 @@ class HAPPOConfig:
     # --- actors (book: Modelling decisions, 'The networks')
     actor_kind: str = checked(ACTOR_KIND, "ckan")  # a kind of mcs.agents.networks.ACTOR_KINDS (make_actor)
     actor_overrides: dict = checked(DICT, default_factory=lambda: dict(TUNED_ACTOR))  # ActorConfig fields
-    share_actor_types: tuple[str, ...] = checked(NAMES, ("user",))  # types with one network for all their agents
+    share_actor_types: tuple[str, ...] = checked(
+        NAMES, ("user",)
+    )  # types with one network for all their agents
     agent_one_hot: bool = flag(False)  # a shared network also sees the agent's one-hot index
     # users' actors see (dx, dy, distance) to each UAV: the policy computes them, unless the scenario's
     # observation already carries them (ScenarioConfig.user_relative_features); False with such a scenario
@@ -129,7 +133,9 @@ class HAPPOConfig:
     normalize_obs: bool = flag(True)  # running mean/std normalisation of observations and of the state
     obs_clip: float = positive(10.0)  # normalised inputs clipped to +-obs_clip
     # --- returns
-    gamma: float = probability(0.99)  # discount of the types without their own in per_type and of the shared critic
+    gamma: float = probability(
+        0.99
+    )  # discount of the types without their own in per_type and of the shared critic
     gae_lambda: float = probability(0.95)
     bootstrap_truncation: bool = flag(False)  # see mcs.agents.happo's docstring ("The episode end")
     # --- optimisation
@@ -151,8 +157,11 @@ class HAPPOConfig:
     def __post_init__(self):
         lists_to_tuples(self, ("share_actor_types", "critic_hidden"))
         if isinstance(self.actor_overrides, dict):  # JSON lists back to tuples (ActorConfig's sizes)
-            object.__setattr__(self, "actor_overrides", {k: tuple(v) if isinstance(v, list) else v
-                                                         for k, v in self.actor_overrides.items()})
+            object.__setattr__(
+                self,
+                "actor_overrides",
+                {k: tuple(v) if isinstance(v, list) else v for k, v in self.actor_overrides.items()},
+            )
         validate(self)
         object.__setattr__(self, "per_type", checked_per_type(self.per_type))
         self.actor_config()  # validates the overrides
@@ -164,11 +173,26 @@ class HAPPOConfig:
         lambda 0.95, entropy 0.01, gradient norm 10, value normalisation, one shared critic on the
         team reward, separate actors, no observation normalisation or extra features."""
         preset = dict(
-            actor_overrides=dict(ACTOR_SIZES), share_actor_types=(), user_relative_features=False, critic="shared",
-            critic_hidden=(128, 128), normalize_obs=False, gamma=0.99, gae_lambda=0.95, actor_lr=5e-4,
-            per_type={}, critic_lr=5e-4, adam_eps=1e-5,  # one discount and one step for every agent type
-            ppo_epochs=5, critic_epochs=5, num_minibatches=1, clip_eps=0.2, entropy_coef=0.01,
-            max_grad_norm=10.0, value_norm=True, num_envs=32,
+            actor_overrides=dict(ACTOR_SIZES),
+            share_actor_types=(),
+            user_relative_features=False,
+            critic="shared",
+            critic_hidden=(128, 128),
+            normalize_obs=False,
+            gamma=0.99,
+            gae_lambda=0.95,
+            actor_lr=5e-4,
+            per_type={},
+            critic_lr=5e-4,
+            adam_eps=1e-5,  # one discount and one step for every agent type
+            ppo_epochs=5,
+            critic_epochs=5,
+            num_minibatches=1,
+            clip_eps=0.2,
+            entropy_coef=0.01,
+            max_grad_norm=10.0,
+            value_norm=True,
+            num_envs=32,
         )
         return cls(**preset).replace(**changes)
 
@@ -182,13 +206,17 @@ class HAPPOConfig:
     def type_settings(self, agent_types: Iterable[str]) -> dict[str, TypeSettings]:
         """Agent type -> the settings in effect for its agents, for each of ``agent_types``: its entry
         of ``per_type``, and the general field of the same name for a setting the entry leaves out."""
-        return {t: TypeSettings(**{s: self.per_type.get(t, {}).get(s, getattr(self, s)) for s in SETTINGS})
-                for t in agent_types}
+        return {
+            t: TypeSettings(**{s: self.per_type.get(t, {}).get(s, getattr(self, s)) for s in SETTINGS})
+            for t in agent_types
+        }
 
     def with_type_settings(self, agent_type: str, **settings) -> HAPPOConfig:
         """A copy whose ``per_type`` entry of ``agent_type`` has ``settings`` (:data:`SETTINGS`) changed,
         the rest of ``per_type`` kept: ``config.with_type_settings("uav", gamma=0.8)``."""
-        return self.replace(**{f"{PER_TYPE_PREFIX}{agent_type}.{name}": value for name, value in settings.items()})
+        return self.replace(
+            **{f"{PER_TYPE_PREFIX}{agent_type}.{name}": value for name, value in settings.items()}
+        )
 
     def shares_network(self, group_name: str) -> bool:
         """Whether the agents of the group ``group_name`` share one network (its name or its type is
@@ -215,8 +243,10 @@ class HAPPOConfig:
                 plain[key] = value
                 continue
             if spelled in entries:
-                raise ValueError(f"HAPPOConfig: {entries[spelled]} and {key} both set the {spelled[1]} of agent "
-                                 f"type {spelled[0]!r}; give one of them")
+                raise ValueError(
+                    f"HAPPOConfig: {entries[spelled]} and {key} both set the {spelled[1]} of agent "
+                    f"type {spelled[0]!r}; give one of them"
+                )
             entries[spelled] = key
         unknown = sorted(set(plain) - fields)
         if unknown:
@@ -229,8 +259,10 @@ class HAPPOConfig:
             for (agent_type, setting), key in entries.items():
                 given = plain.get("per_type", {}).get(agent_type)
                 if isinstance(given, dict) and setting in given:
-                    raise ValueError(f"HAPPOConfig: per_type and {key} both set the {setting} of agent type "
-                                     f"{agent_type!r}; give one of them")
+                    raise ValueError(
+                        f"HAPPOConfig: per_type and {key} both set the {setting} of agent type "
+                        f"{agent_type!r}; give one of them"
+                    )
                 entry = per_type.setdefault(agent_type, {})
                 if not isinstance(entry, dict):
                     break  # checked_per_type names the entry
@@ -240,6 +272,7 @@ class HAPPOConfig:
 
     def to_dict(self) -> dict:
         """JSON-ready: tuples become lists (also inside ``actor_overrides``)."""
+
         def plain(value):
             if isinstance(value, tuple):
                 return list(value)
@@ -268,14 +301,18 @@ def checked_per_type(per_type: dict) -> dict:
     for agent_type in sorted(per_type, key=str):
         entry = per_type[agent_type]
         if not isinstance(agent_type, str) or not agent_type or any(c in agent_type for c in ".[]"):
-            raise ValueError(f"HAPPOConfig.per_type: an agent type must be a non-empty str without '.', '[' "
-                             f"or ']', got {agent_type!r}")
+            raise ValueError(
+                f"HAPPOConfig.per_type: an agent type must be a non-empty str without '.', '[' "
+                f"or ']', got {agent_type!r}"
+            )
         where = f"HAPPOConfig.per_type.{agent_type}"
         if not isinstance(entry, dict):
             raise ValueError(f"{where} must be a dict of settings ({', '.join(SETTINGS)}), got {entry!r}")
         unknown = sorted(set(entry) - set(SETTINGS), key=str)
         if unknown:
-            raise ValueError(f"{where} has no setting(s) {unknown}: the settings per agent type are {list(SETTINGS)}")
+            raise ValueError(
+                f"{where} has no setting(s) {unknown}: the settings per agent type are {list(SETTINGS)}"
+            )
         for setting in sorted(entry):
             check(f"{where}.{setting}", entry[setting], rules(HAPPOConfig)[setting])
         out[agent_type] = {setting: entry[setting] for setting in sorted(entry)}
@@ -294,27 +331,45 @@ def ignored_settings(config: HAPPOConfig, group_names: list[str]) -> list[str]:
     def changed(name):
         return getattr(config, name) != getattr(default, name)
 
-    absent = [t for t, entry in config.per_type.items() if t not in types and entry != default.per_type.get(t)]
+    absent = [
+        t for t, entry in config.per_type.items() if t not in types and entry != default.per_type.get(t)
+    ]
     if absent:
-        out.append(f"HAPPOConfig.per_type names agent type(s) {absent} that the environment lacks: its agent "
-                   f"types are {types}")
+        out.append(
+            f"HAPPOConfig.per_type names agent type(s) {absent} that the environment lacks: its agent "
+            f"types are {types}"
+        )
     for setting in SETTINGS:
         if setting == "gamma" and config.critic == "shared":
             continue  # the shared critic discounts with gamma
         own = {t: config.per_type[t][setting] for t in types if setting in config.per_type.get(t, {})}
-        if len(own) == len(types) and changed(setting) and any(v != getattr(config, setting) for v in own.values()):
+        if (
+            len(own) == len(types)
+            and changed(setting)
+            and any(v != getattr(config, setting) for v in own.values())
+        ):
             names = ", ".join(f"per_type.{t}.{setting} = {v}" for t, v in own.items())
-            out.append(f"HAPPOConfig.{setting} = {getattr(config, setting)} has no effect on agents of types "
-                       f"{types}: {names} take effect")
+            out.append(
+                f"HAPPOConfig.{setting} = {getattr(config, setting)} has no effect on agents of types "
+                f"{types}: {names} take effect"
+            )
     if config.critic == "shared":
         for t in types:
             gamma = config.per_type.get(t, {}).get("gamma")
-            if gamma is not None and gamma != default.per_type.get(t, {}).get("gamma") and gamma != config.gamma:
-                out.append(f"HAPPOConfig.per_type.{t}.gamma = {gamma} has no effect with critic='shared': "
-                           f"the shared critic discounts with gamma = {config.gamma}")
+            if (
+                gamma is not None
+                and gamma != default.per_type.get(t, {}).get("gamma")
+                and gamma != config.gamma
+            ):
+                out.append(
+                    f"HAPPOConfig.per_type.{t}.gamma = {gamma} has no effect with critic='shared': "
+                    f"the shared critic discounts with gamma = {config.gamma}"
+                )
     if changed("agent_one_hot") and not any(config.shares_network(n) for n in group_names):
-        out.append("HAPPOConfig.agent_one_hot has no effect: no agent type shares a network "
-                   f"(share_actor_types = {config.share_actor_types})")
+        out.append(
+            "HAPPOConfig.agent_one_hot has no effect: no agent type shares a network "
+            f"(share_actor_types = {config.share_actor_types})"
+        )
     for name, switch in (("value_norm_beta", "value_norm"), ("obs_clip", "normalize_obs")):
         if changed(name) and not getattr(config, switch):
             out.append(f"HAPPOConfig.{name} has no effect with {switch}=False")

@@ -96,8 +96,11 @@ class ValueNorm:
         return x * var.sqrt() + mean
 
     def state_dict(self) -> dict:
-        return {"running_mean": self.running_mean.clone(), "running_mean_sq": self.running_mean_sq.clone(),
-                "debiasing_term": self.debiasing_term.clone()}
+        return {
+            "running_mean": self.running_mean.clone(),
+            "running_mean_sq": self.running_mean_sq.clone(),
+            "debiasing_term": self.debiasing_term.clone(),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.running_mean = state["running_mean"].clone()

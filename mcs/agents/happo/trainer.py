@@ -53,8 +53,14 @@ class HAPPOTrainer:
     (the permutation and the factors ``M`` in front of each block, for inspection and tests).
     """
 
-    def __init__(self, env: MultiAgentVecEnv, config: HAPPOConfig, seed: int = 0,
-                 features: dict | None = None, meta: dict | None = None):
+    def __init__(
+        self,
+        env: MultiAgentVecEnv,
+        config: HAPPOConfig,
+        seed: int = 0,
+        features: dict | None = None,
+        meta: dict | None = None,
+    ):
         self.env = env
         self.config = config
         self.seed = seed
@@ -63,13 +69,19 @@ class HAPPOTrainer:
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.generator = torch.Generator().manual_seed(seed)
         self.features = dict(features or {})
-        input_dims = {g.name: g.obs_dim + (self.features[g.name].extra_dim if g.name in self.features else 0)
-                      for g in self.groups}
+        input_dims = {
+            g.name: g.obs_dim + (self.features[g.name].extra_dim if g.name in self.features else 0)
+            for g in self.groups
+        }
         actors = self._build_networks(input_dims)
         self._build_policy(actors, input_dims, meta)
         self._build_blocks(actors)
-        self.buffer = RolloutBuffer(tuple(dataclasses.replace(g, obs_dim=input_dims[g.name]) for g in self.groups),
-                                    env.num_envs, self.rollout_length, env.state_dim)
+        self.buffer = RolloutBuffer(
+            tuple(dataclasses.replace(g, obs_dim=input_dims[g.name]) for g in self.groups),
+            env.num_envs,
+            self.rollout_length,
+            env.state_dim,
+        )
         self.iteration = 0
         self.curves: dict[str, list[float]] = {f"{g.name}_reward": [] for g in self.groups}
         self.curves.update({name: [] for name in env.metric_kinds})
@@ -84,7 +96,9 @@ class HAPPOTrainer:
         """``ValueError`` for settings without effect or features of unknown groups; returns ``T``."""
         T = self.config.rollout_length or self.env.episode_length
         if T is None:
-            raise ValueError("HAPPOConfig.rollout_length must be set: the environment has no fixed episode length")
+            raise ValueError(
+                "HAPPOConfig.rollout_length must be set: the environment has no fixed episode length"
+            )
         unused = ignored_settings(self.config, [g.name for g in self.groups])
         if unused:
             raise ValueError("; ".join(unused))
@@ -99,22 +113,41 @@ class HAPPOTrainer:
         actor_config = config.actor_config()
         with torch.random.fork_rng():
             torch.manual_seed(self.seed)
-            actors = {g.name: GroupActors(g, config.actor_kind, input_dims[g.name], actor_config,
-                                          shared=config.shares_network(g.name), one_hot=config.agent_one_hot)
-                      for g in self.groups}
+            actors = {
+                g.name: GroupActors(
+                    g,
+                    config.actor_kind,
+                    input_dims[g.name],
+                    actor_config,
+                    shared=config.shares_network(g.name),
+                    one_hot=config.agent_one_hot,
+                )
+                for g in self.groups
+            }
             num_heads = self.env.num_agents if config.critic == "per_agent" else 1
             self.critic = StackedCritics(num_heads, self.env.state_dim, config.critic_hidden)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, eps=config.adam_eps)
+        self.critic_optimizer = torch.optim.Adam(
+            self.critic.parameters(), lr=config.critic_lr, eps=config.adam_eps
+        )
         self.value_norm = ValueNorm(num_heads, config.value_norm_beta) if config.value_norm else None
         return actors
 
-    def _build_policy(self, actors: dict[str, GroupActors], input_dims: dict[str, int], meta: dict | None) -> None:
+    def _build_policy(
+        self, actors: dict[str, GroupActors], input_dims: dict[str, int], meta: dict | None
+    ) -> None:
         """The policy (actors and observation normalisers) and the state normaliser."""
         config = self.config
-        obs_norm = ({g.name: RunningMeanStd(input_dims[g.name], config.obs_clip) for g in self.groups}
-                    if config.normalize_obs else {})
-        self.state_norm = RunningMeanStd(self.env.state_dim, config.obs_clip) if config.normalize_obs else None
-        self.policy = HAPPOPolicy(self.groups, actors, obs_norm, self.features, dict(meta or {}), seed=self.seed)
+        obs_norm = (
+            {g.name: RunningMeanStd(input_dims[g.name], config.obs_clip) for g in self.groups}
+            if config.normalize_obs
+            else {}
+        )
+        self.state_norm = (
+            RunningMeanStd(self.env.state_dim, config.obs_clip) if config.normalize_obs else None
+        )
+        self.policy = HAPPOPolicy(
+            self.groups, actors, obs_norm, self.features, dict(meta or {}), seed=self.seed
+        )
 
     def _build_blocks(self, actors: dict[str, GroupActors]) -> None:
         """The agent blocks with their optimisers (``self.blocks``) and each value head's discount
@@ -126,7 +159,9 @@ class HAPPOTrainer:
         gammas, offset = [], 0
         for g in self.groups:
             group_actors, own = actors[g.name], settings[group_type(g.name)]
-            heads = torch.arange(offset, offset + g.size) if per_agent else torch.zeros(g.size, dtype=torch.long)
+            heads = (
+                torch.arange(offset, offset + g.size) if per_agent else torch.zeros(g.size, dtype=torch.long)
+            )
             spans = [slice(0, g.size)] if group_actors.shared else [slice(j, j + 1) for j in range(g.size)]
             for span in spans:
                 network = group_actors.block_network(span)
@@ -135,6 +170,7 @@ class HAPPOTrainer:
             gammas += [own.gamma] * g.size
             offset += g.size
         self.gammas = torch.tensor(gammas if per_agent else [config.gamma])
+
     # ------------------------------------------------------------------ rollouts
     def _prepare(self, name: str, obs: np.ndarray, update_stats: bool) -> torch.Tensor:
         x = self.policy.preprocess(name, obs)
@@ -160,7 +196,9 @@ class HAPPOTrainer:
             actions = {}
             for g in self.groups:
                 x = self._prepare(g.name, self._obs[g.name], update_stats=True)
-                action, log_prob = self.policy.sample(g.name, x, deterministic=False, generator=self.generator)
+                action, log_prob = self.policy.sample(
+                    g.name, x, deterministic=False, generator=self.generator
+                )
                 buf.obs[g.name][t] = x
                 buf.actions[g.name][t] = action
                 buf.log_probs[g.name][t] = log_prob
@@ -212,10 +250,13 @@ class HAPPOTrainer:
             cut = buf.truncated
             if cut.any():
                 final = self.critic(buf.final_states[cut])
-                next_values[cut] = self.value_norm.denormalize(final) if self.value_norm is not None else final
+                next_values[cut] = (
+                    self.value_norm.denormalize(final) if self.value_norm is not None else final
+                )
         rewards = buf.agent_rewards() if self.config.critic == "per_agent" else buf.team_rewards()
-        return compute_gae(rewards, values[:T], next_values, terminal, buf.done, self.gammas,
-                           self.config.gae_lambda)
+        return compute_gae(
+            rewards, values[:T], next_values, terminal, buf.done, self.gammas, self.config.gae_lambda
+        )
 
     def _minibatches(self, n: int):
         if self.config.num_minibatches == 1:
@@ -223,7 +264,9 @@ class HAPPOTrainer:
         order = torch.from_numpy(self.rng.permutation(n))
         return torch.tensor_split(order, self.config.num_minibatches)
 
-    def _update_block(self, block: AgentBlock, factor: torch.Tensor, advantages: torch.Tensor) -> torch.Tensor:
+    def _update_block(
+        self, block: AgentBlock, factor: torch.Tensor, advantages: torch.Tensor
+    ) -> torch.Tensor:
         """Clipped-surrogate epochs of one block; returns the block's ratio prod_agents pi_new / pi_old (N,)."""
         cfg, buf = self.config, self.buffer
         N = self.rollout_length * self.env.num_envs
@@ -288,8 +331,13 @@ class HAPPOTrainer:
         self._update_critic(returns)
         for group_actors in self.policy.actors.values():
             group_actors.refresh()
-        self.last_update = {"order": order.tolist(), "factors": factors, "final_factor": factor,
-                            "block_s": block_s, "critic_s": time.perf_counter() - start}
+        self.last_update = {
+            "order": order.tolist(),
+            "factors": factors,
+            "final_factor": factor,
+            "block_s": block_s,
+            "critic_s": time.perf_counter() - start,
+        }
 
     def train_iteration(self) -> None:
         """One rollout and one update."""
@@ -310,9 +358,26 @@ class HAPPOTrainer:
         return self.policy.frozen_copy()
 
     # ------------------------------------------------------------------ checkpoints
-    STATE_KEYS = ("iteration", "actors", "actor_optimizers", "critic", "critic_optimizer", "value_norm",
-                  "obs_norm", "state_norm", "numpy_rng", "torch_generator", "policy_generator", "env", "obs",
-                  "state", "episode_return", "episode_metric", "episode_steps", "curves")
+    STATE_KEYS = (
+        "iteration",
+        "actors",
+        "actor_optimizers",
+        "critic",
+        "critic_optimizer",
+        "value_norm",
+        "obs_norm",
+        "state_norm",
+        "numpy_rng",
+        "torch_generator",
+        "policy_generator",
+        "env",
+        "obs",
+        "state",
+        "episode_return",
+        "episode_metric",
+        "episode_steps",
+        "curves",
+    )
 
     def state_dict(self) -> dict:
         """Everything needed to continue training exactly: the networks, optimisers and normalisers, the

@@ -44,7 +44,22 @@ from mcs.agents.networks.config import (
 from mcs.agents.networks.layers import MLP, CNNTrunk, KANHead
 
 __all__ = [
-    "ACTIVATIONS", "ACTOR_KIND", "ACTOR_KINDS", "INIT_GAINS", "ActorConfig", "Actor", "BatchedActors", "CNNTrunk", "KANHead",
-    "KANLayer", "MLP", "bspline_basis", "bspline_basis_closed_form", "count_parameters",
-    "kan_head_num_parameters", "kan_matched_hidden", "make_actor", "register_actor_kind",
+    "ACTIVATIONS",
+    "ACTOR_KIND",
+    "ACTOR_KINDS",
+    "INIT_GAINS",
+    "ActorConfig",
+    "Actor",
+    "BatchedActors",
+    "CNNTrunk",
+    "KANHead",
+    "KANLayer",
+    "MLP",
+    "bspline_basis",
+    "bspline_basis_closed_form",
+    "count_parameters",
+    "kan_head_num_parameters",
+    "kan_matched_hidden",
+    "make_actor",
+    "register_actor_kind",
 ]

@@ -34,8 +34,9 @@ class Actor(nn.Module):
     ``std_logit`` is theta of std = std_scale * sigmoid(theta) (one value per action dimension).
     """
 
-    def __init__(self, kind: str, obs_dim: int, act_dim: int, trunk: nn.Module, head: nn.Module,
-                 config: ActorConfig):
+    def __init__(
+        self, kind: str, obs_dim: int, act_dim: int, trunk: nn.Module, head: nn.Module, config: ActorConfig
+    ):
         super().__init__()
         self.kind = kind
         self.obs_dim = obs_dim
@@ -95,7 +96,9 @@ class Actor(nn.Module):
         if part == "std":
             return self.std_logit.numel()
         if part not in parts:
-            raise ValueError(f"num_parameters part must be one of ('all', 'trunk', 'head', 'std'), got {part!r}")
+            raise ValueError(
+                f"num_parameters part must be one of ('all', 'trunk', 'head', 'std'), got {part!r}"
+            )
         return count_parameters(parts[part])
 
     def parameter_counts(self) -> dict[str, int]:
@@ -126,8 +129,13 @@ def _mlp(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn
 def _cnn(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn.Module]:
     """The 1-D convolution trunk and an MLP head (chapter 7)."""
     trunk = CNNTrunk(obs_dim, config.cnn_channels, config.cnn_kernel_size, config.activation)
-    head = MLP(trunk.out_features, config.cnn_head_hidden, act_dim, config.activation,
-               output_gain=config.output_init_scale)
+    head = MLP(
+        trunk.out_features,
+        config.cnn_head_hidden,
+        act_dim,
+        config.activation,
+        output_gain=config.output_init_scale,
+    )
     return trunk, head
 
 
@@ -135,8 +143,15 @@ def _cnn(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn
 def _ckan(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn.Module, nn.Module]:
     """The convolution trunk and a KAN head: the paper's CKAN (chapter 7)."""
     trunk = CNNTrunk(obs_dim, config.cnn_channels, config.cnn_kernel_size, config.activation)
-    head = KANHead(trunk.out_features, act_dim, config.kan_bottleneck, config.kan_grid_size,
-                   config.kan_spline_order, init_scale=config.output_init_scale, basis=config.kan_basis)
+    head = KANHead(
+        trunk.out_features,
+        act_dim,
+        config.kan_bottleneck,
+        config.kan_grid_size,
+        config.kan_spline_order,
+        init_scale=config.output_init_scale,
+        basis=config.kan_basis,
+    )
     return trunk, head
 
 
@@ -145,8 +160,14 @@ def _cnn_kanmatched(obs_dim: int, act_dim: int, config: ActorConfig) -> tuple[nn
     """The convolution trunk and an MLP head with as many parameters as the KAN head (chapter 7)."""
     trunk = CNNTrunk(obs_dim, config.cnn_channels, config.cnn_kernel_size, config.activation)
     features = trunk.out_features
-    target = kan_head_num_parameters(features, act_dim, config.kan_bottleneck, config.kan_grid_size,
-                                     config.kan_spline_order)
-    head = MLP(features, (kan_matched_hidden(features, act_dim, target),), act_dim, config.activation,
-               output_gain=config.output_init_scale)
+    target = kan_head_num_parameters(
+        features, act_dim, config.kan_bottleneck, config.kan_grid_size, config.kan_spline_order
+    )
+    head = MLP(
+        features,
+        (kan_matched_hidden(features, act_dim, target),),
+        act_dim,
+        config.activation,
+        output_gain=config.output_init_scale,
+    )
     return trunk, head

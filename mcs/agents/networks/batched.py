@@ -29,7 +29,10 @@ class BatchedActors:
             if not isinstance(actor, Actor):
                 raise ValueError(f"BatchedActors actor {i}: expected an Actor, got {type(actor).__name__}")
             if (actor.kind, actor.obs_dim, actor.act_dim, actor.config) != (
-                first.kind, first.obs_dim, first.act_dim, first.config
+                first.kind,
+                first.obs_dim,
+                first.act_dim,
+                first.config,
             ) or {n: p.shape for n, p in actor.named_parameters()} != shapes:
                 raise ValueError(
                     f"BatchedActors actor {i}: architecture ({actor.kind}, obs {actor.obs_dim}, "
@@ -77,13 +80,16 @@ class BatchedActors:
         """(A, B) log-probabilities of ``actions`` (A, B, act_dim), summed over action dims."""
         mean = self.forward(obs)
         if actions.shape != mean.shape:
-            raise ValueError(f"BatchedActors actions: expected shape {tuple(mean.shape)}, got {tuple(actions.shape)}")
+            raise ValueError(
+                f"BatchedActors actions: expected shape {tuple(mean.shape)}, got {tuple(actions.shape)}"
+            )
         std = self.std().unsqueeze(1).expand_as(mean)
         return torch.distributions.Normal(mean, std).log_prob(actions).sum(-1)
 
     @torch.no_grad()
-    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None,
-               deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample(
+        self, obs: torch.Tensor, generator: torch.Generator | None = None, deterministic: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(actions (A, B, act_dim), log_probs (A, B)); ``deterministic`` returns the means."""
         mean = self.forward(obs)
         std = self.std().unsqueeze(1).expand_as(mean)

@@ -35,8 +35,10 @@ from mcs.core.validation import (
 # ``build(obs_dim, act_dim, config) -> (trunk, head)``. mcs.agents.networks.actor registers the book's four
 # (mlp, cnn, ckan, cnn-kanmatched) in that order; :func:`register_actor_kind` adds one of a reader's own.
 ACTOR_KINDS: dict[str, Callable[[int, int, ActorConfig], tuple[nn.Module, nn.Module]]] = {}
-ACTOR_KIND = Rule("a registered actor kind (mcs.agents.networks.ACTOR_KINDS)",
-                  lambda v: isinstance(v, str) and v in ACTOR_KINDS)
+ACTOR_KIND = Rule(
+    "a registered actor kind (mcs.agents.networks.ACTOR_KINDS)",
+    lambda v: isinstance(v, str) and v in ACTOR_KINDS,
+)
 
 
 def register_actor_kind(name: str):
@@ -53,6 +55,8 @@ def register_actor_kind(name: str):
         return build
 
     return register
+
+
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
 INIT_GAINS = {"relu": math.sqrt(2.0), "tanh": 5.0 / 3.0, "silu": 1.0}
 ODD_SIZE = Rule("a positive odd int", lambda k: is_int(k) and k >= 1 and k % 2 == 1)
@@ -64,13 +68,17 @@ class ActorConfig:
     """Sizes and initialisation of the actors. Every field is validated."""
 
     mlp_hidden: tuple[int, ...] = checked(SIZES, (64, 64))  # "mlp" actor: obs -> 64 -> 64 -> act
-    cnn_channels: tuple[int, ...] = checked(NON_EMPTY_SIZES, (8, 16))  # Conv1d output channels, one entry per layer
+    cnn_channels: tuple[int, ...] = checked(
+        NON_EMPTY_SIZES, (8, 16)
+    )  # Conv1d output channels, one entry per layer
     cnn_kernel_size: int = checked(ODD_SIZE, 3)  # odd; "same" padding keeps the length = obs_dim
     cnn_head_hidden: tuple[int, ...] = checked(SIZES, (64, 64))  # "cnn" actor's MLP head after the trunk
     kan_bottleneck: int = positive_int(16)  # "ckan": linear features -> 16 before tanh(LayerNorm) and the KAN
     kan_grid_size: int = positive_int(5)  # G intervals over [-1, 1]
     kan_spline_order: int = checked(NON_NEGATIVE_INT, 3)  # cubic; G + 3 bases per input
-    kan_basis: str = choice("dense", KAN_BASIS_MODES)  # KANLayer fast path: "dense" (scatter + matmul) or "gather"
+    kan_basis: str = choice(
+        "dense", KAN_BASIS_MODES
+    )  # KANLayer fast path: "dense" (scatter + matmul) or "gather"
     activation: str = choice("relu", tuple(ACTIVATIONS))  # hidden activation of the CNN trunk and the MLPs
     output_init_scale: float = positive(0.01)  # gain of the last layer (near zero: first policy ~ its mean)
     std_scale: float = positive(0.5)  # std = std_scale * sigmoid(theta)
@@ -102,11 +110,14 @@ def count_parameters(module: nn.Module) -> int:
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
 
 
-def kan_head_num_parameters(in_features: int, out_features: int, bottleneck: int = 16, grid_size: int = 5,
-                            spline_order: int = 3) -> int:
+def kan_head_num_parameters(
+    in_features: int, out_features: int, bottleneck: int = 16, grid_size: int = 5, spline_order: int = 3
+) -> int:
     """Parameter count of :class:`KANHead` (bottleneck + LayerNorm + KAN layer)."""
-    return (in_features + 1) * bottleneck + 2 * bottleneck + bottleneck * out_features * (
-        grid_size + spline_order + 1
+    return (
+        (in_features + 1) * bottleneck
+        + 2 * bottleneck
+        + bottleneck * out_features * (grid_size + spline_order + 1)
     )
 
 

@@ -64,8 +64,13 @@ class CNNTrunk(nn.Module):
     Parameters: sum over layers of c_out * (c_in * kernel_size + 1).
     """
 
-    def __init__(self, obs_dim: int, channels: tuple[int, ...] = (8, 16), kernel_size: int = 3,
-                 activation: str = "relu"):
+    def __init__(
+        self,
+        obs_dim: int,
+        channels: tuple[int, ...] = (8, 16),
+        kernel_size: int = 3,
+        activation: str = "relu",
+    ):
         super().__init__()
         check("CNNTrunk obs_dim", obs_dim, POSITIVE_INT)
         check("CNNTrunk activation", activation, one_of(tuple(ACTIVATIONS)))
@@ -97,15 +102,24 @@ class KANHead(nn.Module):
     (in + 1) * bottleneck + 2 * bottleneck + bottleneck * out * (G + k + 1).
     """
 
-    def __init__(self, in_features: int, out_features: int, bottleneck: int = 16, grid_size: int = 5,
-                 spline_order: int = 3, init_scale: float = 1.0, basis: str = "dense"):
+    def __init__(
+        self,
+        in_features: int,
+        out_features: int,
+        bottleneck: int = 16,
+        grid_size: int = 5,
+        spline_order: int = 3,
+        init_scale: float = 1.0,
+        basis: str = "dense",
+    ):
         super().__init__()
         self.bottleneck = nn.Linear(in_features, bottleneck)
         nn.init.orthogonal_(self.bottleneck.weight)
         nn.init.zeros_(self.bottleneck.bias)
         self.norm = nn.LayerNorm(bottleneck)
-        self.kan = KANLayer(bottleneck, out_features, grid_size, spline_order, init_scale=init_scale,
-                            basis=basis)
+        self.kan = KANLayer(
+            bottleneck, out_features, grid_size, spline_order, init_scale=init_scale, basis=basis
+        )
         self.in_features = in_features
         self.out_features = out_features
 

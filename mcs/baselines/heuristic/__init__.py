@@ -57,7 +57,21 @@ from mcs.baselines.heuristic.search import (
 )
 
 __all__ = [
-    "BRAKING_FRACTION", "COARSE_STEPS", "ENERGY_MARGIN", "LATTICE", "NEW_EPISODE_JUMP_M", "REFINE_STEPS",
-    "REPULSION_HORIZON", "SEPARATION_MARGIN", "SPEED_CANDIDATES", "GridSearchResult", "HeuristicPolicy",
-    "grid_search_partition", "heuristic_policy", "nearest_uav", "users_view", "uavs_view", "xi_to_raw",
+    "BRAKING_FRACTION",
+    "COARSE_STEPS",
+    "ENERGY_MARGIN",
+    "LATTICE",
+    "NEW_EPISODE_JUMP_M",
+    "REFINE_STEPS",
+    "REPULSION_HORIZON",
+    "SEPARATION_MARGIN",
+    "SPEED_CANDIDATES",
+    "GridSearchResult",
+    "HeuristicPolicy",
+    "grid_search_partition",
+    "heuristic_policy",
+    "nearest_uav",
+    "users_view",
+    "uavs_view",
+    "xi_to_raw",
 ]

@@ -110,8 +110,9 @@ class HeuristicPolicy:
         self._memory: dict | None = None
         self.velocity_estimate: np.ndarray | None = None  # (E, U, 3) v[n] used by the last act, m/s
         # E^comp of a UAV with n users at equal CPU shares: n * kappa (f_max / n)^3 (1-xi1)(1-xi2) delta
-        self._comp_energy_one_user = (self.cfg.kappa * self.cfg.uav_cpu_hz ** 3 * (1.0 - xi[0])
-                                      * (1.0 - xi[1]) * self.cfg.slot_s)
+        self._comp_energy_one_user = (
+            self.cfg.kappa * self.cfg.uav_cpu_hz**3 * (1.0 - xi[0]) * (1.0 - xi[1]) * self.cfg.slot_s
+        )
 
     def __repr__(self) -> str:
         return f"HeuristicPolicy(xi=({self.xi[0]:.3f}, {self.xi[1]:.3f}))"
@@ -137,7 +138,9 @@ class HeuristicPolicy:
         choice = nearest_uav(own, uavs)  # (E, K)
         actions = np.empty(choice.shape + (layout.user_action_dim,))
         actions[..., USER_XI] = self._raw_xi
-        actions[..., layout.user_association] = np.where(np.arange(layout.num_uavs) == choice[..., None], 1.0, -1.0)
+        actions[..., layout.user_association] = np.where(
+            np.arange(layout.num_uavs) == choice[..., None], 1.0, -1.0
+        )
         return actions
 
     # ---------------------------------------------------------------- UAVs
@@ -152,8 +155,9 @@ class HeuristicPolicy:
         memory = self._memory
         if memory is None or memory["position"].shape != position.shape:
             return np.zeros_like(position)
-        predicted, velocity, _, _ = uav_kinematics_step(memory["position"], memory["velocity"],
-                                                        memory["action"], self.cfg)
+        predicted, velocity, _, _ = uav_kinematics_step(
+            memory["position"], memory["velocity"], memory["action"], self.cfg
+        )
         jumped = np.linalg.norm(position - predicted, axis=-1) > NEW_EPISODE_JUMP_M
         velocity[jumped] = 0.0
         return velocity
@@ -254,8 +258,9 @@ class HeuristicPolicy:
         left = np.maximum(room - 0.5 * closing * delta, 0.0)
         return 0.5 * (-b * delta + np.sqrt(b * b * delta * delta + 8.0 * b * left))
 
-    def _brake_for_walls(self, own: np.ndarray, velocity: np.ndarray,
-                         desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _brake_for_walls(
+        self, own: np.ndarray, velocity: np.ndarray, desired: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Limit the horizontal velocity towards each wall to what braking at BRAKING_FRACTION a_max
         stops before it (:meth:`_stoppable_speed`), so the UAV does not leave the area.
 
@@ -301,7 +306,11 @@ class HeuristicPolicy:
                 f"observations must be (E, {K}, du) and (E, {U}, dv) for this cfg, got "
                 f"{user_obs.shape} and {uav_obs.shape}"
             )
-        if self.num_envs is not None and (user_obs.shape[0] != self.num_envs or uav_obs.shape[0] != self.num_envs):
-            raise ValueError(f"observations of {user_obs.shape[0]} environments, but reset(num_envs="
-                             f"{self.num_envs}) announced {self.num_envs}")
+        if self.num_envs is not None and (
+            user_obs.shape[0] != self.num_envs or uav_obs.shape[0] != self.num_envs
+        ):
+            raise ValueError(
+                f"observations of {user_obs.shape[0]} environments, but reset(num_envs="
+                f"{self.num_envs}) announced {self.num_envs}"
+            )
         return self.user_actions(user_obs), self.uav_actions(uav_obs)

@@ -46,9 +46,14 @@ REFINE_STEPS = (4, 2, 1)  # hill-climbing steps on the lattice: 0.1, 0.05, then 
 LATTICE = 40  # fine lattice xi = n / 40 (step 0.025), n in 1..39
 
 
-def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64, seed: int = 0,
-                          coarse=COARSE_STEPS, refine=REFINE_STEPS,
-                          lattice: int = LATTICE) -> GridSearchResult:
+def grid_search_partition(
+    cfg: ScenarioConfig | None = None,
+    episodes: int = 64,
+    seed: int = 0,
+    coarse=COARSE_STEPS,
+    refine=REFINE_STEPS,
+    lattice: int = LATTICE,
+) -> GridSearchResult:
     """Choose the heuristic's fixed (xi1, xi2) by maximising processed Mbit on the given episodes.
 
     Points live on the lattice xi = n / ``lattice`` (step 0.025 by default). First every pair of the
@@ -86,16 +91,23 @@ def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64,
     best = max(((a, b) for a in coarse for b in coarse), key=score)
     for step in refine:
         while True:
-            neighbours = [(best[0] + da, best[1] + db) for da in (-step, 0, step) for db in (-step, 0, step)
-                          if (da or db) and lo <= best[0] + da <= hi and lo <= best[1] + db <= hi]
+            neighbours = [
+                (best[0] + da, best[1] + db)
+                for da in (-step, 0, step)
+                for db in (-step, 0, step)
+                if (da or db) and lo <= best[0] + da <= hi and lo <= best[1] + db <= hi
+            ]
             candidate = max(neighbours, key=score)
             if scores[candidate] <= scores[best]:
                 break
             best = candidate
     return GridSearchResult(
-        xi=(best[0] / lattice, best[1] / lattice), processed_mbit=scores[best],
+        xi=(best[0] / lattice, best[1] / lattice),
+        processed_mbit=scores[best],
         values={(a / lattice, b / lattice): v for (a, b), v in scores.items()},
-        lattice_step=1.0 / lattice, episodes=int(episodes), seed=int(seed),
+        lattice_step=1.0 / lattice,
+        episodes=int(episodes),
+        seed=int(seed),
         seconds=time.perf_counter() - start,
     )
 
@@ -103,8 +115,9 @@ def grid_search_partition(cfg: ScenarioConfig | None = None, episodes: int = 64,
 _SEARCH_CACHE: dict = {}
 
 
-def heuristic_policy(cfg: ScenarioConfig | None = None, xi=None, search_episodes: int = 64,
-                     search_seed: int = 0) -> HeuristicPolicy:
+def heuristic_policy(
+    cfg: ScenarioConfig | None = None, xi=None, search_episodes: int = 64, search_seed: int = 0
+) -> HeuristicPolicy:
     """The heuristic baseline for ``cfg``; usable wherever a trained policy is.
 
     Args:
