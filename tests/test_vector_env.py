@@ -619,6 +619,37 @@ def test_decide_maps_the_hand_actions():
     np.testing.assert_array_equal(d.accel_action[0, 1], [1.0, -0.5, 0.0])
 
 
+def test_the_upcoming_fading_is_the_steps_own_draw_and_leaves_the_generator_untouched():
+    env = hand_env(seed=3)
+    before = env.rng.bit_generator.state
+    seen = stages.upcoming_fading(env)
+    assert env.rng.bit_generator.state == before
+    assert seen.shape == (1, SMALL.num_users) and np.all(seen > 0)
+    np.testing.assert_array_equal(seen, stages.draw_fading(env.rng, env))  # what slot_outcome draws first
+
+
+def test_the_user_chain_of_a_step_is_what_the_oracles_evaluate():
+    env = hand_env(seed=3)
+    d = stages.decide(*hand_actions(), env.index, env.cfg)
+    uav_of_user = env.index.of_user(env.uav_position, d.user_uav)[:, :, None, :]
+    distance = link_distance(env.user_position[:, :, None, :], uav_of_user)[..., 0, 0]
+    gain = large_scale_gain(distance, env.cfg) * stages.upcoming_fading(env)
+    args = (env.sensing_rate_bps, env.user_cycles_per_bit, env.user_energy_budget_j, d.uav_cpu)
+    chain = stages.user_chain(
+        env.cfg,
+        d.xi1,
+        d.xi2,
+        d.bandwidth,
+        gain,
+        *args,
+        env.index.of_user(env.uav_cycles_per_bit, d.user_uav),
+        sched=d.sched,
+    )
+    outcome = stages.slot_outcome(env, d)
+    for name in ("d_sensed", "d_offloaded", "d_local", "d_computed", "f_local", "user_energy"):
+        np.testing.assert_array_equal(getattr(chain, name), getattr(outcome, name), err_msg=name)
+
+
 def test_slot_outcome_is_the_physics_of_the_decisions():
     env = hand_env()
     cfg = env.cfg

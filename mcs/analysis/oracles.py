@@ -35,12 +35,11 @@ from mcs.baselines.heuristic import HeuristicPolicy, users_view, xi_to_raw
 from mcs.core.validation import check_int
 from mcs.envs.evaluate import evaluation_batches, play
 from mcs.envs.vector_env import BITS_PER_MBIT, XI_EPS, VectorUAVMCS
-from mcs.model.channel import large_scale_gain, link_distance, rician_power_gain, uplink_rate
-from mcs.model.computing import local_bits, offloaded_bits, processed_bits, sensed_bits, uav_computed_bits
+from mcs.model.channel import large_scale_gain, link_distance, uplink_rate
+from mcs.model.computing import processed_bits
 from mcs.model.config import ScenarioConfig, resolve_cfg
-from mcs.model.energy import local_cpu_energy, sensing_energy, transmit_energy
 from mcs.model.layout import UAV_ACCELERATION, USER_BUDGET, USER_SENSING_RATE
-from mcs.model.theorem1 import optimal_local_cpu
+from mcs.model.slot import upcoming_fading, user_chain
 
 LATTICE = 40  # xi = n / 40, n = 1..39: the heuristic's search lattice
 STARTS = 4  # the full-information rule's pattern searches start from this many best candidates
@@ -72,16 +71,14 @@ class SlotState:
 
 
 def slot_state(env: VectorUAVMCS, association: np.ndarray) -> SlotState:
-    """The slot ``env`` is about to step, with ``association`` and equal splits; the fading is drawn
-    from a copy of the environment's generator exactly as ``step`` will draw it (its first draw)."""
-    cfg, E, K, U = env.cfg, env.num_envs, env.num_users, env.num_uavs
+    """The slot ``env`` is about to step, with ``association`` and equal splits; the fading is the one
+    its step will draw (:func:`mcs.model.slot.upcoming_fading`)."""
+    cfg, E, U = env.cfg, env.num_envs, env.num_uavs
     rows = np.arange(E)[:, None]
     counts = np.zeros((E, U))
     np.add.at(counts, (np.broadcast_to(rows, association.shape), association), 1.0)
     share = 1.0 / counts[rows, association]
-    replay = np.random.Generator(np.random.PCG64())
-    replay.bit_generator.state = env.rng.bit_generator.state
-    fading = rician_power_gain(replay, (E, K), cfg)
+    fading = upcoming_fading(env)
     uav_xyz = env.uav_position[rows, association]  # (E, K, 3)
     distance = link_distance(env.user_position[:, :, None, :], uav_xyz[:, :, None, :])[..., 0, 0]
     return SlotState(
@@ -98,34 +95,27 @@ def slot_state(env: VectorUAVMCS, association: np.ndarray) -> SlotState:
 
 def slot_values(cfg: ScenarioConfig, state: SlotState, xi1, xi2) -> np.ndarray:
     """Processed Mbit of every user for partitions ``xi1``, ``xi2`` of shape (E, K, G) (or
-    broadcastable), composed from the model's functions as the environment composes them."""
+    broadcastable): the slot's own chain (:func:`mcs.model.slot.user_chain`), a user over its energy
+    budget processing nothing."""
 
     def per_user(value):
         return np.asarray(value)[..., None]
 
-    rate = uplink_rate(per_user(state.bandwidth_hz), per_user(state.channel_gain), cfg)
-    d_sensed = sensed_bits(xi1, per_user(state.sensing_rate_bps), cfg)
-    d_offloaded = offloaded_bits(xi1, xi2, rate, cfg)
-    e_sense = sensing_energy(d_sensed, cfg)
-    e_tx = transmit_energy(xi1, xi2, cfg)
-    f_local = optimal_local_cpu(
-        d_sensed,
-        d_offloaded,
-        e_sense,
-        e_tx,
+    chain = user_chain(
+        cfg,
         xi1,
+        xi2,
+        per_user(state.bandwidth_hz),
+        per_user(state.channel_gain),
+        per_user(state.sensing_rate_bps),
         per_user(state.user_cycles_per_bit),
         per_user(state.user_energy_budget_j),
-        cfg.user_cpu_hz,
-        cfg,
+        per_user(state.uav_cpu_hz),
+        per_user(state.uav_cycles_per_bit),
     )
-    d_local = local_bits(f_local, xi1, per_user(state.user_cycles_per_bit), cfg)
-    energy = e_sense + e_tx + local_cpu_energy(f_local, xi1, cfg)
-    d_computed = uav_computed_bits(
-        per_user(state.uav_cpu_hz), xi1, xi2, per_user(state.uav_cycles_per_bit), cfg
-    )
-    over = energy > per_user(state.user_energy_budget_j) + cfg.energy_tolerance_j
-    return np.where(over, 0.0, processed_bits(d_local, d_offloaded, d_sensed, d_computed)) / BITS_PER_MBIT
+    over = chain.user_energy > per_user(state.user_energy_budget_j) + cfg.energy_tolerance_j
+    processed = processed_bits(chain.d_local, chain.d_offloaded, chain.d_sensed, chain.d_computed)
+    return np.where(over, 0.0, processed) / BITS_PER_MBIT
 
 
 def balance_xi2(cfg: ScenarioConfig, state: SlotState) -> np.ndarray:

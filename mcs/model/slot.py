@@ -167,52 +167,109 @@ class SlotOutcome:
     served_mbit: np.ndarray  # sum_u beta (D_loc + D^comp), the paper-literal objective
 
 
-def slot_outcome(net, decisions: Decisions) -> SlotOutcome:
-    """Channels from the positions at the start of the slot with fresh fading, then the data, the
-    local CPU frequency of Theorem 1 and the energies."""
-    cfg, index, d = net.cfg, net.index, decisions
-    E, K = index.num_envs, index.num_users
-    uav_of_user = index.of_user(net.uav_position, d.user_uav)[:, :, None, :]  # (E, K, 1, 3)
-    distance = link_distance(net.user_position[:, :, None, :], uav_of_user)[..., 0, 0]  # (E, K)
-    fading = rician_power_gain(net.rng, (E, K), cfg)
-    channel_gain = large_scale_gain(distance, cfg) * fading  # |g|^2 = G |g_hat|^2
-    rate = uplink_rate(d.bandwidth, channel_gain, cfg)  # 0 for unscheduled users (B = 0)
+@dataclass
+class UserChain:
+    """One slot of each user given its partition, its link and its constants (paper Sec. II), in bit, J
+    and Hz: what :func:`slot_outcome` computes for the decisions and the oracles for any partition."""
 
-    user_cycles = net.user_cycles_per_bit
-    d_sensed = sensed_bits(d.xi1, net.sensing_rate_bps, cfg)
-    d_offloaded = offloaded_bits(d.xi1, d.xi2, rate, cfg)  # sum_u beta D^t
+    d_sensed: np.ndarray  # D^s
+    d_offloaded: np.ndarray  # sum_u beta D^t
+    d_local: np.ndarray  # D_loc
+    d_computed: np.ndarray  # D^comp, before the UAV's budget is checked
+    f_local: np.ndarray  # Theorem 1's f_k*, Hz
+    user_energy: np.ndarray  # E_k
+
+
+def user_chain(
+    cfg,
+    xi1,
+    xi2,
+    bandwidth,
+    channel_gain,
+    sensing_rate,
+    user_cycles,
+    energy_budget,
+    uav_cpu,
+    uav_cycles,
+    sched=None,
+) -> UserChain:
+    """The chain from a user's partition to its data and energy: the uplink rate of its bandwidth share
+    and channel gain, the sensed and offloaded data, the sensing and transmit energies (the latter
+    only where ``sched`` is 1, when given), Theorem 1's local CPU frequency, the local data, the user's
+    energy and what its UAV computes of it. Every argument broadcasts (an oracle passes a trailing
+    axis of candidate partitions)."""
+    rate = uplink_rate(bandwidth, channel_gain, cfg)  # 0 for unscheduled users (B = 0)
+    d_sensed = sensed_bits(xi1, sensing_rate, cfg)
+    d_offloaded = offloaded_bits(xi1, xi2, rate, cfg)  # sum_u beta D^t
     e_sense = sensing_energy(d_sensed, cfg)
-    e_tx = transmit_energy(d.xi1, d.xi2, cfg) * d.sched  # sum_u beta E^t
+    e_tx = transmit_energy(xi1, xi2, cfg)
+    if sched is not None:
+        e_tx = e_tx * sched  # sum_u beta E^t
     f_local = optimal_local_cpu(
         sensed_bits=d_sensed,
         offloaded_bits=d_offloaded,
         sensing_energy_j=e_sense,
         tx_energy_j=e_tx,
-        xi1=d.xi1,
+        xi1=xi1,
         cycles_per_bit=user_cycles,
-        energy_budget_j=net.user_energy_budget_j,
+        energy_budget_j=energy_budget,
         f_max_hz=cfg.user_cpu_hz,
         cfg=cfg,
     )
-    d_local = local_bits(f_local, d.xi1, user_cycles, cfg)
-    user_energy = e_sense + e_tx + local_cpu_energy(f_local, d.xi1, cfg)  # E_k
-    uav_cycles_k = index.of_user(net.uav_cycles_per_bit, d.user_uav)
-    d_computed = uav_computed_bits(d.uav_cpu, d.xi1, d.xi2, uav_cycles_k, cfg)  # 0 when f_{k,u} = 0
+    d_local = local_bits(f_local, xi1, user_cycles, cfg)
+    user_energy = e_sense + e_tx + local_cpu_energy(f_local, xi1, cfg)  # E_k
+    d_computed = uav_computed_bits(uav_cpu, xi1, xi2, uav_cycles, cfg)  # 0 when f_{k,u} = 0
+    return UserChain(d_sensed, d_offloaded, d_local, d_computed, f_local, user_energy)
+
+
+def draw_fading(rng: np.random.Generator, net) -> np.ndarray:
+    """(E, K) the slot's fading power gains |g_hat|^2: the first draw of a step."""
+    return rician_power_gain(rng, (net.index.num_envs, net.index.num_users), net.cfg)
+
+
+def upcoming_fading(net) -> np.ndarray:
+    """(E, K) the fading the next step of ``net`` will draw (:func:`draw_fading`), from a copy of its
+    generator, which stays untouched: what a decision-maker that knows this slot's channel sees."""
+    replay = np.random.Generator(type(net.rng.bit_generator)())
+    replay.bit_generator.state = net.rng.bit_generator.state
+    return draw_fading(replay, net)
+
+
+def slot_outcome(net, decisions: Decisions) -> SlotOutcome:
+    """Channels from the positions at the start of the slot with fresh fading, then the data, the
+    local CPU frequency of Theorem 1 and the energies."""
+    cfg, index, d = net.cfg, net.index, decisions
+    uav_of_user = index.of_user(net.uav_position, d.user_uav)[:, :, None, :]  # (E, K, 1, 3)
+    distance = link_distance(net.user_position[:, :, None, :], uav_of_user)[..., 0, 0]  # (E, K)
+    channel_gain = large_scale_gain(distance, cfg) * draw_fading(net.rng, net)  # |g|^2 = G |g_hat|^2
+    chain = user_chain(
+        cfg,
+        d.xi1,
+        d.xi2,
+        d.bandwidth,
+        channel_gain,
+        net.sensing_rate_bps,
+        net.user_cycles_per_bit,
+        net.user_energy_budget_j,
+        d.uav_cpu,
+        index.of_user(net.uav_cycles_per_bit, d.user_uav),
+        sched=d.sched,
+    )
     e_compute = uav_cpu_energy(d.uav_cpu, d.xi1, d.xi2, cfg)
     flight_energy = flight_power(net.uav_velocity, cfg) * cfg.slot_s  # E^p_u = P_u delta
     uav_energy = index.sum_per_uav(e_compute, d.user_uav)
     uav_energy += flight_energy  # E_u
-    local_mbit, computed_mbit = d_local / BITS_PER_MBIT, d_computed / BITS_PER_MBIT
+    local_mbit, computed_mbit = chain.d_local / BITS_PER_MBIT, chain.d_computed / BITS_PER_MBIT
     return SlotOutcome(
-        d_sensed=d_sensed,
-        d_offloaded=d_offloaded,
-        d_local=d_local,
-        d_computed=d_computed,
-        f_local=f_local,
-        user_energy=user_energy,
+        d_sensed=chain.d_sensed,
+        d_offloaded=chain.d_offloaded,
+        d_local=chain.d_local,
+        d_computed=chain.d_computed,
+        f_local=chain.f_local,
+        user_energy=chain.user_energy,
         uav_energy=uav_energy,
-        sensed_mbit=d_sensed / BITS_PER_MBIT,
-        offloaded_mbit=d_offloaded / BITS_PER_MBIT,
+        sensed_mbit=chain.d_sensed / BITS_PER_MBIT,
+        offloaded_mbit=chain.d_offloaded / BITS_PER_MBIT,
         local_mbit=local_mbit,
         computed_mbit=computed_mbit,
         served_mbit=(local_mbit + computed_mbit) * d.sched,
