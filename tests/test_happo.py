@@ -191,6 +191,11 @@ def test_settings_for_an_agent_type_the_environment_lacks_are_refused():
         r"environment lacks: its agent types are \['base', 'relay', 'scout'\]",
     ):
         _typed_trainer(ghost={"gamma": 0.5})
+    config = HAPPOConfig(actor_kind="mlp", num_envs=4, rollout_length=5, share_actor_types=("scout", "ghost"))
+    with pytest.raises(
+        ValueError, match=r"share_actor_types names \['ghost'\], neither an agent type nor a group"
+    ):
+        HAPPOTrainer(_typed_env(), config, seed=0)
 
 
 def test_stacked_critics_equal_separate_networks_and_clip_per_head():

@@ -323,7 +323,8 @@ def ignored_settings(config: HAPPOConfig, group_names: list[str]) -> list[str]:
     """Why each field that ``config`` changes from its default would have no effect on the agent
     groups ``group_names`` (empty: every change matters). A changed value that equals the value in
     effect (as in the :meth:`HAPPOConfig.harl` preset) is no mistake and is not reported. A ``per_type``
-    entry for an agent type that none of the groups has is reported unless it is the default's entry."""
+    entry for an agent type that none of the groups has is reported unless it is the default's entry, and
+    so is a name of ``share_actor_types`` that is neither a type nor a group (unless the default's)."""
     default = HAPPOConfig()
     types = sorted({group_type(name) for name in group_names})
     out = []
@@ -338,6 +339,16 @@ def ignored_settings(config: HAPPOConfig, group_names: list[str]) -> list[str]:
         out.append(
             f"HAPPOConfig.per_type names agent type(s) {absent} that the environment lacks: its agent "
             f"types are {types}"
+        )
+    unshared = [
+        name
+        for name in config.share_actor_types
+        if name not in types and name not in group_names and name not in default.share_actor_types
+    ]
+    if unshared:
+        out.append(
+            f"HAPPOConfig.share_actor_types names {unshared}, neither an agent type nor a group of the "
+            f"environment: its agent types are {types}"
         )
     for setting in SETTINGS:
         if setting == "gamma" and config.critic == "shared":
