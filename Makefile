@@ -87,6 +87,7 @@ notebooks: $(INSTALLED)
 
 lint: $(INSTALLED)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
 
 # Unit tests: everything in tests/. tests/test_book.py skips itself here (MCS_BOOK_HTML is unset).
