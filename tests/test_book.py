@@ -61,7 +61,10 @@ MATHJAX_TIMEOUT_MS = 30_000
 TEX_DELIMITERS = ("\\(", "\\)", "\\[", "\\]", "$$")
 # where TeX delimiters are legitimate text: code (code cells, printed outputs, inline code, shell
 # sessions), rendered maths (MathJax's own output), and what is not page text at all
-NOT_PROSE = "pre, code, kbd, samp, .highlight, .cell_input, mjx-container, script, style, noscript, template, textarea"
+NOT_PROSE = (
+    "pre, code, kbd, samp, .highlight, .cell_input, mjx-container, "
+    "script, style, noscript, template, textarea"
+)
 # Sphinx writes every maths role, directive and dollar maths as one of these; MathJax renders into it
 MATH_SELECTOR = "span.math, div.math"
 
@@ -152,7 +155,8 @@ def math_problems(page, log: MathJaxLog, timeout_ms: int = MATHJAX_TIMEOUT_MS) -
         )
     elif state["untypeset"]:
         problems.append(
-            f"{len(state['untypeset'])} of {state['maths']} maths elements not typeset, e.g. {state['untypeset'][0]!r}"
+            f"{len(state['untypeset'])} of {state['maths']} maths elements not typeset, "
+            f"e.g. {state['untypeset'][0]!r}"
         )
     return problems
 
@@ -272,11 +276,14 @@ def test_page_renders_without_errors(browser, page_name):
 
 CDN_MATHJAX = "https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-chtml.js"
 # TeX delimiters where they are legitimate: a code cell, a printed output, inline code
-CODE_WITH_DELIMITERS = r"""
+CODE_WITH_DELIMITERS = (
+    r"""
 <div class="cell_input"><div class="highlight"><pre>print(r"\[ x \] and \( y \)", "$$")</pre></div></div>
-<div class="cell_output"><div class="output stream"><div class="highlight"><pre>\(a\) $$b$$</pre></div></div></div>
+<div class="cell_output"><div class="output stream">"""
+    r"""<div class="highlight"><pre>\(a\) $$b$$</pre></div></div></div>
 <p>Write inline maths as <code>$x$</code>, which Sphinx turns into <code>\(x\)</code>.</p>
 """
+)
 GOOD_MATHS = r"""
 <p>Energy <span class="math notranslate nohighlight">\(E = \frac{1}{2} m v^2\)</span> of a UAV.</p>
 <div class="math notranslate nohighlight">\[ D_{\mathrm{loc}}(f) = \frac{C_n D_n}{f} \]</div>
@@ -362,6 +369,9 @@ def test_math_check_reports_mathjax_errors(browser, tmp_path):
 
 @needs_chromium
 def test_math_check_reports_an_error_element(browser, tmp_path):
-    body = '<p><mjx-container><mjx-merror data-mjx-error="Missing close brace">x</mjx-merror></mjx-container></p>'
+    body = (
+        '<p><mjx-container><mjx-merror data-mjx-error="Missing close brace">x</mjx-merror>'
+        "</mjx-container></p>"
+    )
     problems, _ = check_synthetic(browser, tmp_path, body, None)
     assert problems == ["MathJax error: 'Missing close brace'"]

@@ -1,4 +1,5 @@
-"""Tests of mcs.envs.centralized_env.CentralizedEnv: Gymnasium/SB3 checkers, team reward, and PPO learning on it."""
+"""Tests of mcs.envs.centralized_env.CentralizedEnv: Gymnasium/SB3 checkers, team reward, and PPO
+learning on it."""
 
 from __future__ import annotations
 

@@ -1,9 +1,10 @@
 """The results chapters read as a book: short visible cells, the paper's figures told apart from the
 book's, and no reference to documents outside the book.
 
-Chapters 9, 10 and 11 call ``mcs.reports.plotting``, ``mcs.reports.report`` and ``mcs.reports.comparisons``; a code cell that is longer than
-``MAX_LINES`` lines must be tagged ``hide-input`` (the page then shows its output with a "show code"
-toggle), so the reader never scrolls through plotting or table-formatting code.
+Chapters 9, 10 and 11 call ``mcs.reports.plotting``, ``mcs.reports.report`` and
+``mcs.reports.comparisons``; a code cell that is longer than ``MAX_LINES`` lines must be tagged
+``hide-input`` (the page then shows its output with a "show code" toggle), so the reader never
+scrolls through plotting or table-formatting code.
 """
 
 from __future__ import annotations

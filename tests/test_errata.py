@@ -172,8 +172,9 @@ def separation_penalty_book(distance_m: float, cfg: ScenarioConfig) -> float:
 @functools.lru_cache(maxsize=None)
 def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
     """Group -> (parameters of one actor network, number of networks), built exactly as every committed
-    run builds them: ``mcs.agents.train.TrainingRun`` (``HAPPOConfig()`` with its ``actor_overrides``, the users'
-    relative features, the sharing of ``share_actor_types``) for the default scenario. Nothing is trained."""
+    run builds them: ``mcs.agents.train.TrainingRun`` (``HAPPOConfig()`` with its ``actor_overrides``,
+    the users' relative features, the sharing of ``share_actor_types``) for the default scenario.
+    Nothing is trained."""
     run = TrainingRun(algo, episodes=1, seed=0, num_envs=1, **overrides)
     return {
         name: (group.networks[0].num_parameters(), len(group.networks))
@@ -185,8 +186,8 @@ def trained_actors(algo: str, **overrides) -> dict[str, tuple[int, int]]:
 def theorem1_active_bounds() -> dict:
     """Which bound of Theorem 1 decides f_k* in every user-slot of the heuristic's 64 held-out evaluation
     episodes (default scenario, its grid-searched fixed partition, seeds from EVAL_SEED): the inputs of
-    every call of Theorem 1 in ``VectorUAVMCS.step`` (``mcs.model.slot.slot_outcome``) are recorded and classified with
-    ``local_cpu_bounds``."""
+    every call of Theorem 1 in ``VectorUAVMCS.step`` (``mcs.model.slot.slot_outcome``) are recorded and
+    classified with ``local_cpu_bounds``."""
     policy = heuristic_policy(None)
     calls = []
 

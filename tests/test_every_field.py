@@ -163,8 +163,8 @@ def test_consistent_presets_and_other_agent_types_are_not_refused():
     ):
         missing = "user" if "scout" not in config.per_type else "scout"
         assert ignored_settings(config, ["agent"]) == [
-            f"HAPPOConfig.per_type names agent type(s) ['{missing}'] that the environment lacks: its agent types "
-            "are ['agent']"
+            f"HAPPOConfig.per_type names agent type(s) ['{missing}'] that the environment lacks: "
+            "its agent types are ['agent']"
         ]
     alone = ignored_settings(HAPPOConfig(share_actor_types=(), agent_one_hot=True), groups)
     assert alone and "agent_one_hot" in alone[0]

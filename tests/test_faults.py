@@ -497,7 +497,7 @@ def test_two_runners_on_one_folder_run_every_job_once(tmp_path):
     assert not list(tmp_path.glob("*.claim"))
 
 
-# --------------------------------------------------------------------------- writers killed, full and read-only folders
+# ----------------------------------------------------------------- writers killed, full and read-only folders
 
 WRITER = """
 import sys

@@ -22,7 +22,8 @@ NEXT_VALUES = column([1.0, 1.5, 2.0])  # V(s_1), V(s_2), V(s_3)
 
 def test_three_steps_with_bootstrap():
     # gamma 0.9, lambda 0.8 (gamma lambda = 0.72):
-    # delta_0 = 1 + 0.9 * 1.0 - 0.5 = 1.4, delta_1 = 2 + 0.9 * 1.5 - 1.0 = 2.35, delta_2 = 3 + 0.9 * 2.0 - 1.5 = 3.3
+    # delta_0 = 1 + 0.9 * 1.0 - 0.5 = 1.4, delta_1 = 2 + 0.9 * 1.5 - 1.0 = 2.35,
+    # delta_2 = 3 + 0.9 * 2.0 - 1.5 = 3.3
     # A_2 = 3.3, A_1 = 2.35 + 0.72 * 3.3 = 4.726, A_0 = 1.4 + 0.72 * 4.726 = 4.80272
     adv, ret = compute_gae(REWARDS, VALUES, NEXT_VALUES, flags([0, 0, 0]), flags([0, 0, 1]), 0.9, 0.8)
     assert adv.flatten().tolist() == pytest.approx([4.80272, 4.726, 3.3], abs=1e-12)
@@ -38,13 +39,15 @@ def test_three_steps_terminal_at_the_end():
 
 def test_episode_boundary_cuts_the_chain():
     # an episode ends (terminal) after step 1; step 2 belongs to the next episode
-    # delta_0 = 1.4, delta_1 = 2 - 1.0 = 1.0, delta_2 = 3.3; A_2 = 3.3, A_1 = 1.0, A_0 = 1.4 + 0.72 * 1.0 = 2.12
+    # delta_0 = 1.4, delta_1 = 2 - 1.0 = 1.0, delta_2 = 3.3;
+    # A_2 = 3.3, A_1 = 1.0, A_0 = 1.4 + 0.72 * 1.0 = 2.12
     adv, _ = compute_gae(REWARDS, VALUES, NEXT_VALUES, flags([0, 1, 0]), flags([0, 1, 0]), 0.9, 0.8)
     assert adv.flatten().tolist() == pytest.approx([2.12, 1.0, 3.3], abs=1e-12)
 
 
 def test_truncation_bootstraps_but_cuts_the_chain():
-    # truncated after step 1 with V(final state) = 1.5 bootstrapped: delta_1 = 2 + 0.9 * 1.5 - 1 = 2.35, A_1 = 2.35
+    # truncated after step 1 with V(final state) = 1.5 bootstrapped:
+    # delta_1 = 2 + 0.9 * 1.5 - 1 = 2.35, A_1 = 2.35
     adv, _ = compute_gae(REWARDS, VALUES, NEXT_VALUES, flags([0, 0, 0]), flags([0, 1, 0]), 0.9, 0.8)
     assert adv.flatten().tolist() == pytest.approx([1.4 + 0.72 * 2.35, 2.35, 3.3], abs=1e-12)
 

@@ -132,9 +132,9 @@ def test_kernel_difference_names_every_field_that_differs():
     words = kernel_difference(record, here).split("; ")
     assert words[0] == f"another PyTorch ({here['torch']} here, 2.0.0 in the record)"
     assert (
-        f"other NumPy loops ({'+'.join(here['kernels']['numpy_dispatch']) or 'none'} here, X86_V3+X86_V4 in the record)"
-        in words
-    )
+        f"other NumPy loops ({'+'.join(here['kernels']['numpy_dispatch']) or 'none'} here, "
+        "X86_V3+X86_V4 in the record)"
+    ) in words
     assert f"another number of threads ({here['kernels']['threads']} here, 7 in the record)" in words
     assert any(word.startswith("other forced kernels") for word in words) and len(words) == 4
 

@@ -178,8 +178,8 @@ def test_cost_table_and_job_counts_are_the_committed_records(page, flat, records
     ) in flat
     assert f"counts the {n['EXTRA_JOBS']} committed jobs of `--figure large`" in flat
     assert (
-        f"The committed jobs are {n['COMMITTED_HOURS']} CPU-hours of wall time, **{n['WORKER_HOURS']} hours** "
-        "when two workers"
+        f"The committed jobs are {n['COMMITTED_HOURS']} CPU-hours of wall time, "
+        f"**{n['WORKER_HOURS']} hours** when two workers"
     ) in flat
     assert f"({n['HAPPO_HOURS']} of the {n['COMMITTED_HOURS']} CPU-hours)" in flat
 
@@ -221,9 +221,9 @@ def test_the_bitwise_section_states_the_committed_measurements(page, flat):
         f"relative"
     ) in flat
     assert (
-        f"SB3's evaluations by at most {n['RE_NUMPY']}), and {n['RE_BITWISE']} of them (a random policy's) came out bitwise"
-        in flat
-    )
+        f"SB3's evaluations by at most {n['RE_NUMPY']}), and {n['RE_BITWISE']} of them "
+        "(a random policy's) came out bitwise"
+    ) in flat
     assert f"1e-6 on every number of an evaluation, {n['RE_MARGIN']} times the largest measured" in flat
     assert f"`book/results/checks/{n['RERUN_OTHER_FILE']}`" in flat
     assert f"```\n{n['RERUN_OTHER_LINES']}\n```" in page and n["FORCING_ROWS"] in page
@@ -285,20 +285,22 @@ def test_the_critics_part_of_the_cost_is_the_committed_benchmark(flat):
     )
     assert (
         f"for CKAN-HAPPO it is {n['CRITIC_SHARE_PAPER']}% of the update at the paper's scale and "
-        f"{n['CRITIC_SHARE_LARGE']}% at K = 100, U = 20, where the critics hold {n['CRITIC_PARAMETERS_LARGE']} "
-        f"million parameters ({n['CRITIC_PARAMETERS_PAPER']} million at the paper's scale)"
+        f"{n['CRITIC_SHARE_LARGE']}% at K = 100, U = 20, "
+        f"where the critics hold {n['CRITIC_PARAMETERS_LARGE']} million parameters "
+        f"({n['CRITIC_PARAMETERS_PAPER']} million at the paper's scale)"
     ) in flat
     assert (
-        f"its {n['COMPACT_STATE']} numbers cut the critics to {n['COMPACT_PARAMETERS']} million parameters and "
-        f"CKAN-HAPPO's iteration from {n['LARGE_S']} s to {n['COMPACT_S']} s, {n['COMPACT_RATIO']} times less"
+        f"its {n['COMPACT_STATE']} numbers cut the critics to {n['COMPACT_PARAMETERS']} million parameters "
+        f"and CKAN-HAPPO's iteration from {n['LARGE_S']} s to {n['COMPACT_S']} s, "
+        f"{n['COMPACT_RATIO']} times less"
     ) in flat
 
 
 def test_the_two_runners_benchmark_is_on_the_page(flat):
     n = runner_numbers()
     assert (
-        f"a smoke sweep of {n['RUNNERS_JOBS']} jobs, {n['RUNNERS_ONE']} s alone, {n['RUNNERS_TWO']} s for two "
-        "together"
+        f"a smoke sweep of {n['RUNNERS_JOBS']} jobs, {n['RUNNERS_ONE']} s alone, "
+        f"{n['RUNNERS_TWO']} s for two together"
     ) in flat
 
 

@@ -111,8 +111,8 @@ def brute_force_local_cpu(inst, points=257, bisection_steps=60):
 
 def random_instances(rng, n):
     """Instances in and around the paper's scenario (delta in :data:`SLOTS`, kappa in :data:`KAPPAS`,
-    within a factor 2 of 1e-28, f_max in [0.2, 2] GHz). Of 20 000: ~10 500 feasible (f_max-, data- and energy-bound in
-    roughly 2 : 1 : 1) and ~9 500 infeasible, by the data constraint (R large), the energy
+    within a factor 2 of 1e-28, f_max in [0.2, 2] GHz). Of 20 000: ~10 500 feasible (f_max-, data- and
+    energy-bound in roughly 2 : 1 : 1) and ~9 500 infeasible, by the data constraint (R large), the energy
     constraint (E^max small against the uplink energy) or both."""
     cfg = ScenarioConfig(slot_s=1.0)
     xi1 = rng.uniform(0.01, 0.99, n)

@@ -583,7 +583,7 @@ def test_wrong_shapes_name_the_array_and_expected_shape():
         env.step(user, uav[..., :-1])
 
 
-# ---------------------------------------------------------------- the stages of a slot (mcs.model.slot), one by one
+# ---------------------------------------------------------- the stages of a slot (mcs.model.slot), one by one
 def hand_env(cfg: ScenarioConfig = SMALL, seed: int = 0) -> VectorUAVMCS:
     """A reset single environment with user k at (100 + 200 k, 500) and the UAVs parked at rest."""
     env = VectorUAVMCS(cfg, num_envs=1, seed=seed)

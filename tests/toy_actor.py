@@ -1,5 +1,6 @@
 """A reader's own actor kind, in a module of its own: one linear layer from the observation to the
-mean. Importing this module registers it as ``"toy-linear"`` (:func:`mcs.agents.networks.register_actor_kind`)."""
+mean. Importing this module registers it as ``"toy-linear"``
+(:func:`mcs.agents.networks.register_actor_kind`)."""
 
 from torch import nn
 
