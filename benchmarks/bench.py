@@ -7,9 +7,10 @@ environment, stepped one after another, since a PettingZoo env holds one network
 drawn uniformly in [-1, 1] before the clock starts, so the table measures the environment only.
 Measure on one core: ``OMP_NUM_THREADS=1 python -m benchmarks.bench env``.
 
-``sb3``: the two ways to give SB3 PPO its 8 parallel copies of :class:`~mcs.envs.centralized_env.CentralizedEnv`,
-side by side in one run: SB3's ``DummyVecEnv`` of 8 ``CentralizedEnv`` objects (stepped one by one
-in Python) against :class:`~mcs.baselines.sb3.CentralizedVecEnv` (one ``VectorUAVMCS(num_envs=8)``).
+``sb3``: the two ways to give SB3 PPO its 8 parallel copies of
+:class:`~mcs.envs.centralized_env.CentralizedEnv`, side by side in one run: SB3's ``DummyVecEnv`` of
+8 ``CentralizedEnv`` objects (stepped one by one in Python) against
+:class:`~mcs.baselines.sb3.CentralizedVecEnv` (one ``VectorUAVMCS(num_envs=8)``).
 It times random-action stepping alone, then whole PPO training runs of the same model
 (:func:`~mcs.baselines.sb3.build_ppo`, one torch thread) on each, and prints the ratios.
 

@@ -313,7 +313,8 @@ def bench_train(
     out: Path | None = DEFAULT_OUT,
     sb3_steps: int | None = None,
 ) -> dict:
-    """Run the benchmark (see the module docstring); print it, write it to ``out`` (JSON + .txt), return it."""
+    """Run the benchmark (see the module docstring); print it, write it to ``out`` (JSON + .txt),
+    return it."""
     from mcs.agents.happo import HAPPOConfig
     from mcs.agents.train import PAPER_EPISODES
 
@@ -350,7 +351,8 @@ def bench_train(
 
 
 def _happo_speed(runs: list[dict], episodes: int, cfg: ScenarioConfig) -> dict | None:
-    """CKAN-HAPPO's environment steps per second, the mean over the learning report's runs (None without one)."""
+    """CKAN-HAPPO's environment steps per second, the mean over the learning report's runs
+    (None without one)."""
     ckan_runs = [r for r in runs if r["algo"] == "ckan-happo"]
     if not ckan_runs:
         return None
@@ -423,7 +425,8 @@ def _learning_report(lines, variants, seeds, episodes, jobs, sb3) -> dict:
         say(
             lines,
             f"  {r['algo']:<18}{r['seed']:>5}{r['processed_mbit']:>9.1f}{r['untrained_mbit']:>10.1f}"
-            f"{r['violation_rate']:>7.3f}{r['processed_mbit'] / baselines['heuristic']['processed_mbit']:>8.3f}"
+            f"{r['violation_rate']:>7.3f}"
+            f"{r['processed_mbit'] / baselines['heuristic']['processed_mbit']:>8.3f}"
             f"{r['convergence_change']:>+8.3f}{r['wall_s']:>8.0f}{r['cpu_s']:>7.0f}",
         )
     summary = {algo: _variant_summary([r for r in runs if r["algo"] == algo], baselines) for algo in variants}

@@ -113,7 +113,8 @@ def _line(row: dict, base: dict) -> str:
     return (
         f"K={row['users']:>3} U={row['uavs']:>2}  agents x{row['agents'] / base['agents']:5.2f}  "
         f"iteration {row['iteration_s']:6.2f} s (x{row['iteration_s'] / base['iteration_s']:5.2f}; rollout "
-        f"{row['rollout_s']:5.2f} s, update {row['update_s']:5.2f} s)  env {row['env_steps_per_s']:8.0f} steps/s "
+        f"{row['rollout_s']:5.2f} s, update {row['update_s']:5.2f} s)  "
+        f"env {row['env_steps_per_s']:8.0f} steps/s "
         f"(x{base['env_steps_per_s'] / row['env_steps_per_s']:5.2f} slower)"
     )
 

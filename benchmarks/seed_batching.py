@@ -1,9 +1,10 @@
 """Seed batching on a CPU core: ``python -m benchmarks.seed_batching [--out FILE.json]``.
 
 Training S runs of one method in one process pays off only if one network call for all S copies (the
-copies' parameters stacked, ``torch.func.vmap`` over ``functional_call``, as ``mcs.agents.networks.BatchedActors``
-does for the rollouts) is much cheaper than S calls. This benchmark measures exactly that, side by side
-in one run on one torch thread: for each actor kind of the figures, at the sizes the figures' runs train, at the rollout's and at the update's
+copies' parameters stacked, ``torch.func.vmap`` over ``functional_call``, as
+``mcs.agents.networks.BatchedActors`` does for the rollouts) is much cheaper than S calls. This
+benchmark measures exactly that, side by side in one run on one torch thread: for each actor kind of
+the figures, at the sizes the figures' runs train, at the rollout's and at the update's
 batch sizes of the default scenario, one forward-and-backward pass of the actors' log-probability for
 S = 5 copies, as a loop over the copies and as one vmapped call, and how far the vmapped gradients are
 from the loop's (batched kernels change the round-off); and a profile of one CKAN user-actor pass at the
