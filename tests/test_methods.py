@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from pathlib import Path
 
 import matplotlib
 
@@ -127,3 +128,22 @@ def test_a_policy_kind_stores_only_its_own_policies(tmp_path, toy_method):
     assert isinstance(POLICY_KINDS["toy-constant"], PolicyKind)
     with pytest.raises(ValueError, match="cannot store a policy of type object"):
         write_record(tmp_path, {"job": "x"}, None, object())
+
+
+def test_the_books_example_of_a_method_of_ones_own_runs_as_it_is_printed(tmp_path):
+    page = (Path(__file__).resolve().parent.parent / "book" / "reproducibility.md").read_text()
+    section = page[page.index("### A method of one's own") :]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    try:
+        exec(compile(code, "book/reproducibility.md", "exec"), {})
+        record, _, stored = run_job(make_job("constant", 0, "smoke"), commit="test", out_dir=tmp_path)
+        write_record(tmp_path, record, None, stored)
+        assert read_record(tmp_path / f"{record['job']}.json")["policy"] == {
+            "kind": "constant",
+            "user": 0.25,
+            "uav": -0.5,
+        }
+        assert label("constant") == "constant action" and "constant" in bar_order()
+    finally:
+        REGISTERED.pop("constant", None)
+        POLICY_KINDS.pop("constant", None)

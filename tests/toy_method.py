@@ -11,7 +11,7 @@ USER_ACTION, UAV_ACTION = 0.25, -0.5
 
 def make_constant(context) -> Trained:
     policy = ConstantPolicy(USER_ACTION, UAV_ACTION)
-    return Trained(policy, stored=policy)
+    return Trained(policy)
 
 
 def _store(policy, out_dir, name) -> dict:

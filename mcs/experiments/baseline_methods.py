@@ -21,7 +21,7 @@ def train_heuristic(context: JobContext) -> Trained:
     policy = heuristic_policy(
         context.cfg, search_episodes=context.spec.heuristic_episodes, search_seed=VALIDATION_SEED
     )
-    return Trained(policy, stored=policy)
+    return Trained(policy)
 
 
 def train_sb3(context: JobContext) -> Trained:
@@ -32,12 +32,12 @@ def train_sb3(context: JobContext) -> Trained:
         seed=context.job.seed,
         **dict(context.job.trainer),
     )
-    return Trained(policy, stored=policy)
+    return Trained(policy)
 
 
 def make_random(context: JobContext) -> Trained:
     policy = RandomPolicy(context.cfg, seed=context.job.seed)
-    return Trained(policy, stored=policy)
+    return Trained(policy)
 
 
 def _search_seeds(job, spec) -> dict:

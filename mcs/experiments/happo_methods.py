@@ -60,7 +60,7 @@ def train_happo(context: JobContext) -> Trained:
     )
     result = run.result()
     curves = {k: np.asarray(v) for k, v in result.curves.items()}
-    return Trained(result.policy, curves, result.config.to_dict(), resumed, stored=result.policy)
+    return Trained(result.policy, curves, result.config.to_dict(), resumed)
 
 
 def older_spellings(trainer: dict) -> dict:

@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 class Trained(NamedTuple):
     """What a method's ``train`` returns: the policy to score, its curves, the trainer's configuration,
     the episodes trained in earlier sittings (None when it started afresh) and what the record stores
-    (the policy itself, or a ``policy`` entry already made)."""
+    (``None``: the policy itself; or a ``policy`` entry already made, as a mixed policy's)."""
 
     policy: Any
     curves: dict = {}

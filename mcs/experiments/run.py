@@ -181,4 +181,4 @@ def run_job(
     }
     if resumed is not None:
         record["resumed"] = {"episodes": resumed}
-    return record, curves, trained.stored
+    return record, curves, trained.policy if trained.stored is None else trained.stored
