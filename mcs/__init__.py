@@ -1,10 +1,10 @@
 """mcs: the system model of UAV-assisted mobile crowdsensing, CKAN-HAPPO and the book's experiments.
 
 The names most readers need are importable from here; every one lives in a small submodule that
-the book explains (``mcs.model.channel``, ``mcs.model.energy``, ``mcs.model.theorem1``, ``mcs.envs.vector_env``, ...).
-``mcs.train_happo`` and ``mcs.evaluate_policy`` are the functions ``mcs.agents.train.train`` and
-``mcs.envs.evaluate.evaluate``, under names that leave the modules ``mcs.agents.train`` and ``mcs.envs.evaluate`` as
-they are.
+the book explains (``mcs.model.channel``, ``mcs.model.energy``, ``mcs.model.theorem1``,
+``mcs.envs.vector_env``, ...). ``mcs.train_happo`` and ``mcs.evaluate_policy`` are the functions
+``mcs.agents.train.train`` and ``mcs.envs.evaluate.evaluate``, under names that leave the modules
+``mcs.agents.train`` and ``mcs.envs.evaluate`` as they are.
 """
 
 from mcs.agents.happo import HAPPOConfig

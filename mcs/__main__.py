@@ -1,8 +1,9 @@
 """Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``, then
 ``python -m mcs evaluate DIR``, ``python -m mcs compare DIR ... --heuristic --random``,
 ``python -m mcs plot DIR ... --out curves.png`` and ``python -m mcs render DIR --out episode.gif``
-(:mod:`mcs.reports.runs`, :mod:`mcs.envs.render`); ``python -m mcs reproduce ...``, the experiments of :mod:`mcs.experiments`, and
-``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its file.
+(:mod:`mcs.reports.runs`, :mod:`mcs.envs.render`); ``python -m mcs reproduce ...``, the experiments of
+:mod:`mcs.experiments`, and ``python -m mcs rerun RESULT.json``, one of their jobs again, compared with its
+file.
 
 ``train`` writes into ``DIR``:
 
@@ -24,8 +25,8 @@ moved aside to ``checkpoint.pt.invalid`` with a line that says so, and training 
 beginning; one of another run (other settings, or more episodes than asked for) is refused with the
 file and each setting that differs, and left as it is. ``--restart`` ignores any checkpoint: it starts
 over and keeps the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
-:class:`~mcs.agents.happo.HAPPOConfig` or :class:`~mcs.model.config.ScenarioConfig` field (value parsed as JSON,
-else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
+:class:`~mcs.agents.happo.HAPPOConfig` or :class:`~mcs.model.config.ScenarioConfig` field (value parsed as
+JSON, else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
 configurations have, such as ``user_relative_features``, is refused without one); one setting of an
 agent type is ``happo.per_type.<type>.<setting>``, e.g. ``--set happo.per_type.uav.gamma=0.8``.
 """
@@ -174,7 +175,8 @@ def cmd_render(args) -> int:
     )
     save_trajectories(trace, args.out)
     print(
-        f"wrote {args.out}: {trace['processed_mbit'].sum():.1f} Mbit processed in the episode of seed {args.seed}"
+        f"wrote {args.out}: {trace['processed_mbit'].sum():.1f} Mbit processed "
+        f"in the episode of seed {args.seed}"
     )
     return 0
 
@@ -347,7 +349,8 @@ def cmd_kernels(args) -> int:
             ) from exc
         difference = kernel_difference(recorded, here)
         print(
-            f"against {args.record.name}: {difference or 'the same kernels: its numbers reproduce bitwise here'}"
+            f"against {args.record.name}: "
+            f"{difference or 'the same kernels: its numbers reproduce bitwise here'}"
         )
     return 0
 

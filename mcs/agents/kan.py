@@ -68,7 +68,8 @@ def bspline_basis_cox_de_boor(x: torch.Tensor, grid_size: int = 5, order: int = 
 
     B_{j,0}(x) = 1 if t_j <= x < t_{j+1} else 0 (half-open, so every basis is 0 at and beyond the
     right end of the extended grid), and
-    B_{j,p}(x) = (x - t_j)/(t_{j+p} - t_j) B_{j,p-1}(x) + (t_{j+p+1} - x)/(t_{j+p+1} - t_{j+1}) B_{j+1,p-1}(x).
+    B_{j,p}(x) = (x - t_j)/(t_{j+p} - t_j) B_{j,p-1}(x) +
+    (t_{j+p+1} - x)/(t_{j+p+1} - t_{j+1}) B_{j+1,p-1}(x).
     """
     t = extended_knots(grid_size, order, dtype=x.dtype, device=x.device)
     # Inputs beyond the extended grid are moved to one spacing beyond it: their bases stay exactly 0

@@ -141,8 +141,8 @@ class GroupActors(nn.Module):
     """The actor network(s) of one agent group.
 
     ``shared=True``: one network for all ``n`` agents; with ``one_hot`` its input is the observation
-    followed by the agent's one-hot index (``n`` more entries; none when ``n == 1``). ``shared=False``: one network
-    per agent, evaluated in one call with stacked weights during rollouts (:class:`BatchedActors`).
+    followed by the agent's one-hot index (``n`` more entries; none when ``n == 1``). ``shared=False``: one
+    network per agent, evaluated in one call with stacked weights during rollouts (:class:`BatchedActors`).
     """
 
     def __init__(
@@ -293,7 +293,8 @@ class HAPPOPolicy:
         return actions
 
     def act(self, user_obs, uav_obs, deterministic: bool = True):
-        """The policy protocol of :mod:`mcs.envs.evaluate`: (user_actions (E, K, 2 + U), uav_actions (E, U, 3 + 2K))."""
+        """The policy protocol of :mod:`mcs.envs.evaluate`: (user_actions (E, K, 2 + U),
+        uav_actions (E, U, 3 + 2K))."""
         names = [g.name for g in self.groups]
         if names != ["user", "uav"]:
             raise ValueError(

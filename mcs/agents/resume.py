@@ -1,11 +1,12 @@
 """Resuming a training run: the one set of rules of ``python -m mcs train`` and of the experiment runner.
 
-A checkpoint (:func:`save_checkpoint`) is :meth:`TrainingRun.state_dict <mcs.agents.train.TrainingRun.state_dict>`
-(its format tag :data:`mcs.agents.train.CHECKPOINT_FORMAT`, the run's description, the seconds trained and
-the trainer's exact state) with the commit of the code that saved it (``None`` where the caller
-gives none) and the caller's ``extra`` entries, written atomically (:func:`mcs.core.atomic.save_torch_atomic`).
-It holds named tensors, ints, floats, strings and plain containers only, and is read with
-``torch.load(weights_only=True)``: nothing in it is unpickled as a Python object.
+A checkpoint (:func:`save_checkpoint`) is
+:meth:`TrainingRun.state_dict <mcs.agents.train.TrainingRun.state_dict>` (its format tag
+:data:`mcs.agents.train.CHECKPOINT_FORMAT`, the run's description, the seconds trained and the trainer's
+exact state) with the commit of the code that saved it (``None`` where the caller gives none) and the
+caller's ``extra`` entries, written atomically (:func:`mcs.core.atomic.save_torch_atomic`). It holds named
+tensors, ints, floats, strings and plain containers only, and is read with ``torch.load(weights_only=True)``:
+nothing in it is unpickled as a Python object.
 
 :func:`resume` reads one and decides:
 

@@ -186,7 +186,8 @@ class TrainingRun:
 
     def state_dict(self) -> dict:
         """The format tag, :meth:`describe`, the seconds trained and the trainer's exact state
-        (:meth:`mcs.agents.happo.HAPPOTrainer.state_dict`): named tensors and plain values, no pickled objects."""
+        (:meth:`mcs.agents.happo.HAPPOTrainer.state_dict`): named tensors and plain values, no pickled
+        objects."""
         return {
             "format": CHECKPOINT_FORMAT,
             "run": self.describe(),

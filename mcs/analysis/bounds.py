@@ -167,7 +167,8 @@ def upper_bounds(
     num_envs: int | None = None,
     **settings,
 ) -> dict:
-    """Bounds for exactly the episodes of ``mcs.envs.evaluate.evaluate(policy, cfg, episodes, seed, num_envs)``.
+    """Bounds for exactly the episodes of ``mcs.envs.evaluate.evaluate(policy, cfg, episodes, seed,
+    num_envs)``.
 
     Batch ``b`` is ``VectorUAVMCS(cfg, size, seed + b)``, as in ``evaluate``, so
     ``result["bound_mbit_episodes"][i]`` bounds ``evaluate(...)["processed_mbit_episodes"][i]``.

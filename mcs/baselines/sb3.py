@@ -150,7 +150,8 @@ class CentralizedVecEnv(VecEnv):
 
 
 class SB3Policy:
-    """A trained SB3 PPO model behind the policy protocol of :mod:`mcs.envs.evaluate` (see the module docstring).
+    """A trained SB3 PPO model behind the policy protocol of :mod:`mcs.envs.evaluate` (see the module
+    docstring).
 
     Attributes:
         model: the ``stable_baselines3.PPO`` model.
@@ -234,11 +235,13 @@ def train_sb3_ppo(
             Observations are not normalised (they are already in [0, 1]), so acting needs no wrapper.
         **ppo_kwargs: passed to ``PPO``; they override the defaults: SB3's PPO defaults except
             ``n_steps = 8 N`` (8 episodes per environment per update, instead of 2048 slots),
-            ``policy_kwargs = {"log_std_init": log(0.37)}`` (the HAPPO actors' starting std), ``device="cpu"``.
+            ``policy_kwargs = {"log_std_init": log(0.37)}`` (the HAPPO actors' starting std),
+            ``device="cpu"``.
 
     Torch runs on one thread (``torch.set_num_threads(1)``), as every trainer of the project. These
-    defaults were compared with ten one-change variants at HAPPO's tuning budget (``benchmarks/sb3_tuning.py``,
-    ``book/results/sb3_tuning.txt``); none was better by more than the evaluation's noise.
+    defaults were compared with ten one-change variants at HAPPO's tuning budget
+    (``benchmarks/sb3_tuning.py``, ``book/results/sb3_tuning.txt``); none was better by more than the
+    evaluation's noise.
     """
     cfg = resolve_cfg(cfg)
     total_env_steps = check_int("total_env_steps", total_env_steps, 1)

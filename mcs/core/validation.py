@@ -109,7 +109,8 @@ DICT = Rule("a dict", lambda v: isinstance(v, dict))
 
 
 def checked(rule: Rule, default=MISSING, *, default_factory=MISSING) -> Any:
-    """A dataclass field with ``default`` (or ``default_factory``) that :func:`validate` checks by ``rule``."""
+    """A dataclass field with ``default`` (or ``default_factory``) that :func:`validate` checks by
+    ``rule``."""
     return field(default=default, default_factory=default_factory, metadata={RULE: rule})
 
 

@@ -46,7 +46,8 @@ ENV_ID = "mcs/UAVMCSCentralized-v0"
 
 
 def split_joint_actions(actions: np.ndarray, num_users: int, num_uavs: int) -> tuple[np.ndarray, np.ndarray]:
-    """Joint actions ``(E, K (2 + U) + U (3 + 2K))``, users first, as ``(E, K, 2 + U)`` and ``(E, U, 3 + 2K)``."""
+    """Joint actions ``(E, K (2 + U) + U (3 + 2K))``, users first, as ``(E, K, 2 + U)`` and
+    ``(E, U, 3 + 2K)``."""
     E = actions.shape[0]
     user_size = num_users * (2 + num_uavs)
     return (

@@ -65,7 +65,8 @@ def evaluation_batches(
 
 
 def batch_seeds(first: int, episodes: int, num_envs: int | None) -> list[int]:
-    """The stream seeds of an evaluation of ``episodes`` episodes in batches of ``num_envs`` from ``first``."""
+    """The stream seeds of an evaluation of ``episodes`` episodes in batches of ``num_envs`` from
+    ``first``."""
     return [seed for seed, _ in evaluation_batches(episodes, first, num_envs)]
 
 

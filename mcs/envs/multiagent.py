@@ -203,7 +203,8 @@ def agent_type(name: str) -> str:
 
 
 def group_type(group_name: str) -> str:
-    """The agent type of a group from its name (:class:`PettingZooVecEnv`'s ``"agent[3x2]"`` -> ``"agent"``)."""
+    """The agent type of a group from its name (:class:`PettingZooVecEnv`'s ``"agent[3x2]"`` ->
+    ``"agent"``)."""
     return group_name.split("[", 1)[0]
 
 

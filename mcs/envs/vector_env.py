@@ -5,7 +5,8 @@
 with one call. It is the only implementation of the dynamics: the PettingZoo view
 (:mod:`mcs.envs.pettingzoo_env`) and the single-agent view (:mod:`mcs.envs.centralized_env`) wrap it with
 ``num_envs=1``. The physics is composed from :mod:`mcs.model.mobility`, :mod:`mcs.model.channel`,
-:mod:`mcs.model.computing`, :mod:`mcs.model.energy` and :mod:`mcs.model.theorem1`; nothing here re-derives a formula.
+:mod:`mcs.model.computing`, :mod:`mcs.model.energy` and :mod:`mcs.model.theorem1`; nothing here re-derives a
+formula.
 
 Observation (float32, every entry scaled into about [0, 1]; the table of what sits where is
 :mod:`mcs.model.layout`'s, ``env.layout`` the :class:`~mcs.model.layout.ObsLayout` of this scenario;

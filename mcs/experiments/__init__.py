@@ -1,4 +1,5 @@
-"""The paper's experiments as independent, resumable jobs (book: Modelling decisions, 'Figures and intervals').
+"""The paper's experiments as independent, resumable jobs (book: Modelling decisions, 'Figures and
+intervals').
 
 A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out,
 with the trained policy and the training curves beside it (:mod:`mcs.experiments.records`). The modules:
@@ -11,7 +12,8 @@ with the trained policy and the training curves beside it (:mod:`mcs.experiments
 - :mod:`~mcs.experiments.run`: one job, trained and evaluated (:func:`run_job`);
 - :mod:`~mcs.experiments.reproduction`: lists of jobs, here or in worker processes (:func:`run_all`),
   and the resumable reproduction (:func:`reproduce`);
-- :mod:`~mcs.experiments.results`: the records read back, their cost, :func:`rerun_check`, :func:`reevaluation_check`;
+- :mod:`~mcs.experiments.results`: the records read back, their cost, :func:`rerun_check`,
+  :func:`reevaluation_check`;
 - :mod:`~mcs.experiments.provenance`: the commit and the machine, and the benchmark reports' writer;
 - :mod:`~mcs.experiments.cli`: ``python -m mcs reproduce`` and ``python -m mcs rerun``.
 

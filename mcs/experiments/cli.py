@@ -85,7 +85,8 @@ def cmd_reproduce(args) -> int:
     )
     done = sum(is_done(args.out, job) for job in all_jobs(figures, args.budget, args.seeds, methods, base))
     print(
-        f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; results in {args.out}"
+        f"{len(ran)} job(s) run, {done - len(ran)} already done, {total - done} still to run; "
+        f"results in {args.out}"
     )
     return 0
 
@@ -104,8 +105,8 @@ def rerun_lines(report: dict) -> list[str]:
     for label in ("original", "rerun"):
         run = report[label]
         lines.append(
-            f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, violation "
-            f"rate {run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}"
+            f"  {label:<9} {run['processed_mbit_mean']:8.1f} +- {run['processed_mbit_ci95']:.1f} Mbit, "
+            f"violation rate {run['violation_rate']:.4f}, {run['wall_s']:.0f} s, commit {run['commit'][:7]}"
         )
     lines.append(
         f"  retrained: difference {report['difference_mbit']:+.3f} Mbit, {report['comparison']['statement']}"

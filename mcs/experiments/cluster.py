@@ -91,10 +91,10 @@ def run_jobs(
     checkpoint_every_s: float | None = None,
 ) -> list[str | None]:
     """Run ``jobs`` on the cluster of ``scheduler`` and write each job's files into ``out_dir`` as its
-    result arrives; ``done(name)`` is called after each. The jobs are claimed first (:mod:`mcs.experiments.claims`):
-    those another runner holds are skipped. With ``checkpoint_every_s`` the workers, which must see
-    ``out_dir`` at the same path, checkpoint each HAPPO job there. Returns the names of the jobs run, in
-    the order they finished, and None for each job skipped."""
+    result arrives; ``done(name)`` is called after each. The jobs are claimed first
+    (:mod:`mcs.experiments.claims`): those another runner holds are skipped. With ``checkpoint_every_s`` the
+    workers, which must see ``out_dir`` at the same path, checkpoint each HAPPO job there. Returns the names
+    of the jobs run, in the order they finished, and None for each job skipped."""
     from distributed import as_completed  # deferred: Dask is optional (pip install mcs[cluster])
 
     names, mine = [], [job for job in jobs if claims.claim(out_dir, job.name)]  # the others: another runner's

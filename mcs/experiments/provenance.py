@@ -37,7 +37,8 @@ def git_commit() -> str:
 
 
 def machine_info() -> dict:
-    """The CPU, the system, the versions and what decides the kernels (:func:`mcs.core.kernels.kernel_info`)."""
+    """The CPU, the system, the versions and what decides the kernels
+    (:func:`mcs.core.kernels.kernel_info`)."""
     return {
         "cpu": cpu_model(),
         "cores": os.cpu_count(),

@@ -78,8 +78,8 @@ PARTS = {
 
 def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
     """What each part of the job list and each extra figure (:data:`PARTS`) has cost so far, from the
-    records' ``wall_s``: per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and their
-    ``seconds``. A job that several parts need (the default scenario is a point of Fig. 5 and of
+    records' ``wall_s``: per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and
+    their ``seconds``. A job that several parts need (the default scenario is a point of Fig. 5 and of
     Fig. 6) counts in the first part that needs it, so the parts add up to every job they name."""
     wall = {r["job"]: float(r["wall_s"]) for r in records}
     claimed: set[str] = set()
@@ -113,7 +113,8 @@ def seed_means(path: Path | str) -> list[float]:
 
 @contextmanager
 def _one_torch_thread() -> Iterator[None]:
-    """One torch thread inside, as every job ran (the same reductions in the same order); the caller's after."""
+    """One torch thread inside, as every job ran (the same reductions in the same order); the caller's
+    after."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

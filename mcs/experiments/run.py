@@ -5,13 +5,13 @@ Each job trains on stream ``seed`` (a training seed), and its policy is scored o
 validation episodes and on its test episodes, the same for every method and seed at a point
 (:mod:`mcs.core.seeds`).
 
-A HAPPO job given a checkpoint file saves its exact training state there (:class:`mcs.agents.train.TrainingRun`)
-at most every ``checkpoint_every_s`` seconds, and a later call with the same file goes on from it, so an
-interrupted job loses at most that much training and ends with the record an uninterrupted job writes.
-The rules are those of ``python -m mcs train`` (:mod:`mcs.agents.resume`), with the commit checked as well: a
-checkpoint saved by other code (another commit), damaged, or written by an earlier version of mcs is
-moved aside to ``NAME.invalid`` with a line that says so, and the job starts again. SB3 PPO's jobs,
-shorter, are not checkpointed (its ``learn`` cannot be continued exactly).
+A HAPPO job given a checkpoint file saves its exact training state there
+(:class:`mcs.agents.train.TrainingRun`) at most every ``checkpoint_every_s`` seconds, and a later call with
+the same file goes on from it, so an interrupted job loses at most that much training and ends with the record
+an uninterrupted job writes. The rules are those of ``python -m mcs train`` (:mod:`mcs.agents.resume`), with
+the commit checked as well: a checkpoint saved by other code (another commit), damaged, or written by an
+earlier version of mcs is moved aside to ``NAME.invalid`` with a line that says so, and the job starts again.
+SB3 PPO's jobs, shorter, are not checkpointed (its ``learn`` cannot be continued exactly).
 """
 
 from __future__ import annotations

@@ -24,7 +24,8 @@ from mcs.model.layout import ObsLayout
 from mcs.model.mobility import gauss_markov_step, uav_kinematics_step
 from mcs.model.theorem1 import optimal_local_cpu
 
-# xi in [eps, 1 - eps], the paper's open interval (0, 1) (book: Modelling decisions, 'From actions to decisions')
+# xi in [eps, 1 - eps], the paper's open interval (0, 1) (book: Modelling decisions, 'From actions to
+# decisions')
 XI_EPS = 0.01
 XI_GAIN = 1.0 - 2.0 * XI_EPS
 ASSOCIATION_THRESHOLD = 0.5  # a user is scheduled when max_u beta_{k,u} >= 0.5

@@ -2,10 +2,11 @@
 
 Every method at a scenario point is scored on the same test episodes, and the runs of two methods
 with the same training seed form a pair (book: Modelling decisions, 'Training, validation and test
-seeds'), so a comparison is a paired contrast over the seeds both have (:func:`mcs.analysis.stats.paired_contrast`).
-An :class:`Arm` is one side (a method with its overrides); a claim is a contrast row, a family of
-rows gets Holm's correction (:func:`holm_verdicts`) and is shown by :func:`comparison_table`. The
-statistics are :mod:`mcs.analysis.stats`'; this module selects the records and formats the tables.
+seeds'), so a comparison is a paired contrast over the seeds both have
+(:func:`mcs.analysis.stats.paired_contrast`). An :class:`Arm` is one side (a method with its overrides); a
+claim is a contrast row, a family of rows gets Holm's correction (:func:`holm_verdicts`) and is shown by
+:func:`comparison_table`. The statistics are :mod:`mcs.analysis.stats`'; this module selects the records and
+formats the tables.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """How far each method is from optimal (chapter 11): every test episode against its upper bound
-(:mod:`mcs.analysis.bounds`), every method as a percentage of the bound and of the oracles (:mod:`mcs.analysis.oracles`),
-and the oracles' rules on each policy's UAV trajectories, from the result records of the analysis jobs.
+(:mod:`mcs.analysis.bounds`), every method as a percentage of the bound and of the oracles
+(:mod:`mcs.analysis.oracles`), and the oracles' rules on each policy's UAV trajectories, from the result
+records of the analysis jobs.
 """
 
 from __future__ import annotations

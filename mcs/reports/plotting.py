@@ -4,8 +4,8 @@ the tables share (:func:`select_records`, :func:`job_status`, :data:`METRIC_NAME
 
 Every learned curve and point is the mean over seeds with a 95% confidence interval from the
 t-distribution (book: Modelling decisions, 'Figures and intervals'). Nothing here trains or
-evaluates: it only reads records. The tables are in :mod:`mcs.reports.report`, :mod:`mcs.reports.sweep_tables` and
-:mod:`mcs.reports.comparisons`.
+evaluates: it only reads records. The tables are in :mod:`mcs.reports.report`, :mod:`mcs.reports.sweep_tables`
+and :mod:`mcs.reports.comparisons`.
 """
 
 from __future__ import annotations
@@ -386,8 +386,8 @@ def plot_sweep(
 
 def plot_kan_edges(ax, layer, inputs: np.ndarray, output: int, title: str = "") -> np.ndarray:
     """Every learned function ``phi_{output, i}`` of a KAN layer on the middle 98% of the values its
-    input ``i`` took (``inputs`` (M, in), e.g. :func:`mcs.reports.kan_functions.layer_inputs`), each shifted to
-    0 at the median input so their shapes compare; the colour is the straight-line fit's R^2
+    input ``i`` took (``inputs`` (M, in), e.g. :func:`mcs.reports.kan_functions.layer_inputs`), each shifted
+    to 0 at the median input so their shapes compare; the colour is the straight-line fit's R^2
     (:func:`mcs.reports.kan_functions.linear_fits`). Returns the R^2 of the output's edges (in,)."""
 
     r2 = linear_fits(layer, inputs)["r2"][output]

@@ -2,12 +2,12 @@
 from result files: what was run and what it cost, the training curves and their convergence, the
 evaluations per method, seed and study, and the violations per constraint.
 
-Every table is a :class:`mcs.reports.table.Table`. The statistics come from :mod:`mcs.analysis.stats` (``mean_ci95``)
-and the records from :mod:`mcs.reports.plotting` (``select_records``, ``job_status``, ...); this module only
-selects, counts and formats (book: Modelling decisions, 'Figures and intervals'). The chapters call
-everything as ``report.X``: the table object and its cells (:mod:`mcs.reports.table`) and the sweeps' tables
-(:mod:`mcs.reports.sweep_tables`) are importable from here too. Comparisons between methods are in
-:mod:`mcs.reports.comparisons`.
+Every table is a :class:`mcs.reports.table.Table`. The statistics come from :mod:`mcs.analysis.stats`
+(``mean_ci95``) and the records from :mod:`mcs.reports.plotting` (``select_records``, ``job_status``, ...);
+this module only selects, counts and formats (book: Modelling decisions, 'Figures and intervals'). The
+chapters call everything as ``report.X``: the table object and its cells (:mod:`mcs.reports.table`) and the
+sweeps' tables (:mod:`mcs.reports.sweep_tables`) are importable from here too. Comparisons between methods are
+in :mod:`mcs.reports.comparisons`.
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ __all__ = [
 ]
 
 
-# --------------------------------------------------------------------------- chapter 9: runs and their cost
+# ---------------------------------------- chapter 9: runs and their cost
 
 
 def budget_summary(records: list[dict], budget: str = "paper") -> str:
@@ -197,7 +197,7 @@ def study_cost_table(
     )
 
 
-# --------------------------------------------------------------------------- chapter 9: curves
+# ---------------------------------------- chapter 9: curves
 
 
 def live_run_summary(curve: np.ndarray, iterations: int) -> str:
@@ -210,7 +210,8 @@ def live_run_summary(curve: np.ndarray, iterations: int) -> str:
     change = convergence_change(curve)
     return (
         f"processed data of the exploring policy (Mbit per episode): first iteration "
-        f"{10 * round(per_iteration[0] / 10):.0f},\n  last iteration {10 * round(per_iteration[-1] / 10):.0f}\n"
+        f"{10 * round(per_iteration[0] / 10):.0f},\n"
+        f"  last iteration {10 * round(per_iteration[-1] / 10):.0f}\n"
         f"convergence check (windows of {CONVERGENCE_WINDOW} episodes, last {CONVERGENCE_TAIL:.0%}): "
         f"change {100 * change:+.0f}%,\n  converged (|change| < {CONVERGENCE_TOLERANCE:.0%}): "
         f"{abs(change) < CONVERGENCE_TOLERANCE}"
@@ -309,12 +310,13 @@ def convergence_table(groups: dict[str, list[dict]]) -> Table:
     )
 
 
-# --------------------------------------------------------------------------- chapter 9: evaluations and studies
+# ---------------------------------------- chapter 9: evaluations and studies
 
 
 def study_groups(records: list[dict], spec: list[tuple[str, str, dict | None]]) -> dict[str, list[dict]]:
     """``{label: runs}`` for ``(label, method, trainer overrides)`` triples at the default scenario
-    (chapter 9, "Sensitivity to the learning rate and to the seed"; ``mcs.reports.plotting.select_records``)."""
+    (chapter 9, "Sensitivity to the learning rate and to the seed";
+    ``mcs.reports.plotting.select_records``)."""
     return {name: select_records(records, method, trainer=trainer) for name, method, trainer in spec}
 
 
@@ -380,7 +382,7 @@ def seed_spread_table(runs: dict[str, list[dict]]) -> Table:
     return Table(("method", "std across seeds (Mbit)", "range (Mbit)"), rows)
 
 
-# --------------------------------------------------------------------------- chapter 9: what was tuned
+# ---------------------------------------- chapter 9: what was tuned
 
 
 def sb3_tuning_table(tuning: dict) -> Table:
@@ -407,7 +409,7 @@ def sb3_tuning_table(tuning: dict) -> Table:
     )
 
 
-# --------------------------------------------------------------------------- chapter 10: every method at one point
+# ---------------------------------------- chapter 10: every method at one point
 
 
 def method_table(

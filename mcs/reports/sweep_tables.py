@@ -81,8 +81,8 @@ def sweep_table(
     data: dict[str, tuple], parameter: str, xscale: float = 1.0, what: str = "processed data"
 ) -> Table:
     """Mean and 95% interval (rounded to Mbit) and seeds of every point of a sweep, one row per method,
-    from :func:`mcs.reports.plotting.point_stats` or :func:`mcs.reports.plotting.plot_sweep` (chapter 10, "The number
-    of UAVs" and "The UAVs' CPU frequency")."""
+    from :func:`mcs.reports.plotting.point_stats` or :func:`mcs.reports.plotting.plot_sweep` (chapter 10, "The
+    number of UAVs" and "The UAVs' CPU frequency")."""
     xs = sorted({float(x) for xs_, *_ in data.values() for x in xs_})
     rows = []
     for method in METHODS:

@@ -5,7 +5,8 @@ line, wide tables wrapped or split into column blocks) in ``text/plain``, so nbv
 numbers in both forms. :func:`interval` and :func:`mean_interval` write a mean with its 95% interval, and
 :func:`docstring` refills a docstring to the page's width (a method's display name is its registered
 label, :func:`mcs.experiments.methods.label`).
-The tables themselves are in :mod:`mcs.reports.report`, :mod:`mcs.reports.sweep_tables` and :mod:`mcs.reports.comparisons`.
+The tables themselves are in :mod:`mcs.reports.report`, :mod:`mcs.reports.sweep_tables` and
+:mod:`mcs.reports.comparisons`.
 """
 
 from __future__ import annotations
@@ -169,8 +170,8 @@ def interval_to_its_precision(mean: float, half: float) -> str:
     """``"mean ± half"`` with no more digits than the interval supports: the half-width to one significant
     digit (two where that digit is a 1), the mean to the same place, ``"950 ± 40"`` for 950.2 and 35.2.
 
-    :func:`mcs.reports.runs.compare` prints the runs a reader trains this way: a training run carries the last-bit
-    differences of another CPU's kernels through every update, so its tenths differ from machine to
+    :func:`mcs.reports.runs.compare` prints the runs a reader trains this way: a training run carries the
+    last-bit differences of another CPU's kernels through every update, so its tenths differ from machine to
     machine, while digits the interval supports stay put (book: Reproducing the book, "What reproduces
     bitwise, and where"). A NaN half-width (one episode) leaves the mean at one decimal.
     """

@@ -2,8 +2,9 @@
 book: Modelling decisions, 'The order of the agent updates').
 
 Modules: :mod:`~mcs.agents.happo.config` (:class:`HAPPOConfig`, its presets and per-type settings),
-:mod:`~mcs.agents.happo.critics` (:class:`StackedCritics`, :class:`ValueNorm`), :mod:`~mcs.agents.happo.trainer`
-(:class:`HAPPOTrainer`) and :mod:`~mcs.agents.happo.checkpoint` (the trainer's checkpoint format).
+:mod:`~mcs.agents.happo.critics` (:class:`StackedCritics`, :class:`ValueNorm`),
+:mod:`~mcs.agents.happo.trainer` (:class:`HAPPOTrainer`) and :mod:`~mcs.agents.happo.checkpoint` (the
+trainer's checkpoint format).
 
 The pieces, HARL-style: the runner (:meth:`HAPPOTrainer.collect`, rollouts of a
 :class:`~mcs.envs.multiagent.MultiAgentVecEnv` into a :class:`~mcs.agents.buffer.RolloutBuffer`), the actors
@@ -13,8 +14,9 @@ Every hyperparameter is a field of :class:`HAPPOConfig`.
 
 One iteration
     1. Roll out ``E`` environments for ``T`` steps with the current stochastic policy.
-    2. Values ``V_i(s_t)`` of all critics in one call; GAE per value head (:func:`mcs.agents.buffer.compute_gae`,
-       ``delta_t = r_t + gamma V(s_{t+1}) - V(s_t)``: the paper prints ``+ V(s_t)``, an erratum).
+    2. Values ``V_i(s_t)`` of all critics in one call; GAE per value head
+       (:func:`mcs.agents.buffer.compute_gae`, ``delta_t = r_t + gamma V(s_{t+1}) - V(s_t)``: the paper prints
+       ``+ V(s_t)``, an erratum).
     3. Draw a random permutation of the *agent blocks* from the trainer's seeded generator; ``M = 1``
        (``sequential_correction=False`` keeps ``M = 1`` for every block: the blocks' updates no longer
        depend on one another, as in MAPPO's simultaneous update).

@@ -267,7 +267,7 @@ class HAPPOTrainer:
     def _update_block(
         self, block: AgentBlock, factor: torch.Tensor, advantages: torch.Tensor
     ) -> torch.Tensor:
-        """Clipped-surrogate epochs of one block; returns the block's ratio prod_agents pi_new / pi_old (N,)."""
+        """Clipped-surrogate epochs of one block; returns its ratio prod_agents pi_new / pi_old (N,)."""
         cfg, buf = self.config, self.buffer
         N = self.rollout_length * self.env.num_envs
         group_actors = self.policy.actors[block.group]

@@ -23,8 +23,8 @@ The KAN layer and its bases live in :mod:`mcs.agents.kan` and are re-exported he
 built from them.
 
 Modules: :mod:`~mcs.agents.networks.config` (:class:`ActorConfig`, parameter counts),
-:mod:`~mcs.agents.networks.layers` (the trunk and the heads), :mod:`~mcs.agents.networks.actor` (:class:`Actor`,
-:func:`make_actor`), :mod:`~mcs.agents.networks.batched` (:class:`BatchedActors`).
+:mod:`~mcs.agents.networks.layers` (the trunk and the heads), :mod:`~mcs.agents.networks.actor`
+(:class:`Actor`, :func:`make_actor`), :mod:`~mcs.agents.networks.batched` (:class:`BatchedActors`).
 """
 
 from mcs.agents.kan import KANLayer, bspline_basis, bspline_basis_closed_form

@@ -43,8 +43,8 @@ ACTOR_KIND = Rule(
 
 def register_actor_kind(name: str):
     """A decorator that registers ``build(obs_dim, act_dim, config) -> (trunk, head)`` as the actor kind
-    ``name``, so that :func:`mcs.agents.networks.make_actor`, ``HAPPOConfig(actor_kind=name)`` and a saved policy's
-    loading all know it; a name registered already raises ``ValueError``."""
+    ``name``, so that :func:`mcs.agents.networks.make_actor`, ``HAPPOConfig(actor_kind=name)`` and a saved
+    policy's loading all know it; a name registered already raises ``ValueError``."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"an actor kind's name must be a non-empty str, got {name!r}")
     if name in ACTOR_KINDS:

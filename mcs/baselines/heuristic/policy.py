@@ -46,7 +46,8 @@ def _limit_norm_each(vectors: np.ndarray, limits: np.ndarray) -> np.ndarray:
 
 
 def xi_to_raw(xi) -> np.ndarray:
-    """Raw action entries a in [-1, 1] that the environment maps to ``xi``: a = 2 (xi - eps)/(1 - 2 eps) - 1."""
+    """Raw action entries a in [-1, 1] that the environment maps to ``xi``:
+    a = 2 (xi - eps)/(1 - 2 eps) - 1."""
     xi = np.asarray(xi, dtype=np.float64)
     return 2.0 * (xi - XI_EPS) / (1.0 - 2.0 * XI_EPS) - 1.0
 
@@ -87,14 +88,15 @@ def uavs_view(cfg: ScenarioConfig, uav_obs) -> tuple[np.ndarray, np.ndarray, np.
 class HeuristicPolicy:
     """Nearest-UAV association, equal splits, centroid-seeking UAVs, one fixed (xi1, xi2).
 
-    ``act`` follows the policy protocol of :mod:`mcs.envs.evaluate` (``deterministic`` is ignored: the policy is
-    deterministic). The policy is stateful across the slots of an episode (the velocity memory of the
+    ``act`` follows the policy protocol of :mod:`mcs.envs.evaluate` (``deterministic`` is ignored: the policy
+    is deterministic). The policy is stateful across the slots of an episode (the velocity memory of the
     module docstring); ``reset(num_envs)`` clears it.
 
     Attributes:
         cfg: the scenario the policy acts in.
         xi: the partition (xi1, xi2).
-        search: the :class:`~mcs.baselines.heuristic.search.GridSearchResult` that chose ``xi``, or ``None`` when it was given.
+        search: the :class:`~mcs.baselines.heuristic.search.GridSearchResult` that chose ``xi``, or ``None``
+            when it was given.
     """
 
     def __init__(self, cfg: ScenarioConfig | None = None, xi=(0.5, 0.4), search=None):

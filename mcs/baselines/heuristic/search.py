@@ -1,8 +1,9 @@
 """The heuristic's fixed time partition: a grid search on held-out-from-testing episodes.
 
-:func:`grid_search_partition` scores partitions (xi1, xi2) of :class:`~mcs.baselines.heuristic.policy.HeuristicPolicy`
-by :func:`mcs.envs.evaluate.evaluate`: a coarse grid, then hill climbs on finer and finer lattices.
-:func:`heuristic_policy` runs it for a scenario and memoises the result in-process.
+:func:`grid_search_partition` scores partitions (xi1, xi2) of
+:class:`~mcs.baselines.heuristic.policy.HeuristicPolicy` by :func:`mcs.envs.evaluate.evaluate`: a coarse grid,
+then hill climbs on finer and finer lattices. :func:`heuristic_policy` runs it for a scenario and memoises the
+result in-process.
 """
 
 from __future__ import annotations
