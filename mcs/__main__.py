@@ -1,4 +1,7 @@
-"""Command line: ``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``, then
+"""The command line ``python -m mcs``: training runs, their evaluation, comparison, curves and drawings,
+and the book's experiments.
+
+``python -m mcs train --algo ckan-happo --episodes N --seed S --out DIR``, then
 ``python -m mcs evaluate DIR``, ``python -m mcs compare DIR ... --heuristic --random``,
 ``python -m mcs plot DIR ... --out curves.png`` and ``python -m mcs render DIR --out episode.gif``
 (:mod:`mcs.reports.runs`, :mod:`mcs.envs.render`); ``python -m mcs reproduce ...``, the experiments of
@@ -25,8 +28,8 @@ moved aside to ``checkpoint.pt.invalid`` with a line that says so, and training 
 beginning; one of another run (other settings, or more episodes than asked for) is refused with the
 file and each setting that differs, and left as it is. ``--restart`` ignores any checkpoint: it starts
 over and keeps the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
-:class:`~mcs.agents.happo.HAPPOConfig` or :class:`~mcs.model.config.ScenarioConfig` field (value parsed as
-JSON, else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
+:class:`~mcs.agents.happo.config.HAPPOConfig` or :class:`~mcs.model.config.ScenarioConfig` field (value parsed
+as JSON, else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
 configurations have, such as ``user_relative_features``, is refused without one); one setting of an
 agent type is ``happo.per_type.<type>.<setting>``, e.g. ``--set happo.per_type.uav.gamma=0.8``.
 """

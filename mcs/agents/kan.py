@@ -127,8 +127,8 @@ def cubic_bspline_local(x: torch.Tensor, grid_size: int = 5) -> tuple[torch.Tens
     Returns ``(index, values)``: ``index`` (int64, ``x.shape``) is the interval ``j`` of the
     extended grid that holds ``x`` (``t_j <= x < t_{j+1}``, ``j`` in ``0 .. G+5``; clamped there for
     inputs outside the extended grid) and ``values`` (``x.shape + (4,)``) are the bases
-    ``B_{j-3} .. B_j`` at ``x`` (polynomials in :func:`_cubic_pieces`), all zero for inputs outside
-    the extended grid. A basis ``B_{j-3+k}`` whose index falls outside ``0 .. G+2`` (only for
+    ``B_{j-3} .. B_j`` at ``x`` (polynomials in ``_cubic_pieces``), all zero for inputs
+    outside the extended grid. A basis ``B_{j-3+k}`` whose index falls outside ``0 .. G+2`` (only for
     ``j < 3`` or ``j > G+2``, on the extension) is not one of the G+3 bases: callers drop it.
     """
     _check_grid(grid_size, 3)

@@ -9,7 +9,8 @@ A :class:`HAPPOPolicy` maps every group's observations ``(E, n, obs_dim)`` to ac
 2. running observation normalisation, frozen in a saved policy (:class:`RunningMeanStd`),
 3. the actors (:class:`GroupActors`): either one network shared by the group's agents, with the
    agent's one-hot index appended to its input, or one network per agent, evaluated together in
-   one vectorised call (:class:`mcs.agents.networks.BatchedActors`, stacked weights).
+   one vectorised call (:class:`mcs.agents.networks.BatchedActors
+   <mcs.agents.networks.batched.BatchedActors>`, stacked weights).
 
 For the crowdsensing environment :meth:`HAPPOPolicy.act` has the signature every policy of this
 project has (:mod:`mcs.envs.evaluate`): ``act(user_obs, uav_obs, deterministic=True)``.
@@ -142,7 +143,8 @@ class GroupActors(nn.Module):
 
     ``shared=True``: one network for all ``n`` agents; with ``one_hot`` its input is the observation
     followed by the agent's one-hot index (``n`` more entries; none when ``n == 1``). ``shared=False``: one
-    network per agent, evaluated in one call with stacked weights during rollouts (:class:`BatchedActors`).
+    network per agent, evaluated in one call with stacked weights during rollouts
+    (:class:`~mcs.agents.networks.batched.BatchedActors`).
     """
 
     def __init__(
@@ -230,9 +232,9 @@ def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, std: torch.Tens
 class HAPPOPolicy:
     """Decentralised policy of all agent groups (see the module docstring).
 
-    ``groups``: the :class:`AgentGroup` specs; ``actors``: group name -> :class:`GroupActors`;
-    ``features``: group name -> input-feature transform (or absent); ``obs_norm``: group name ->
-    :class:`RunningMeanStd` (absent when the observations are not normalised); ``meta``: the JSON
+    ``groups``: the :class:`~mcs.envs.multiagent.AgentGroup` specs; ``actors``: group name ->
+    :class:`GroupActors`; ``features``: group name -> input-feature transform (or absent); ``obs_norm``: group
+    name -> :class:`RunningMeanStd` (absent when the observations are not normalised); ``meta``: the JSON
     description written with the weights (algorithm, configurations, architecture arguments).
     """
 

@@ -1,6 +1,6 @@
 """``train(algo, cfg, episodes, seed, ...)``: HAPPO on the crowdsensing network, one call.
 
-Algorithms (the actor kind of :func:`mcs.agents.networks.make_actor`):
+Algorithms (the actor kind of :func:`mcs.agents.networks.make_actor <mcs.agents.networks.actor.make_actor>`):
 ``"ckan-happo"`` (CNN trunk + KAN head, the paper's method), ``"cnn-happo"`` (CNN trunk + MLP
 head), ``"mlp-happo"`` (MLP, the original HAPPO) and ``"cnnmatched-happo"`` (CNN trunk + an MLP
 head with as many parameters as the KAN head: the control that separates "KAN" from "more
@@ -34,17 +34,19 @@ from mcs.core.validation import check_int
 from mcs.envs.multiagent import UAVMCSVecEnv
 from mcs.model.config import ScenarioConfig
 
+#: The algorithms of :func:`train` (``python -m mcs train --algo``) -> the actor kind each trains
+#: (:func:`~mcs.agents.networks.actor.make_actor`).
 ALGORITHMS = {
     "ckan-happo": "ckan",
     "cnn-happo": "cnn",
     "mlp-happo": "mlp",
     "cnnmatched-happo": "cnn-kanmatched",
 }
-# The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
-# measures its cost and whether the runs converge.
+#: The training budget of the book's figures (episodes per run); `python -m benchmarks.bench train --report`
+#: measures its cost and whether the runs converge.
 PAPER_EPISODES = 8000
-# The tag of the checkpoints :meth:`TrainingRun.state_dict` writes (named tensors, no pickled objects);
-# earlier versions of mcs wrote the tags of EARLIER_FORMATS, which :mod:`mcs.agents.resume` sets aside.
+#: The tag of the checkpoints :meth:`TrainingRun.state_dict` writes (named tensors, no pickled objects);
+#: earlier versions of mcs wrote the tags of EARLIER_FORMATS, which :mod:`mcs.agents.resume` sets aside.
 CHECKPOINT_FORMAT = "mcs-happo-checkpoint-v2"
 EARLIER_FORMATS = ("mcs-happo-checkpoint-v1",)
 
@@ -62,7 +64,8 @@ class TrainResult:
     (per episode; book: Modelling decisions, 'The processed-data metric') and ``violation_rate``
     (fraction of agent-slots breaking a hard
     constraint). ``policy``: the trained :class:`~mcs.agents.policy.HAPPOPolicy`. ``config``: the
-    :class:`~mcs.agents.happo.HAPPOConfig` used; ``scenario``: the :class:`~mcs.model.config.ScenarioConfig`.
+    :class:`~mcs.agents.happo.config.HAPPOConfig` used; ``scenario``: the
+    :class:`~mcs.model.config.ScenarioConfig`.
     """
 
     algo: str
@@ -80,10 +83,11 @@ class TrainResult:
 def make_config(
     algo: str, num_envs: int | None = None, base: HAPPOConfig | None = None, **overrides
 ) -> HAPPOConfig:
-    """The :class:`HAPPOConfig` of ``algo``: ``base`` (default ``HAPPOConfig()``) with its actor kind,
-    ``num_envs`` and ``overrides`` (HAPPOConfig fields, and single per-type settings as
-    :meth:`HAPPOConfig.replace` reads them: ``**{"per_type.uav.actor_lr": 3e-4}`` or the older
-    ``actor_lr_uavs=3e-4``). Unknown names raise ``ValueError``."""
+    """The :class:`~mcs.agents.happo.config.HAPPOConfig` of ``algo``: ``base`` (default ``HAPPOConfig()``)
+    with its actor kind, ``num_envs`` and ``overrides`` (HAPPOConfig fields, and single per-type settings as
+    :meth:`HAPPOConfig.replace <mcs.agents.happo.config.HAPPOConfig.replace>` reads them:
+    ``**{"per_type.uav.actor_lr": 3e-4}`` or the older ``actor_lr_uavs=3e-4``). Unknown names raise
+    ``ValueError``."""
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {tuple(ALGORITHMS)}, got {algo!r}")
     base = HAPPOConfig() if base is None else base
@@ -101,7 +105,7 @@ def make_config(
 
 
 class TrainingRun:
-    """A training run advanced one iteration at a time (:meth:`step`), checkpointable exactly.
+    """A training run advanced one iteration at a time (:meth:`~TrainingRun.step`), checkpointable exactly.
 
     Args as :func:`train`. ``total_iterations`` iterations make the run; :meth:`result` gives the
     :class:`TrainResult` at any point.
@@ -186,8 +190,8 @@ class TrainingRun:
 
     def state_dict(self) -> dict:
         """The format tag, :meth:`describe`, the seconds trained and the trainer's exact state
-        (:meth:`mcs.agents.happo.HAPPOTrainer.state_dict`): named tensors and plain values, no pickled
-        objects."""
+        (:meth:`mcs.agents.happo.HAPPOTrainer.state_dict <mcs.agents.happo.trainer.HAPPOTrainer.state_dict>`):
+        named tensors and plain values, no pickled objects."""
         return {
             "format": CHECKPOINT_FORMAT,
             "run": self.describe(),
@@ -244,16 +248,17 @@ def train(
     """Train ``algo`` on scenario ``cfg`` for ``episodes`` episodes and return a :class:`TrainResult`.
 
     Args:
-        algo: one of :data:`ALGORITHMS`.
+        algo: one of :data:`~mcs.agents.train.ALGORITHMS`.
         cfg: the scenario (``ScenarioConfig()``, the paper's, by default).
-        episodes: training episodes (default :data:`PAPER_EPISODES`, the figures' budget).
+        episodes: training episodes (default :data:`~mcs.agents.train.PAPER_EPISODES`, the figures' budget).
         seed: seeds everything (networks, action noise, permutations, environments).
         num_envs: parallel environments (default ``HAPPOConfig.num_envs``).
         progress: show a tqdm bar.
         num_threads: torch threads during training (restored afterwards); ``None`` leaves them.
-        config: base :class:`HAPPOConfig` (default ``HAPPOConfig()``); e.g. ``HAPPOConfig.harl()``.
-        **overrides: :class:`HAPPOConfig` fields, e.g. ``critic="shared"``, and per-type settings
-            (:func:`make_config`), e.g. ``**{"per_type.uav.actor_lr": 3e-4}``.
+        config: base :class:`~mcs.agents.happo.config.HAPPOConfig` (default ``HAPPOConfig()``); e.g.
+            ``HAPPOConfig.harl()``.
+        **overrides: :class:`~mcs.agents.happo.config.HAPPOConfig` fields, e.g. ``critic="shared"``, and
+            per-type settings (:func:`make_config`), e.g. ``**{"per_type.uav.actor_lr": 3e-4}``.
     """
     previous_threads = torch.get_num_threads()
     if num_threads is not None:

@@ -24,7 +24,7 @@ Slots are coupled only through the UAV motion; everything else (budgets, constra
 1. *UAVs anywhere.* Drop the kinematics, the area and the separation: in every slot each UAV may be
    anywhere with z_u in [Z_min, Z_max]. The channel uses the start-of-slot position, whose altitude is
    clamped to that band, so d_{k,u} >= Z_min and ``|g_k|^2 <= beta0 |g_hat_k|^2 / Z_min^2`` for every
-   UAV; R(B) = B log2(1 + p |g|^2 / (N0 B)) is increasing in |g|^2, so
+   UAV; ``R(B) = B log2(1 + p |g|^2 / (N0 B))`` is increasing in ``|g|^2``, so
    ``R_k(B) <= B log2(1 + S_k / B)`` with ``S_k = p beta0 |g_hat_k|^2 / (N0 Z_min^2)`` (Hz). The user
    positions no longer matter, and the slots decouple.
 2. *UAV energy dropped.* A dropped constraint. (It cannot bind anyway when
@@ -44,14 +44,14 @@ Slots are coupled only through the UAV motion; everything else (budgets, constra
    the maximum over user k's decisions of its data minus ``lambda B_k + nu f_{k,u}/C_u``: a maximum of
    a sum over users is at most the sum of the users' maxima once the coupling terms are priced, and
    the priced terms are >= 0 at every feasible point (no convexity needed). 0 is the unscheduled user.
-   Any multipliers give a valid bound; :func:`slot_bounds` minimises over them (a pattern search on an
-   approximate Phi) and then evaluates Phi certified at the multipliers found. At lambda = nu = 0 the
-   bound is the *uncoupled* one: every user alone with a whole UAV.
+   Any multipliers give a valid bound; :func:`~mcs.analysis.relaxation.slot_bounds` minimises over them (a
+   pattern search on an approximate Phi) and then evaluates Phi certified at the multipliers found. At lambda
+   = nu = 0 the bound is the *uncoupled* one: every user alone with a whole UAV.
 
 User k's inner maximum Phi_k and how it is certified without trusting any solver's accuracy are in
-:mod:`mcs.analysis.relaxation`, with the per-slot bound (:func:`slot_bounds`). Its tightness settings (the
-depth of the branch and bound, the multiplier search) change only how tight the bound is, never its
-validity.
+:mod:`mcs.analysis.relaxation`, with the per-slot bound (:func:`~mcs.analysis.relaxation.slot_bounds`). Its
+tightness settings (the depth of the branch and bound, the multiplier search) change only how tight the bound
+is, never its validity.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def episode_streams(cfg: ScenarioConfig | None = None, seed: int = EVAL_SEED, nu
 
     Returns:
         dict of float64 arrays: ``user_position (E, N, K, 2)`` (m, at the start of each slot),
-        ``fading (E, N, K)`` (|g_hat|^2 of each user), ``sensing_rate_bps``, ``user_cycles_per_bit``,
+        ``fading (E, N, K)`` (``|g_hat|^2`` of each user), ``sensing_rate_bps``, ``user_cycles_per_bit``,
         ``user_energy_budget_j (E, K)``, ``uav_cycles_per_bit``, ``uav_energy_budget_j (E, U)``.
     """
     cfg = resolve_cfg(cfg)
@@ -129,7 +129,8 @@ def uav_energy_can_bind(cfg: ScenarioConfig | None = None) -> bool:
 
 # ---------------------------------------------------------------------- whole episodes
 def _stream_slot_bounds(cfg: ScenarioConfig, seed: int, num_envs: int, **settings) -> dict:
-    """:func:`slot_bounds` for every slot of the ``num_envs`` episodes that ``seed`` fixes."""
+    """:func:`~mcs.analysis.relaxation.slot_bounds` for every slot of the ``num_envs`` episodes that ``seed``
+    fixes."""
     stream = episode_streams(cfg, seed, num_envs)
     return slot_bounds(
         cfg,
@@ -153,7 +154,8 @@ def episode_upper_bound(
     """The dual bound (Mbit) on the episodes of ``VectorUAVMCS(cfg, num_envs, seed)``, reset with ``seed``.
 
     Returns ``(num_envs,)`` per-episode bounds, or ``(num_envs, N)`` per slot with ``per_slot``;
-    ``coupled=False`` returns the uncoupled bound instead. ``settings`` go to :func:`slot_bounds`.
+    ``coupled=False`` returns the uncoupled bound instead. ``settings`` go to
+    :func:`~mcs.analysis.relaxation.slot_bounds`.
     """
     bounds = _stream_slot_bounds(resolve_cfg(cfg), seed, num_envs, coupled=coupled, **settings)
     values = bounds["dual" if coupled else "uncoupled"]

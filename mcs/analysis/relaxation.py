@@ -51,7 +51,7 @@ NU_GRID = (0.0, 0.03, 0.06, 0.12, 0.25, 0.5, 1.0)
 
 # ---------------------------------------------------------------------- rate helpers
 def _rate(bandwidth, snr_hz):
-    """R(B) = B log2(1 + S / B) in bit/s (S = p |g|^2 / N0 in Hz), 0 at B = 0."""
+    """R(B) = B log2(1 + S / B) in bit/s (``S = p |g|^2 / N0`` in Hz), 0 at B = 0."""
     safe = np.where(bandwidth > 0.0, bandwidth, 1.0)
     return np.where(bandwidth > 0.0, safe / _LN2 * np.log1p(snr_hz / safe), 0.0)
 
@@ -305,11 +305,11 @@ def slot_bounds(
         cfg: the scenario.
         sensing_rate, user_cycles, user_budget: (..., K) o_k (bit/s), C_k, E_k^max (J) per slot.
         uav_cycles: (..., U) C_u per slot.
-        fading: (..., K) the slot's |g_hat_k|^2.
+        fading: (..., K) the slot's ``|g_hat_k|^2``.
         coupled: False gives only the uncoupled bound (lambda = nu = 0).
         search_points, search_iterations: the approximate search over the multipliers (any result is
-            valid; coarser settings only loosen the bound). depth: refinement levels of the branch and
-            bound (more is tighter and slower).
+            valid; coarser settings only loosen the bound).
+        depth: refinement levels of the branch and bound (more is tighter and slower).
 
     Returns:
         dict with ``"dual"`` and ``"uncoupled"`` (arrays of the leading shape, Mbit), and the

@@ -64,7 +64,8 @@ def joint_observation(user_obs, uav_obs, slot: int, cfg: ScenarioConfig) -> np.n
 
 
 class CentralizedVecEnv(VecEnv):
-    """E copies of :class:`CentralizedEnv` as one SB3 ``VecEnv``, stepped by one ``VectorUAVMCS``.
+    """E copies of :class:`~mcs.envs.centralized_env.CentralizedEnv` as one SB3 ``VecEnv``, stepped by one
+    ``VectorUAVMCS``.
 
     Observation and action spaces are those of ``CentralizedEnv(cfg)``; ``step`` returns the E team
     rewards ``(sum_k r_k + sum_u r_u) / (K + U)``. All copies run in lockstep, so they all end
@@ -218,7 +219,8 @@ def train_sb3_ppo(
     normalize_reward: bool = True,
     **ppo_kwargs,
 ) -> SB3Policy:
-    """Train SB3 PPO ("MlpPolicy") on :class:`CentralizedEnv` for ``total_env_steps`` slots.
+    """Train SB3 PPO ("MlpPolicy") on :class:`~mcs.envs.centralized_env.CentralizedEnv` for
+    ``total_env_steps`` slots.
 
     Args:
         cfg: the scenario (``None``: the paper's).

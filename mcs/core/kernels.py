@@ -9,7 +9,8 @@ comparison with a committed number goes through it:
 - :func:`kernel_info`: what decides the kernels here, as every record states it in ``machine["kernels"]``;
 - :func:`kernel_difference`: what differs between the kernels of a record and these (``""``: nothing);
 - :func:`compare_evaluation`: a stored policy evaluated again against its record: bitwise where the
-  kernels are the same, within :data:`REEVALUATION_RTOL` where they differ or the record does not say;
+  kernels are the same, within :data:`~mcs.core.kernels.REEVALUATION_RTOL` where they differ or the record
+  does not say;
 - :func:`compare_retraining`: a job trained again against its record: bitwise where the kernels are
   the same, within the seed-to-seed spread where they differ (a training run carries the first bit that
   differs through every later update, so no tolerance on the digits would be honest).
@@ -29,13 +30,14 @@ from scipy import stats
 
 from mcs.core.machine import FORCED_ENVIRONMENTS, cpu_flags, forced_kernels
 
-# The largest relative difference accepted between a re-evaluation on other kernels and its record. A
-# policy's float32 forward pass rounds at about 6e-8 relative per operation, and an evaluation carries
-# that through its 20 slots of the float64 environment: the 375 committed evaluations with a stored
-# policy moved by at most 5.1e-8 on this project's AVX2 and baseline kernels, no count among them
-# (book/results/kernel_drift.json). 1e-6 leaves a margin of 20 over that and is still a hundred times
-# below the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
+#: The largest relative difference accepted between a re-evaluation on other kernels and its record. A
+#: policy's float32 forward pass rounds at about 6e-8 relative per operation, and an evaluation carries
+#: that through its 20 slots of the float64 environment: the 375 committed evaluations with a stored
+#: policy moved by at most 5.1e-8 on this project's AVX2 and baseline kernels, no count among them
+#: (book/results/kernel_drift.json). 1e-6 leaves a margin of 20 over that and is still a hundred times
+#: below the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
 REEVALUATION_RTOL = 1e-6
+#: What :func:`kernel_difference` says of a record made before records named their kernels.
 UNKNOWN = "the record does not name its kernels (it was made before records did)"
 _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as rerun says it
     "torch_cpu_capability": "another CPU capability",
@@ -90,9 +92,10 @@ def _shown(value) -> str:
 
 def kernel_difference(recorded: dict, here: dict) -> str:
     """What differs between the kernels of the machine ``recorded`` (a record's ``machine``) and
-    ``here`` (:func:`mcs.experiments.machine_info`), as one phrase per difference (``"another CPU
-    capability (AVX2 here, AVX512 in the record)"``), joined by ``"; "``; ``""`` when nothing does.
-    A record made before records named their kernels reads as :data:`UNKNOWN`."""
+    ``here`` (:func:`mcs.experiments.machine_info <mcs.experiments.provenance.machine_info>`), as one phrase
+    per difference (``"another CPU capability (AVX2 here, AVX512 in the record)"``), joined by ``"; "``;
+    ``""`` when nothing does. A record made before records named their kernels reads as
+    :data:`~mcs.core.kernels.UNKNOWN`."""
     if "kernels" not in recorded:
         return UNKNOWN
     pairs = [(key, recorded.get(key), here.get(key)) for key in ("torch", "numpy")]
@@ -147,8 +150,9 @@ def _bitwise(identical: bool, difference: str) -> Comparison | None:
 
 def compare_evaluation(again: dict, recorded: dict, recorded_machine: dict, here: dict) -> Comparison:
     """An evaluation made ``here`` again (``again``) against the ``recorded`` one of a record made on
-    ``recorded_machine``: bitwise where the kernels are the same, within :data:`REEVALUATION_RTOL`
-    (every number; counts and keys exactly) where they differ or the record does not name them."""
+    ``recorded_machine``: bitwise where the kernels are the same, within
+    :data:`~mcs.core.kernels.REEVALUATION_RTOL` (every number; counts and keys exactly) where they differ or
+    the record does not name them."""
     difference = kernel_difference(recorded_machine, here)
     if (bitwise := _bitwise(again == recorded, difference)) is not None:
         return bitwise

@@ -10,7 +10,7 @@ import os
 import platform
 from pathlib import Path
 
-# The CPU flags that decide which kernels PyTorch (with MKL and oneDNN inside it) and NumPy pick at run time.
+#: The CPU flags that decide which kernels PyTorch (with MKL and oneDNN inside it) and NumPy pick at run time.
 KERNEL_CPU_FLAGS = (
     "avx2",
     "fma",
@@ -21,7 +21,7 @@ KERNEL_CPU_FLAGS = (
     "avx512_bf16",
     "amx_tile",
 )
-# The variables that force lower kernels than the CPU offers (the reproducibility page lists their values).
+#: The variables that force lower kernels than the CPU offers (the reproducibility page lists their values).
 FORCING_VARIABLES = (
     "ATEN_CPU_CAPABILITY",
     "MKL_ENABLE_INSTRUCTIONS",
@@ -47,7 +47,8 @@ def cpu_model() -> str:
 
 
 def cpu_flags() -> list[str] | None:
-    """Those of :data:`KERNEL_CPU_FLAGS` the CPU has, in that order; None where /proc/cpuinfo says nothing."""
+    """Those of :data:`~mcs.core.machine.KERNEL_CPU_FLAGS` the CPU has, in that order; None where
+    /proc/cpuinfo says nothing."""
     flags = _cpuinfo_field("flags")
     if flags is None:
         return None
@@ -56,12 +57,13 @@ def cpu_flags() -> list[str] | None:
 
 
 def forced_kernels() -> dict[str, str]:
-    """The :data:`FORCING_VARIABLES` set in this process's environment, with their values."""
+    """The :data:`~mcs.core.machine.FORCING_VARIABLES` set in this process's environment, with their
+    values."""
     return {name: os.environ[name] for name in FORCING_VARIABLES if os.environ.get(name)}
 
 
-# The environment that forces each lower kernel level (NumPy's lists are comma-separated, so that the
-# assignments survive a shell's word splitting); `python -m mcs kernels --force LEVEL` prints them.
+#: The environment that forces each lower kernel level (NumPy's lists are comma-separated, so that the
+#: assignments survive a shell's word splitting); `python -m mcs kernels --force LEVEL` prints them.
 FORCED_ENVIRONMENTS = {
     "avx2": {
         "ATEN_CPU_CAPABILITY": "avx2",
@@ -80,8 +82,8 @@ FORCED_ENVIRONMENTS = {
 
 def forced_environment(level: str | None, base: dict[str, str] | None = None) -> dict[str, str]:
     """``base`` (this process's environment by default) without any forcing variable, and with those of
-    ``level`` (a key of :data:`FORCED_ENVIRONMENTS`; None: unforced): the environment of a process that
-    is to run that level's kernels."""
+    ``level`` (a key of :data:`~mcs.core.machine.FORCED_ENVIRONMENTS`; None: unforced): the environment of a
+    process that is to run that level's kernels."""
     if level is not None and level not in FORCED_ENVIRONMENTS:
         raise ValueError(f"level must be None or one of {sorted(FORCED_ENVIRONMENTS)}, got {level!r}")
     env = {k: v for k, v in (os.environ if base is None else base).items() if k not in FORCING_VARIABLES}

@@ -4,10 +4,10 @@ A view of ``VectorUAVMCS(num_envs=1)`` so that a single-agent library (e.g. Stab
 can control every user and UAV at once.
 
 Observation space
-    ``Box(low, high, (state_dim,), float32)``: the global state of :meth:`VectorUAVMCS.state` -- all
-    user observations (users in index order, 5 + 3U entries each), all UAV observations
-    (3U + 1 + 3K each), then ``slot / N`` when ``cfg.state_time_feature``. Every entry lies in
-    [0, 1] (the optional relative features in [-1, 1] and [0, diagonal/X]); the bounds are exact
+    ``Box(low, high, (state_dim,), float32)``: the global state of :meth:`VectorUAVMCS.state
+    <mcs.envs.vector_env.VectorUAVMCS.state>` -- all user observations (users in index order, 5 + 3U entries
+    each), all UAV observations (3U + 1 + 3K each), then ``slot / N`` when ``cfg.state_time_feature``. Every
+    entry lies in [0, 1] (the optional relative features in [-1, 1] and [0, diagonal/X]); the bounds are exact
     limits, not guesses.
 
 Action space
@@ -42,6 +42,7 @@ from mcs.envs.render import render_env
 from mcs.envs.vector_env import VIOLATION_NAMES, VectorStep, VectorUAVMCS
 from mcs.model.config import ScenarioConfig
 
+#: The Gymnasium id of :class:`CentralizedEnv` (:func:`register`).
 ENV_ID = "mcs/UAVMCSCentralized-v0"
 
 
@@ -119,7 +120,8 @@ class CentralizedEnv(gym.Env):
 
 
 def register() -> None:
-    """Register :data:`ENV_ID` with Gymnasium (idempotent), so ``gymnasium.make(ENV_ID)`` works."""
+    """Register :data:`~mcs.envs.centralized_env.ENV_ID` with Gymnasium (idempotent), so
+    ``gymnasium.make(ENV_ID)`` works."""
     if ENV_ID not in gym.registry:
         gym.register(id=ENV_ID, entry_point="mcs.envs.centralized_env:CentralizedEnv", max_episode_steps=None)
 

@@ -39,7 +39,8 @@ from mcs.envs.vector_env import VectorStep, VectorUAVMCS
 from mcs.model.config import ScenarioConfig, resolve_cfg
 from mcs.model.layout import ObsLayout
 
-EVAL_SEED = VALIDATION_SEED  # the default evaluation: validation episodes, held out from training
+#: The stream of the default evaluation, the validation episodes (held out from training).
+EVAL_SEED = VALIDATION_SEED
 MAX_BATCH_ENVS = 64  # default cap on the environments of one evaluation batch
 
 # Constraints counted per agent: user constraints over K user-slots, UAV constraints over U UAV-slots.

@@ -73,7 +73,7 @@ class MultiAgentStep:
 
     @property
     def done(self) -> np.ndarray:
-        """(E,) bool: the episode ended (terminated or truncated)."""
+        """Whether each episode ended (terminated or truncated), (E,) bool."""
         return self.terminated | self.truncated
 
 

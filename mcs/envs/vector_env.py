@@ -10,37 +10,41 @@ formula.
 
 Observation (float32, every entry scaled into about [0, 1]; the table of what sits where is
 :mod:`mcs.model.layout`'s, ``env.layout`` the :class:`~mcs.model.layout.ObsLayout` of this scenario;
-book: Modelling decisions, 'Observations and state')
-    ``user_obs (E, K, 5 + 3U)``: user k sees its own position, ``E_k^max``, ``o_k`` and every UAV's
-    position; with ``cfg.user_relative_features`` also, per UAV, ``[(x_u-x_k)/X, (y_u-y_k)/Y, d_h/X]``
-    (d_h the horizontal distance, :func:`mcs.model.layout.relative_features`): 5 + 6U entries.
-    ``uav_obs (E, U, 3U + 1 + 3K)``: UAV u sees its own position, the other UAVs' in index order,
-    ``E_u^max`` and every user's position; with ``cfg.uav_sees_association`` K more entries, 1.0
-    where user k chose this UAV in the previous slot.
-    :meth:`state` ``(E, state_dim)``: all user observations, all UAV observations, then ``slot / N``
-    when ``cfg.state_time_feature``.
+book: Modelling decisions, 'Observations and state'):
+
+- ``user_obs (E, K, 5 + 3U)``: user k sees its own position, ``E_k^max``, ``o_k`` and every UAV's
+  position; with ``cfg.user_relative_features`` also, per UAV, ``[(x_u-x_k)/X, (y_u-y_k)/Y, d_h/X]``
+  (d_h the horizontal distance, :func:`mcs.model.layout.relative_features`): 5 + 6U entries.
+- ``uav_obs (E, U, 3U + 1 + 3K)``: UAV u sees its own position, the other UAVs' in index order,
+  ``E_u^max`` and every user's position; with ``cfg.uav_sees_association`` K more entries, 1.0
+  where user k chose this UAV in the previous slot.
+- :meth:`~mcs.envs.vector_env.VectorUAVMCS.state` ``(E, state_dim)``: all user observations, all UAV
+  observations, then ``slot / N`` when ``cfg.state_time_feature``.
 
 Action (raw units, clipped to [-1, 1] and mapped by x = (a + 1) / 2;
-book: Modelling decisions, 'From actions to decisions')
-    ``user_actions (E, K, 2 + U)``: ``xi_1 = eps + (1 - 2 eps) x_0``, ``xi_2 = eps + (1 - 2 eps) x_1``
-    (eps = 0.01); relaxed association ``x_{2+u}``: the user joins ``argmax_u`` when that maximum is
-    >= 0.5 (ties go to the lowest index), otherwise it is not scheduled this slot. The local CPU
-    frequency is not an action: Theorem 1 gives it once every other decision is known.
-    ``uav_actions (E, U, 3 + 2K)``: acceleration ``a_max * a[0:3]`` (rescaled to norm a_max),
-    bandwidth weights ``x[3:3+K]`` and CPU weights ``x[3+K:3+2K]``, normalised over the users
-    associated with the UAV (equal split when their weights sum to 0).
-    NaN or inf raises ``ValueError`` naming the agent (``"user_3"``, ``"uav_1"``), a wrong shape
-    raises ``ValueError`` naming the array and the expected shape.
+book: Modelling decisions, 'From actions to decisions'):
 
-Reward (float64, Mbit; penalty factors from ``cfg.penalty_*``; book: Modelling decisions, 'The rewards')
-    User k: ``D_loc + sum_u beta D^comp + P^e_k + P^c_k + P^t_k``. With the default
-    ``cfg.user_reward == "objective"`` the data term counts only when the user is scheduled (as the
-    objective does); ``"paper"`` counts ``D_loc`` always (the paper's printed reward).
-    UAV u: ``sum_k beta_{k,u} (D_loc + D^comp) + P^e_u + P^t_u + P^r_u + P^c_u``; the area term uses
-    the distance by which the slot's unclamped motion left the area, the separation term
-    ``-mu sum_{u'} max(d_min - ||q_u - q_u'||, 0)`` (an erratum) the positions the slot's motion
-    produced, so both are consequences of this slot's action. Flight energy uses the velocity
-    during the slot (its value at the start of the slot, ``E^p = P(v[n]) delta``).
+- ``user_actions (E, K, 2 + U)``: ``xi_1 = eps + (1 - 2 eps) x_0``, ``xi_2 = eps + (1 - 2 eps) x_1``
+  (eps = 0.01); relaxed association ``x_{2+u}``: the user joins ``argmax_u`` when that maximum is
+  >= 0.5 (ties go to the lowest index), otherwise it is not scheduled this slot. The local CPU
+  frequency is not an action: Theorem 1 gives it once every other decision is known.
+- ``uav_actions (E, U, 3 + 2K)``: acceleration ``a_max * a[0:3]`` (rescaled to norm a_max),
+  bandwidth weights ``x[3:3+K]`` and CPU weights ``x[3+K:3+2K]``, normalised over the users
+  associated with the UAV (equal split when their weights sum to 0).
+
+NaN or inf raises ``ValueError`` naming the agent (``"user_3"``, ``"uav_1"``), a wrong shape
+raises ``ValueError`` naming the array and the expected shape.
+
+Reward (float64, Mbit; penalty factors from ``cfg.penalty_*``; book: Modelling decisions, 'The rewards'):
+
+- User k: ``D_loc + sum_u beta D^comp + P^e_k + P^c_k + P^t_k``. With the default
+  ``cfg.user_reward == "objective"`` the data term counts only when the user is scheduled (as the
+  objective does); ``"paper"`` counts ``D_loc`` always (the paper's printed reward).
+- UAV u: ``sum_k beta_{k,u} (D_loc + D^comp) + P^e_u + P^t_u + P^r_u + P^c_u``; the area term uses
+  the distance by which the slot's unclamped motion left the area, the separation term
+  ``-mu sum_{u'} max(d_min - ||q_u - q_u'||, 0)`` (an erratum) the positions the slot's motion
+  produced, so both are consequences of this slot's action. Flight energy uses the velocity
+  during the slot (its value at the start of the slot, ``E^p = P(v[n]) delta``).
 
 Episode end
     Every episode lasts ``cfg.num_slots`` steps and ends by truncation (``VectorStep.done``);

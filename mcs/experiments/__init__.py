@@ -4,16 +4,18 @@ intervals').
 A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out,
 with the trained policy and the training curves beside it (:mod:`mcs.experiments.records`). The modules:
 
-- :mod:`~mcs.experiments.methods`: the registry of methods (:class:`Method`, :func:`register_method`) and
-  of stored policies' kinds; the experiments' own methods register themselves in
-  :mod:`~mcs.experiments.happo_methods`, :mod:`~mcs.experiments.baseline_methods` and
-  :mod:`~mcs.experiments.derived_methods`, imported here;
-- :mod:`~mcs.experiments.jobs`: the figures' methods, the budgets, :class:`Job` and the figures' job lists;
-- :mod:`~mcs.experiments.run`: one job, trained and evaluated (:func:`run_job`);
-- :mod:`~mcs.experiments.reproduction`: lists of jobs, here or in worker processes (:func:`run_all`),
-  and the resumable reproduction (:func:`reproduce`);
-- :mod:`~mcs.experiments.results`: the records read back, their cost, :func:`rerun_check`,
-  :func:`reevaluation_check`;
+- :mod:`~mcs.experiments.methods`: the registry of methods (:class:`~mcs.experiments.methods.Method`,
+  :func:`~mcs.experiments.methods.register_method`) and of stored policies' kinds; the experiments' own
+  methods register themselves in :mod:`~mcs.experiments.happo_methods`,
+  :mod:`~mcs.experiments.baseline_methods` and :mod:`~mcs.experiments.derived_methods`, imported here;
+- :mod:`~mcs.experiments.jobs`: the figures' methods, the budgets, :class:`~mcs.experiments.jobs.Job` and the
+  figures' job lists;
+- :mod:`~mcs.experiments.run`: one job, trained and evaluated (:func:`~mcs.experiments.run.run_job`);
+- :mod:`~mcs.experiments.reproduction`: lists of jobs, here or in worker processes
+  (:func:`~mcs.experiments.reproduction.run_all`), and the resumable reproduction
+  (:func:`~mcs.experiments.reproduction.reproduce`);
+- :mod:`~mcs.experiments.results`: the records read back, their cost,
+  :func:`~mcs.experiments.results.rerun_check`, :func:`~mcs.experiments.results.reevaluation_check`;
 - :mod:`~mcs.experiments.provenance`: the commit and the machine, and the benchmark reports' writer;
 - :mod:`~mcs.experiments.cli`: ``python -m mcs reproduce`` and ``python -m mcs rerun``.
 

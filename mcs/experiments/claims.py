@@ -5,9 +5,9 @@ Before a runner of ``python -m mcs reproduce`` trains a job it creates ``NAME.cl
 folder with ``O_CREAT | O_EXCL`` (atomic on a local file system and on NFS from version 3 on, so also in
 a cluster's home directory), holding its host, process id and start time. Another runner that finds the
 claim skips the job, unless the claim is stale: its process is gone (on the same host) or it is older
-than :data:`CLAIM_TIMEOUT_S` (any host); a stale claim is taken over. The claim is removed when the
-job's record is written, or when its run fails. A stale claim is taken over by renaming it aside
-(atomic, so of several runners that find it stale at the same instant exactly one succeeds) and then
+than :data:`~mcs.experiments.claims.CLAIM_TIMEOUT_S` (any host); a stale claim is taken over. The claim is
+removed when the job's record is written, or when its run fails. A stale claim is taken over by renaming it
+aside (atomic, so of several runners that find it stale at the same instant exactly one succeeds) and then
 claiming the job like a free one; a runner that finds it has renamed a fresh claim instead (created in
 the instant between) puts it back.
 """
@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 CLAIM_SUFFIX = ".claim"
-CLAIM_TIMEOUT_S = 12 * 3600  # far longer than any job of the paper budget (minutes)
+CLAIM_TIMEOUT_S = 12 * 3600  #: far longer than any job of the paper budget (minutes)
 WRITING_GRACE_S = 60.0  # a claim that cannot be read yet is being written, unless it is older than this
 
 

@@ -100,7 +100,7 @@ def add_rerun_arguments(parser) -> None:
 
 
 def rerun_lines(report: dict) -> list[str]:
-    """What ``python -m mcs rerun`` prints of a :func:`~mcs.experiments.rerun_check` report."""
+    """What ``python -m mcs rerun`` prints of a :func:`~mcs.experiments.results.rerun_check` report."""
     lines = [f"job {report['job']}"]
     for label in ("original", "rerun"):
         run = report[label]

@@ -3,17 +3,18 @@
 ``python -m mcs reproduce --scheduler local:N`` starts a ``dask.distributed.LocalCluster`` of ``N``
 single-threaded worker processes on this machine; ``--scheduler tcp://host:8786`` sends the jobs to a
 running scheduler (one started with ``dask scheduler``, or by ``dask-jobqueue`` on a SLURM cluster).
-Without the option the embedded process pool of :func:`mcs.experiments.reproduce` runs them.
+Without the option the embedded process pool of :func:`mcs.experiments.reproduce
+<mcs.experiments.reproduction.reproduce>` runs them.
 
-A worker runs one job (:func:`mcs.experiments.run_job`), writes its record, policy and curves into a
-temporary folder of its own and sends the files back as bytes (:func:`job_files`); the client writes
-them into the result folder atomically, the JSON record last, exactly as the local pool does, so the
-folder needs no file system shared with the workers and a reproduction stays resumable. A worker lost in
-the middle of a job costs only that job: the scheduler runs it again on another worker, and the client
+A worker runs one job (:func:`mcs.experiments.run_job <mcs.experiments.run.run_job>`), writes its record,
+policy and curves into a temporary folder of its own and sends the files back as bytes (:func:`job_files`);
+the client writes them into the result folder atomically, the JSON record last, exactly as the local pool
+does, so the folder needs no file system shared with the workers and a reproduction stays resumable. A worker
+lost in the middle of a job costs only that job: the scheduler runs it again on another worker, and the client
 writes the files of each job once, when its result arrives. Where the workers see the result folder
 at the same path (a cluster's shared file system, ``--shared-folder``), a HAPPO job also keeps its
-checkpoint there (:func:`mcs.experiments.run_job`), so the worker that runs it again goes on from
-where the lost one was; the client removes the checkpoint once the job's files are written.
+checkpoint there (:func:`mcs.experiments.run_job <mcs.experiments.run.run_job>`), so the worker that runs it
+again goes on from where the lost one was; the client removes the checkpoint once the job's files are written.
 """
 
 from __future__ import annotations

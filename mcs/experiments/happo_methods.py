@@ -65,9 +65,9 @@ def train_happo(context: JobContext) -> Trained:
 
 def older_spellings(trainer: dict) -> dict:
     """HAPPO overrides with each per-type setting that has an older flat name
-    (``per_type.uav.actor_lr`` -> ``actor_lr_uavs``, :data:`mcs.agents.happo.OLDER_SPELLINGS`) under that
-    name, the one the jobs of the committed records carry: one training, one job name, whichever
-    spelling asked for it."""
+    (``per_type.uav.actor_lr`` -> ``actor_lr_uavs``, :data:`mcs.agents.happo.OLDER_SPELLINGS
+    <mcs.agents.happo.config.OLDER_SPELLINGS>`) under that name, the one the jobs of the committed records
+    carry: one training, one job name, whichever spelling asked for it."""
     flat = {spelled: name for name, spelled in OLDER_SPELLINGS.items()}
     out, given = {}, {}
     for key, value in trainer.items():

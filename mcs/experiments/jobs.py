@@ -2,8 +2,8 @@
 is and does is registered in :mod:`mcs.experiments.methods`.
 
 A *job* is one (method, scenario, seed, budget): configuration and seed in, one result record out
-(:func:`mcs.experiments.run_job`). Figures expand into jobs; jobs shared by several figures (the
-default scenario appears in Fig. 3-6) run once.
+(:func:`mcs.experiments.run_job <mcs.experiments.run.run_job>`). Figures expand into jobs; jobs shared by
+several figures (the default scenario appears in Fig. 3-6) run once.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ BASELINE_METHODS = ("random", "heuristic", "sb3-ppo")
 METHODS = LEARNED_METHODS + BASELINE_METHODS
 # The KAN head against a parameter-matched MLP head: a control run, not a figure method.
 CONTROL_METHODS = ("cnnmatched-happo",)
-# Mixed at evaluation, no training: (users' policy, UAVs' policy), each the stored policy of that
-# method's job with the same seed at the same point.
+#: The methods mixed at evaluation, with no training of their own -> (users' policy, UAVs' policy),
+#: each the stored policy of that method's job with the same seed at the same point.
 MIXED_METHODS = {
     "ckan-users+heuristic-uavs": ("ckan-happo", "heuristic"),
     "heuristic-users+ckan-uavs": ("heuristic", "ckan-happo"),
@@ -33,16 +33,16 @@ MIXED_METHODS = {
 # oracles on the UAV trajectories of each of ORACLE_SOURCES' stored policies of the same seed.
 ANALYSIS_METHODS = ("upper-bound", "oracles")
 ORACLE_SOURCES = ("heuristic",) + LEARNED_METHODS
-# In the order `reproduce` runs them: the curves and chapter 9's studies first, then the sweeps.
+#: In the order `reproduce` runs them, the curves and chapter 9's studies first, then the sweeps.
 FIGURES = ("3", "4", "ablations", "5", "6", "optimality")
 # Figures that run only when asked for by name (`--figure large`), never in the default list.
 EXTRA_FIGURES = ("large",)
 # The large-network study's methods: the three HAPPO variants, the heuristic and random, each at the
 # paper's network and at the one of LARGE_NETWORKS, both with LARGE_STUDY_STATE.
 LARGE_METHODS = LEARNED_METHODS + ("heuristic", "random")
-# The compact state (ScenarioConfig.compact_state) cuts a learned job's training at the large network
-# 3 to 8 times; the study uses it at both networks so that only the network differs between its two points
-# (book: Modelling decisions, "A network five times larger").
+#: The compact state (ScenarioConfig.compact_state) cuts a learned job's training at the large network
+#: 3 to 8 times; the study uses it at both networks so that only the network differs between its two points
+#: (book: Modelling decisions, "A network five times larger").
 LARGE_STUDY_STATE = {"compact_state": True}
 # Chapter 9's sensitivity and design studies of CKAN-HAPPO at the default scenario: trainer
 # overrides (HAPPOConfig fields) per study, beside the unchanged default. The per-type learning rates
@@ -82,6 +82,8 @@ class Budget:
     fig6_uav_cpu_hz: tuple[float, ...] = FIG6_UAV_CPU_HZ  # the x values of Fig. 6
 
 
+#: The budgets of the experiments by name, ``paper`` (the figures') and ``smoke`` (a whole pipeline in
+#: a test); :class:`Budget` says what each holds.
 BUDGETS = {
     # The budget the figures use: long enough for the processed-Mbit curve to flatten (see
     # `python -m benchmarks.bench train --report`).
@@ -113,9 +115,9 @@ BUDGETS = {
 class Job:
     """One training-and-evaluation run, self-contained.
 
-    ``budget`` names one of :data:`BUDGETS`, or is a :class:`Budget` of its own (a benchmark's
-    runs, never written as records of the reproduction). ``trainer`` holds HAPPOConfig overrides for
-    a HAPPO method, keyword arguments of :func:`mcs.baselines.sb3.train_sb3_ppo` for SB3 PPO.
+    ``budget`` names one of :data:`~mcs.experiments.jobs.BUDGETS`, or is a :class:`Budget` of its own (a
+    benchmark's runs, never written as records of the reproduction). ``trainer`` holds HAPPOConfig overrides
+    for a HAPPO method, keyword arguments of :func:`mcs.baselines.sb3.train_sb3_ppo` for SB3 PPO.
     """
 
     method: str
@@ -257,8 +259,8 @@ def figure_jobs(
 
 def large_study_points(budget: str, base: dict | None = None) -> dict[str, dict]:
     """The two points of the large-network study, ``{"K=20, U=5": overrides, "K=100, U=20": overrides}``:
-    the paper's network and the budget's large one, both with :data:`LARGE_STUDY_STATE`, starting
-    from ``base`` (:func:`scenario_overrides`)."""
+    the paper's network and the budget's large one, both with :data:`~mcs.experiments.jobs.LARGE_STUDY_STATE`,
+    starting from ``base`` (:func:`scenario_overrides`)."""
     points = {}
     for network in ({}, LARGE_NETWORKS[budget]):
         overrides = scenario_overrides({**(base or {}), **network, **LARGE_STUDY_STATE})

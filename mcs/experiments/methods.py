@@ -6,9 +6,9 @@ reads, and what its record's streams are. A :class:`PolicyKind` says how a polic
 stored beside its record and rebuilt from the record's ``policy`` entry. The experiments' own
 methods register themselves in :mod:`mcs.experiments.happo_methods`,
 :mod:`mcs.experiments.baseline_methods` and :mod:`mcs.experiments.derived_methods`; a new method is one
-:func:`register_method` call in its own module, and the runner (:func:`mcs.experiments.run_job`), the
-records (:mod:`mcs.experiments.records`), the command line, the tables and the figures read it from
-here.
+:func:`register_method` call in its own module, and the runner (:func:`mcs.experiments.run_job
+<mcs.experiments.run.run_job>`), the records (:mod:`mcs.experiments.records`), the command line, the tables
+and the figures read it from here.
 """
 
 from __future__ import annotations
@@ -97,12 +97,15 @@ class PolicyKind:
     suffix: str | None = None
 
 
+#: The registry of methods, name -> :class:`Method` (:func:`register_method`).
 METHODS: dict[str, Method] = {}
+#: The registry of stored policies' kinds, name -> :class:`PolicyKind` (:func:`register_policy_kind`).
 POLICY_KINDS: dict[str, PolicyKind] = {}
 
 
 def register_method(method: Method) -> Method:
-    """Add ``method`` to :data:`METHODS`; a name already taken raises ``ValueError``."""
+    """Add ``method`` to :data:`~mcs.experiments.methods.METHODS`; a name already taken raises
+    ``ValueError``."""
     if method.name in METHODS:
         raise ValueError(f"a method named {method.name!r} is already registered")
     METHODS[method.name] = method
@@ -110,7 +113,8 @@ def register_method(method: Method) -> Method:
 
 
 def register_policy_kind(kind: PolicyKind) -> PolicyKind:
-    """Add ``kind`` to :data:`POLICY_KINDS`; a name already taken raises ``ValueError``."""
+    """Add ``kind`` to :data:`~mcs.experiments.methods.POLICY_KINDS`; a name already taken raises
+    ``ValueError``."""
     if kind.name in POLICY_KINDS:
         raise ValueError(f"a policy kind named {kind.name!r} is already registered")
     POLICY_KINDS[kind.name] = kind

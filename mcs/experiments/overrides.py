@@ -1,5 +1,5 @@
 """``key=value`` changes of the configurations, as the command line's ``--set`` and ``--scenario`` give
-them: ``python -m mcs train --set`` (a :class:`~mcs.agents.happo.HAPPOConfig` or a
+them: ``python -m mcs train --set`` (a :class:`~mcs.agents.happo.config.HAPPOConfig` or a
 :class:`~mcs.model.config.ScenarioConfig` field) and ``--scenario`` of ``evaluate``, ``compare``, ``render``
 and ``reproduce`` (ScenarioConfig fields only). A value is parsed as JSON, else taken as a string;
 ``happo.`` / ``scenario.`` prefixes say which configuration, and a name that both have is refused

@@ -3,16 +3,16 @@ beside it (book: Modelling decisions, 'Figures and intervals').
 
 The files of job ``<name>`` in a results folder:
 
-- ``<name>.json``: the record (:func:`mcs.experiments.run_job`), written last, so a record that
-  exists names a complete job;
+- ``<name>.json``: the record (:func:`mcs.experiments.run_job <mcs.experiments.run.run_job>`), written last,
+  so a record that exists names a complete job;
 - ``<name>.curves.npz``: the per-episode training curves of a HAPPO method, compressed float32 arrays
   (the record's ``curves_file``);
-- ``<name>.policy.pt`` (a HAPPO policy, :func:`mcs.load_policy`) or ``<name>.sb3.zip`` (an SB3 model,
-  :meth:`mcs.baselines.sb3.SB3Policy.load`): the policy the record evaluated (its ``policy`` entry
-  names the file; the repository leaves out the large network's learned policies,
-  :func:`mcs.experiments.policy_committed`). The heuristic and the random policy need no file: the
-  entry holds the heuristic's partition and the random policy's seed; a mixed policy's entry names
-  the two records it combines.
+- ``<name>.policy.pt`` (a HAPPO policy, :func:`mcs.load_policy <mcs.agents.policy.load_policy>`) or
+  ``<name>.sb3.zip`` (an SB3 model, :meth:`mcs.baselines.sb3.SB3Policy.load`): the policy the record evaluated
+  (its ``policy`` entry names the file; the repository leaves out the large network's learned policies,
+  :func:`mcs.experiments.policy_committed <mcs.experiments.jobs.policy_committed>`). The heuristic and the
+  random policy need no file: the entry holds the heuristic's partition and the random policy's seed; a mixed
+  policy's entry names the two records it combines.
 
 Every file is written atomically, so a run killed at any point leaves complete files only, and
 :func:`load_record_policy` rebuilds the exact policy of any record, so an evaluation can be redone
@@ -151,8 +151,9 @@ def _stored_in_a_file(kind: str) -> bool:
 
 
 def _policy_committed(record: dict) -> bool:
-    """Whether the record's policy file belongs beside it (:func:`mcs.experiments.policy_committed`); a
-    record whose fields make no job is held to every file it names."""
+    """Whether the record's policy file belongs beside it (:func:`mcs.experiments.policy_committed
+    <mcs.experiments.jobs.policy_committed>`); a record whose fields make no job is held to every file it
+    names."""
     try:
         return policy_committed(job_from_record(record))
     except ValueError:

@@ -1,5 +1,5 @@
-"""Running lists of jobs: :func:`run_all` (here, or in a pool of worker processes) and
-:func:`reproduce`, the resumable reproduction of the figures.
+"""Running lists of jobs: :func:`~mcs.experiments.reproduction.run_all` (here, or in a pool of worker
+processes) and :func:`~mcs.experiments.reproduction.reproduce`, the resumable reproduction of the figures.
 
 Every file is written atomically (temporary file + ``os.replace``) and the record last, so a run
 killed at any point (even ``kill -9``) leaves only complete jobs, and a rerun skips every job whose
@@ -191,11 +191,12 @@ def reproduce(
     whole pipeline on another scenario (``--set`` on the command line); ``scheduler`` (``"local:N"`` or a
     ``tcp://`` address) runs the jobs on a Dask cluster instead of ``jobs`` local processes
     (:mod:`mcs.experiments.cluster`). A HAPPO job run here saves its training state in ``out_dir`` at most
-    every ``checkpoint_every_s`` seconds, and a later call goes on from it (:func:`run_job`); on a cluster it
-    does so only with ``shared_folder`` (the workers see ``out_dir`` at the same path), and a job that is
-    cut off otherwise starts again. The jobs that read other jobs' stored policies
-    (:func:`mcs.experiments.sources`) run last, in this process, each once all its sources (:func:`sources`)
-    have records; the others wait for a later call. Returns the names of the jobs run now.
+    every ``checkpoint_every_s`` seconds, and a later call goes on from it
+    (:func:`~mcs.experiments.run.run_job`); on a cluster it does so only with ``shared_folder`` (the workers
+    see ``out_dir`` at the same path), and a job that is cut off otherwise starts again. The jobs that read
+    other jobs' stored policies (:func:`mcs.experiments.sources <mcs.experiments.jobs.sources>`) run last, in
+    this process, each once all its sources (:func:`~mcs.experiments.jobs.sources`) have records; the others
+    wait for a later call. Returns the names of the jobs run now.
     """
     _check_counts(jobs, seeds)
     check("checkpoint_every_s", checkpoint_every_s, number_rule(0.0))

@@ -66,6 +66,8 @@ def compute_time(records: list[dict], workers: int = 2) -> dict:
     }
 
 
+#: The parts of the job list (in :data:`~mcs.experiments.jobs.FIGURES` order) and then the extra figures,
+#: each key -> what it holds.
 PARTS = {
     "3": "Fig. 3 and Fig. 4 (the curve runs)",
     "ablations": "the studies of chapters 9 and 11",
@@ -73,14 +75,14 @@ PARTS = {
     "6": "Fig. 6 (the UAV CPU frequency)",
     "optimality": "the bounds and the oracles",
     "large": "chapter 10's study of a larger network",
-}  # the job list's parts (FIGURES order), then the extra figures
+}
 
 
 def cost_by_part(records: list[dict], budget: str = "paper") -> dict[str, dict]:
-    """What each part of the job list and each extra figure (:data:`PARTS`) has cost so far, from the
-    records' ``wall_s``: per part the jobs ``planned``, the jobs ``done`` (with a record in ``records``) and
-    their ``seconds``. A job that several parts need (the default scenario is a point of Fig. 5 and of
-    Fig. 6) counts in the first part that needs it, so the parts add up to every job they name."""
+    """What each part of the job list and each extra figure (:data:`~mcs.experiments.results.PARTS`) has cost
+    so far, from the records' ``wall_s``: per part the jobs ``planned``, the jobs ``done`` (with a record in
+    ``records``) and their ``seconds``. A job that several parts need (the default scenario is a point of Fig.
+    5 and of Fig. 6) counts in the first part that needs it, so the parts add up to every job they name."""
     wall = {r["job"]: float(r["wall_s"]) for r in records}
     claimed: set[str] = set()
     parts = {}
@@ -125,7 +127,7 @@ def _one_torch_thread() -> Iterator[None]:
 
 def reevaluate(record: dict, out_dir: Path | str) -> dict:
     """The evaluation of ``record``'s stored policy (in ``out_dir``) made again on its own test episodes,
-    on one torch thread, as :func:`~mcs.experiments.run_job` made it."""
+    on one torch thread, as :func:`~mcs.experiments.run.run_job` made it."""
     with _one_torch_thread():
         return evaluate(
             load_record_policy(record, out_dir),

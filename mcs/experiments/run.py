@@ -1,5 +1,5 @@
-"""One job, trained (if its method learns) and evaluated: :func:`run_job`, configuration and seed in,
-one result record out (its keys: :mod:`mcs.experiments`).
+"""One job, trained (if its method learns) and evaluated: :func:`~mcs.experiments.run.run_job`, configuration
+and seed in, one result record out (its keys: :mod:`mcs.experiments`).
 
 Each job trains on stream ``seed`` (a training seed), and its policy is scored on the budget's
 validation episodes and on its test episodes, the same for every method and seed at a point
@@ -127,13 +127,14 @@ def run_job(
     The policy is scored on the test episodes (``evaluation``) and on the validation episodes
     (``validation``), or on ``splits`` only (a tuning run looks at validation episodes alone). A
     mixed job reads its two source jobs' stored policies from ``out_dir`` (``policy`` is then the
-    record's ``policy`` entry); an analysis job (:attr:`Method.analyse`) evaluates no policy of its
-    own and writes its entries (``bound``, ``oracles``) instead. What a job of each method does is the
-    method's (:mod:`mcs.experiments.methods`). ``commit`` names the code that runs (default: the
-    working tree's commit now); :func:`reproduce` passes the commit of the tree its workers imported.
-    A HAPPO job with a ``checkpoint`` file saves and resumes its training there (module docstring);
-    a resumed job's record has ``resumed`` (the episodes trained before), and its ``wall_s`` and
-    ``cpu_s`` count the earlier sittings up to their last save.
+    record's ``policy`` entry); an analysis job (:attr:`Method.analyse
+    <mcs.experiments.methods.Method.analyse>`) evaluates no policy of its own and writes its entries
+    (``bound``, ``oracles``) instead. What a job of each method does is the method's
+    (:mod:`mcs.experiments.methods`). ``commit`` names the code that runs (default: the working tree's commit
+    now); :func:`~mcs.experiments.reproduction.reproduce` passes the commit of the tree its workers imported.
+    A HAPPO job with a ``checkpoint`` file saves and resumes its training there (module docstring); a resumed
+    job's record has ``resumed`` (the episodes trained before), and its ``wall_s`` and ``cpu_s`` count the
+    earlier sittings up to their last save.
     """
     if not splits or any(name not in SPLITS for name in splits):
         raise ValueError(f"splits must be a non-empty selection of {tuple(SPLITS)}, got {splits!r}")

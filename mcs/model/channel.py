@@ -46,19 +46,19 @@ def large_scale_gain(distance_m, cfg: ScenarioConfig):
 
 
 def rician_power_gain(rng: np.random.Generator, shape, cfg: ScenarioConfig, los_phase=None):
-    """Samples of the small-scale power gain |g_hat|^2 (dimensionless, E|g_hat|^2 = 1).
+    """Samples of the small-scale power gain ``|g_hat|^2`` (dimensionless, ``E|g_hat|^2 = 1``).
 
     g_hat = sqrt(K_a / (K_a + 1)) e^{j phi} + sqrt(1 / (K_a + 1)) g_tilde,  g_tilde ~ CN(0, 1),
 
-    so |g_hat|^2 = (a cos phi + s n_1)^2 + (a sin phi + s n_2)^2 with a = sqrt(K_a/(K_a+1)),
-    s = sqrt(1/(2 (K_a+1))) and n_1, n_2 independent standard normals; E|g_hat|^2 = a^2 + 2 s^2 = 1.
+    so ``|g_hat|^2 = (a cos phi + s n_1)^2 + (a sin phi + s n_2)^2`` with a = sqrt(K_a/(K_a+1)),
+    s = sqrt(1/(2 (K_a+1))) and n_1, n_2 independent standard normals; ``E|g_hat|^2 = a^2 + 2 s^2 = 1``.
 
     Args:
         rng: numpy Generator; one ``standard_normal((2,) + shape)`` draw per call.
         shape: shape of the sample, e.g. (E, K, U).
         cfg: the scenario (``cfg.rician_k`` is K_a, linear).
         los_phase: phase phi of the LoS component in rad, broadcastable to ``shape``. ``None``
-            uses phi = 0: CN(0, 1) is circularly symmetric, so the law of |g_hat|^2 does not depend
+            uses phi = 0: CN(0, 1) is circularly symmetric, so the law of ``|g_hat|^2`` does not depend
             on phi, and a random phase would cost two more draws per link for the same distribution.
 
     Returns:
@@ -80,11 +80,11 @@ def rician_power_gain(rng: np.random.Generator, shape, cfg: ScenarioConfig, los_
 
 
 def uplink_rate(bandwidth_hz, channel_power_gain, cfg: ScenarioConfig):
-    """Uplink rate R = B log2(1 + p |g|^2 / (N0 B)) in bit/s, and R = 0 where B = 0.
+    """Uplink rate ``R = B log2(1 + p |g|^2 / (N0 B))`` in bit/s, and R = 0 where B = 0.
 
     Args:
         bandwidth_hz: B_{k,u} in Hz, >= 0.
-        channel_power_gain: |g|^2 = G |g_hat|^2 (dimensionless), broadcastable with ``bandwidth_hz``.
+        channel_power_gain: ``|g|^2 = G |g_hat|^2`` (dimensionless), broadcastable with ``bandwidth_hz``.
         cfg: the scenario (p = ``cfg.tx_power_w`` in W, N0 = ``cfg.noise_w_per_hz`` in W/Hz).
 
     Raises:

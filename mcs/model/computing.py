@@ -17,7 +17,7 @@ from mcs.model.config import ScenarioConfig
 def check_time_fraction(name: str, value) -> np.ndarray:
     """``value`` as a float64 array, or ``ValueError`` naming ``name`` unless all entries lie in (0, 1).
 
-    One pass over the data (|x - 1/2| < 1/2 is False for NaN as well as outside the open interval).
+    One pass over the data (``|x - 1/2| < 1/2`` is False for NaN as well as outside the open interval).
     """
     value = np.asarray(value, dtype=np.float64)
     if not (np.abs(value - 0.5) < 0.5).all():

@@ -14,7 +14,7 @@ magnitude (a bandwidth below 1 kHz, a separation the area cannot hold, ...) give
 (:meth:`ScenarioConfig.implausible`), and the scenario is built all the same.
 
 :func:`at_paper_density` gives the overrides of a larger network at one of the paper's densities;
-:data:`LARGE_NETWORK` is the one the experiments use, five times the paper's.
+:data:`~mcs.model.config.LARGE_NETWORK` is the one the experiments use, five times the paper's.
 """
 
 from __future__ import annotations
@@ -244,7 +244,7 @@ def at_paper_density(num_users: int, num_uavs: int, keep: str = "uavs") -> dict:
     return overrides
 
 
-# Five times the paper's network (K = 100, U = 20) at the paper's UAVs per square metre: 2 km x 2 km.
+#: Five times the paper's network (K = 100, U = 20) at the paper's UAVs per square metre, 2 km x 2 km.
 LARGE_NETWORK = at_paper_density(100, 20)
 
 

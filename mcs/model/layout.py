@@ -38,9 +38,9 @@ entries               quantity                                       name
 State ``(state_dim,)``: the K user observations (user 0 first), the U UAV observations, then
 ``slot / N`` with ``state_time_feature`` (``state_users``, ``state_uavs``, ``state_time``): about
 ``6 K U`` numbers. With ``compact_state`` it holds each agent's own quantities once instead: per user
-``x_k/X, y_k/Y, E_k^max/E_hi, o_k/o_hi`` (:data:`COMPACT_USER`), per UAV ``x_u/X, y_u/Y, z_u/Z_max,
-E_u^max/E_hi`` and, with ``uav_sees_association``, its K association flags: ``4K + 4U`` numbers (and
-``U K`` more), from which every observation can be rebuilt (the relative features are functions of
+``x_k/X, y_k/Y, E_k^max/E_hi, o_k/o_hi`` (:data:`~mcs.model.layout.COMPACT_USER`), per UAV ``x_u/X, y_u/Y,
+z_u/Z_max, E_u^max/E_hi`` and, with ``uav_sees_association``, its K association flags: ``4K + 4U`` numbers
+(and ``U K`` more), from which every observation can be rebuilt (the relative features are functions of
 the positions).
 
 Actions (raw, book: Modelling decisions, 'From actions to decisions'): a user's ``(2 + U,)`` is
@@ -62,7 +62,7 @@ USER_ALTITUDE = 2
 USER_BUDGET = 3
 USER_SENSING_RATE = 4
 USER_BASE_DIM = 5  # the user's own entries, before the UAVs
-# what the compact state keeps of a user's observation: its position, budget and sensing rate
+#: what the compact state keeps of a user's observation (its position, budget and sensing rate)
 COMPACT_USER = [*range(USER_POSITION.start, USER_POSITION.stop), USER_BUDGET, USER_SENSING_RATE]
 UAV_POSITION = slice(0, 3)
 RELATIVE_PER_UAV = 3  # dx/X, dy/Y, d_h/X
@@ -183,13 +183,13 @@ class ObsLayout:
     # ---------------------------------------------------------------- state
     @property
     def state_user_dim(self) -> int:
-        """The numbers of one user in the state: its observation, or its own 4 with ``compact_state``."""
+        """The numbers of one user in the state (its observation, or its own 4 with ``compact_state``)."""
         return len(COMPACT_USER) if self.compact_state else self.user_obs_dim
 
     @property
     def state_uav_dim(self) -> int:
-        """The numbers of one UAV in the state: its observation, or its own 4 (and its association
-        flags) with ``compact_state``."""
+        """The numbers of one UAV in the state (its observation, or its own 4 and its association
+        flags with ``compact_state``)."""
         if not self.compact_state:
             return self.uav_obs_dim
         return 4 + (self.num_users if self.uav_sees_association else 0)

@@ -142,7 +142,7 @@ def uav_kinematics_step(position, velocity, accel_action, cfg: ScenarioConfig):
 
     Returns:
         ``(position, velocity, acceleration, out_of_area_m)``: the new q[n+1] (..., 3) and v[n+1]
-        (..., 3), the applied acceleration a (..., 3) with |a| <= a_max, and (...) the horizontal
+        (..., 3), the applied acceleration a (..., 3) with ``|a| <= a_max``, and (...) the horizontal
         distance in m by which the unclamped position left the area (0 inside).
     """
     position = np.asarray(position, dtype=np.float64)

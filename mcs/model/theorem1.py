@@ -27,6 +27,8 @@ import numpy as np
 from mcs.model.computing import check_time_fraction
 from mcs.model.config import ScenarioConfig
 
+#: The three bounds on f_k* (the CPU's f_k^max, the data bound f^1, the energy bound f^2), in the
+#: order of the index ``active`` of :func:`local_cpu_bounds`.
 BOUND_NAMES = ("f_max", "f_data", "f_energy")
 
 
@@ -109,8 +111,8 @@ def local_cpu_bounds(
     Returns:
         dict of float64 arrays of the broadcast shape: ``"f_max"`` (f_k^max), ``"f_data"`` (f^1),
         ``"f_energy"`` (f^2), ``"f_opt"`` (f_k*), all in Hz, and ``"active"`` (int64): the index
-        0, 1, 2 of the smallest bound in :data:`BOUND_NAMES` order (the first one on ties), or -1
-        where f_k* = 0 (a constraint infeasible even at f = 0, or a zero bound).
+        0, 1, 2 of the smallest bound in :data:`~mcs.model.theorem1.BOUND_NAMES` order (the first one on
+        ties), or -1 where f_k* = 0 (a constraint infeasible even at f = 0, or a zero bound).
     """
     f_data, f_energy = _data_and_energy_bounds(
         sensed_bits, offloaded_bits, sensing_energy_j, tx_energy_j, xi1, cycles_per_bit, energy_budget_j, cfg

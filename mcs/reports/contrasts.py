@@ -21,10 +21,10 @@ from mcs.reports.plotting import METRIC_NAMES, NOT_MEASURED, select_records
 from mcs.reports.report import final_mean
 from mcs.reports.table import PM, Table
 
-# the two metrics of every comparison, by their names in the tables (the book's capped processed data
-# and the paper's objective)
+#: the two metrics of every comparison, by their names in the tables (the book's capped processed data
+#: and the paper's objective)
 METRICS = {metric: name for metric, (name, _) in METRIC_NAMES.items()}
-# chapter 9's final rewards: the mean of a training curve over its last 10% of episodes
+#: chapter 9's final rewards, the mean of a training curve over its last 10% of episodes
 REWARD_METRICS = {"user_reward": "user reward", "uav_reward": "UAV reward"}
 SPLITS = ("evaluation", "validation")  # the test episodes, the validation episodes
 ALPHA = 0.05  # family-wise error rate of Holm's correction
@@ -41,7 +41,8 @@ class Arm:
 
     def values(self, records: list[dict], metric: str, split: str = "evaluation") -> dict[int, float]:
         """Training seed -> the metric of the test evaluation (``split="validation"``: of the validation
-        one), or, for a metric of :data:`REWARD_METRICS`, the final reward of the training curve."""
+        one), or, for a metric of :data:`~mcs.reports.contrasts.REWARD_METRICS`, the final reward of the
+        training curve."""
         runs = select_records(records, self.method, self.scenario, self.trainer)
         if metric in REWARD_METRICS:
             return {r["seed"]: final_mean(r, metric) for r in runs if len(r["curves"].get(metric, ()))}
@@ -181,7 +182,8 @@ def comparison_table(rows: list[dict], title: str = "", digits: int = 1) -> Tabl
 
 
 def claims(records: list[dict], pairs: list[tuple[str, Arm, Arm]], split: str = "evaluation") -> list[dict]:
-    """Every ``(text, a, b)`` under both metrics (:data:`METRICS`), in that order: one family."""
+    """Every ``(text, a, b)`` under both metrics (:data:`~mcs.reports.contrasts.METRICS`), in that order: one
+    family."""
     return [paired_claim(text, a, b, records, metric, split) for text, a, b in pairs for metric in METRICS]
 
 

@@ -1,6 +1,7 @@
 """The paper's Fig. 3-6, the book's other results figures and the statistics behind them, drawn from
 result files (``mcs.experiments``), with the selection of records and the names of the metrics that
-the tables share (:func:`select_records`, :func:`job_status`, :data:`METRIC_NAMES`).
+the tables share (:func:`~mcs.reports.plotting.select_records`, :func:`~mcs.reports.plotting.job_status`,
+:data:`~mcs.reports.plotting.METRIC_NAMES`).
 
 Every learned curve and point is the mean over seeds with a 95% confidence interval from the
 t-distribution (book: Modelling decisions, 'Figures and intervals'). Nothing here trains or
@@ -107,12 +108,13 @@ def point_stats(
     return out
 
 
-# the metrics of every results figure and comparison, the book's capped processed data and the paper's
-# objective: a key of a record's evaluation -> (its name in the tables, its figures' axis label)
+#: the metrics of every results figure and comparison, the book's capped processed data and the paper's
+#: objective: a key of a record's evaluation -> (its name in the tables, its figures' axis label)
 METRIC_NAMES = {
     "processed_mbit_mean": ("processed", "processed data per episode (Mbit)"),
     "objective_mbit_mean": ("objective", "the paper's objective per episode (Mbit)"),
 }
+#: A metric of :data:`METRIC_NAMES` -> its figures' axis label.
 METRIC_AXES = {metric: axis for metric, (_, axis) in METRIC_NAMES.items()}
 
 
@@ -126,7 +128,7 @@ def plot_processed_vs(
     metric: str = "processed_mbit_mean",
 ) -> dict[str, tuple]:
     """Fig. 5 (``parameter='num_uavs'``) or Fig. 6 (``parameter='uav_cpu_hz'``, ``xscale=1e-9``), of
-    ``metric`` (a key of :data:`METRIC_AXES`)."""
+    ``metric`` (a key of :data:`~mcs.reports.plotting.METRIC_AXES`)."""
     if metric not in METRIC_AXES:
         raise ValueError(f"metric must be one of {tuple(METRIC_AXES)}, got {metric!r}")
     data = point_stats(records, parameter, default_value, metric)
@@ -193,9 +195,10 @@ def job_status(jobs: list, records: list[dict]) -> list[dict]:
     """The jobs grouped by (method, scenario, trainer), with the seeds done (a record names the job)
     and missing, in the jobs' order.
 
-    ``records`` are those of :func:`mcs.experiments.load_results`: for records loaded from a folder this
-    agrees with :func:`mcs.experiments.is_done` on that folder, and it describes exactly the records a
-    figure was drawn from even while a running reproduction adds files.
+    ``records`` are those of :func:`mcs.experiments.load_results <mcs.experiments.results.load_results>`: for
+    records loaded from a folder this agrees with :func:`mcs.experiments.is_done
+    <mcs.experiments.reproduction.is_done>` on that folder, and it describes exactly the records a figure was
+    drawn from even while a running reproduction adds files.
     """
     names = {r["job"] for r in records}
     groups: dict = {}

@@ -48,7 +48,8 @@ def policy_file(path: Path | str) -> Path:
 
 
 def load_run(path: Path | str):
-    """The trained policy of a run folder or a ``policy.pt`` file (:func:`mcs.load_policy`)."""
+    """The trained policy of a run folder or a ``policy.pt`` file (:func:`mcs.load_policy
+    <mcs.agents.policy.load_policy>`)."""
     return load_policy(policy_file(path))
 
 

@@ -41,8 +41,8 @@ def trend_claims(
 ) -> list[dict]:
     """Per method and metric, "increases" ``P(last) - P(first) > 0`` and "diminishing returns"
     ``(P(x_2) - P(x_1)) - (P(last) - P(before last)) > 0`` (chapter 10, eq. eq-ch10-contrasts), each
-    a paired contrast over the training seeds (:func:`contrast_claim`); each row also has ``method``
-    and ``kind`` (``"increase"`` or ``"diminishing"``)."""
+    a paired contrast over the training seeds (:func:`~mcs.reports.contrasts.contrast_claim`); each row also
+    has ``method`` and ``kind`` (``"increase"`` or ``"diminishing"``)."""
     if len(values) < 3:
         raise ValueError(f"values must hold at least 3 points of the sweep, got {values!r}")
     first, second, before_last, last = (
@@ -104,10 +104,11 @@ def ordering_claims(
 def sweep_claims(
     records: list[dict], fig5_num_uavs: tuple, fig6_uav_cpu_hz: tuple, default_cpu_hz: float
 ) -> dict[str, list[dict]]:
-    """Chapter 10's family of claims, judged together by Holm's correction (:func:`holm_verdicts`): the
-    trends and the orderings of the paper's Fig. 5 (``num_uavs``) and Fig. 6 (``uav_cpu_hz``), keyed
-    ``"fig5_trends"``, ``"fig6_trends"``, ``"fig5_order"`` and ``"fig6_order"``. Fig. 6's orderings skip
-    ``default_cpu_hz``, whose runs are Fig. 5's default point (compared there)."""
+    """Chapter 10's family of claims, judged together by Holm's correction
+    (:func:`~mcs.reports.contrasts.holm_verdicts`): the trends and the orderings of the paper's Fig. 5
+    (``num_uavs``) and Fig. 6 (``uav_cpu_hz``), keyed ``"fig5_trends"``, ``"fig6_trends"``, ``"fig5_order"``
+    and ``"fig6_order"``. Fig. 6's orderings skip ``default_cpu_hz``, whose runs are Fig. 5's default point
+    (compared there)."""
     groups = {
         "fig5_trends": trend_claims(records, "num_uavs", fig5_num_uavs),
         "fig6_trends": trend_claims(records, "uav_cpu_hz", fig6_uav_cpu_hz),
@@ -126,10 +127,10 @@ def network_claims(
 ) -> list[dict]:
     """The claims of chapter 10's study of a larger network, per user (a run's score divided by its K),
     per metric, each a paired contrast over the training seeds; ``points``: ``{name: scenario overrides}``
-    of the smaller and the larger network, in that order (:func:`mcs.experiments.large_study_points`).
-    Rows have ``kind``: ``"lead"``, each method against ``reference`` at the larger network;
-    ``"growth"``, that lead minus the same lead at the smaller network (does the advantage grow with
-    the network?); ``"order"``, the paper's ordering at the larger network."""
+    of the smaller and the larger network, in that order (:func:`mcs.experiments.large_study_points
+    <mcs.experiments.jobs.large_study_points>`). Rows have ``kind``: ``"lead"``, each method against
+    ``reference`` at the larger network; ``"growth"``, that lead minus the same lead at the smaller network
+    (does the advantage grow with the network?); ``"order"``, the paper's ordering at the larger network."""
     if len(points) != 2:
         raise ValueError(f"points must name the smaller and the larger network, got {list(points)}")
     small, large = points
@@ -166,9 +167,9 @@ def network_claims(
 
 
 def overall_verdict(rows: list[dict]) -> tuple[str, str]:
-    """A conclusion from its rows of :func:`holm_verdicts` (each the claim "> 0"): ``"reproduced"`` when
-    Holm keeps every one as ``"a > b"``, ``"refuted"`` when it keeps one as ``"a < b"``, ``"not yet
-    measured"`` while one lacks seeds, else ``"not reproduced"``; and the count of the verdicts."""
+    """A conclusion from its rows of :func:`~mcs.reports.contrasts.holm_verdicts` (each the claim "> 0"):
+    ``"reproduced"`` when Holm keeps every one as ``"a > b"``, ``"refuted"`` when it keeps one as ``"a < b"``,
+    ``"not yet measured"`` while one lacks seeds, else ``"not reproduced"``; and the count of the verdicts."""
     if not rows:
         raise ValueError("rows must hold at least one claim")
     verdicts = [r["verdict"] for r in rows]

@@ -2,7 +2,8 @@
 measured, every point's mean and interval per method, and the scenario overrides that name a point.
 
 The tables are :class:`mcs.reports.table.Table`; the selection of the records is :mod:`mcs.reports.plotting`'s
-(``job_status``, ``point_stats``), and the figures' jobs are :func:`mcs.experiments.figure_jobs`.
+(``job_status``, ``point_stats``), and the figures' jobs are :func:`mcs.experiments.figure_jobs
+<mcs.experiments.jobs.figure_jobs>`.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from mcs.analysis.stats import mean_ci95
 from mcs.core.validation import check_int
 from mcs.reports.plotting import NOT_MEASURED
 
-# The widest printed line that fits the book's page in its monospace font.
+#: The widest printed line that fits the book's page in its monospace font.
 TEXT_WIDTH = 80
 
 PM = "\u00b1"  # the plus-minus sign of every interval in a table
@@ -200,7 +200,8 @@ def mean_interval(values, digits: int = 1) -> str:
 
 def docstring(obj, width: int | None = None) -> str:
     """``obj``'s docstring with each paragraph refilled to ``width`` characters (default
-    :data:`TEXT_WIDTH`), so that a chapter can print it inside the page (chapter 9, "The reward curves")."""
+    :data:`~mcs.reports.table.TEXT_WIDTH`), so that a chapter can print it inside the page (chapter 9, "The
+    reward curves")."""
     width = TEXT_WIDTH if width is None else width
     check_int("width", width, 20)
     if not obj.__doc__:

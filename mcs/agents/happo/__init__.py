@@ -1,16 +1,19 @@
 """HAPPO: heterogeneous-agent PPO with the sequential update (Kuba et al. 2022;
 book: Modelling decisions, 'The order of the agent updates').
 
-Modules: :mod:`~mcs.agents.happo.config` (:class:`HAPPOConfig`, its presets and per-type settings),
-:mod:`~mcs.agents.happo.critics` (:class:`StackedCritics`, :class:`ValueNorm`),
-:mod:`~mcs.agents.happo.trainer` (:class:`HAPPOTrainer`) and :mod:`~mcs.agents.happo.checkpoint` (the
-trainer's checkpoint format).
+Modules: :mod:`~mcs.agents.happo.config` (:class:`~mcs.agents.happo.config.HAPPOConfig`, its presets and
+per-type settings), :mod:`~mcs.agents.happo.critics` (:class:`~mcs.agents.happo.critics.StackedCritics`,
+:class:`~mcs.agents.happo.critics.ValueNorm`), :mod:`~mcs.agents.happo.trainer`
+(:class:`~mcs.agents.happo.trainer.HAPPOTrainer`) and :mod:`~mcs.agents.happo.checkpoint` (the trainer's
+checkpoint format).
 
-The pieces, HARL-style: the runner (:meth:`HAPPOTrainer.collect`, rollouts of a
-:class:`~mcs.envs.multiagent.MultiAgentVecEnv` into a :class:`~mcs.agents.buffer.RolloutBuffer`), the actors
-(:class:`~mcs.agents.policy.GroupActors` inside a :class:`~mcs.agents.policy.HAPPOPolicy`), the critics
-(:class:`StackedCritics`, with :class:`ValueNorm`) and the update (:meth:`HAPPOTrainer.update`).
-Every hyperparameter is a field of :class:`HAPPOConfig`.
+The pieces, HARL-style: the runner (:meth:`HAPPOTrainer.collect
+<mcs.agents.happo.trainer.HAPPOTrainer.collect>`, rollouts of a :class:`~mcs.envs.multiagent.MultiAgentVecEnv`
+into a :class:`~mcs.agents.buffer.RolloutBuffer`), the actors (:class:`~mcs.agents.policy.GroupActors` inside
+a :class:`~mcs.agents.policy.HAPPOPolicy`), the critics (:class:`~mcs.agents.happo.critics.StackedCritics`,
+with :class:`~mcs.agents.happo.critics.ValueNorm`) and the update (:meth:`HAPPOTrainer.update
+<mcs.agents.happo.trainer.HAPPOTrainer.update>`). Every hyperparameter is a field of
+:class:`~mcs.agents.happo.config.HAPPOConfig`.
 
 One iteration
     1. Roll out ``E`` environments for ``T`` steps with the current stochastic policy.

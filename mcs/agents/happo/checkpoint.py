@@ -1,10 +1,10 @@
 """The HAPPO trainer's checkpoint format: everything needed to continue training exactly.
 
-:meth:`HAPPOTrainer.state_dict <mcs.agents.happo.HAPPOTrainer.state_dict>` gathers the networks, optimisers,
-normalisers, random generators, the environments' state and the episode bookkeeping into a dict of
+:meth:`HAPPOTrainer.state_dict <mcs.agents.happo.trainer.HAPPOTrainer.state_dict>` gathers the networks,
+optimisers, normalisers, random generators, the environments' state and the episode bookkeeping into a dict of
 named tensors, ints, floats, strings and lists (no pickled objects), which ``torch.save`` writes and
-``torch.load(weights_only=True)`` reads back; :meth:`~mcs.agents.happo.HAPPOTrainer.load_state_dict` is its
-inverse. :func:`trainer_state` and :func:`load_trainer_state` call them; :func:`to_tensors` and
+``torch.load(weights_only=True)`` reads back; :meth:`~mcs.agents.happo.trainer.HAPPOTrainer.load_state_dict`
+is its inverse. :func:`trainer_state` and :func:`load_trainer_state` call them; :func:`to_tensors` and
 :func:`to_arrays` convert the numpy arrays of an environment's state to tensors and back.
 """
 
@@ -15,7 +15,7 @@ import torch
 
 
 def trainer_state(trainer) -> dict:
-    """``trainer.state_dict()`` (:class:`~mcs.agents.happo.HAPPOTrainer`)."""
+    """``trainer.state_dict()`` (:class:`~mcs.agents.happo.trainer.HAPPOTrainer`)."""
     return trainer.state_dict()
 
 

@@ -1,23 +1,24 @@
-"""The trainer's hyperparameters: :class:`HAPPOConfig`, its presets, and the settings it holds per
-agent type (``HAPPOConfig.per_type``, read through :class:`TypeSettings`); :func:`ignored_settings`
-names the changes that would have no effect on given agent groups.
+"""The trainer's hyperparameters: :class:`~mcs.agents.happo.config.HAPPOConfig`, its presets, and the settings
+it holds per agent type (``HAPPOConfig.per_type``, read through
+:class:`~mcs.agents.happo.config.TypeSettings`); :func:`~mcs.agents.happo.config.ignored_settings` names the
+changes that would have no effect on given agent groups.
 
 Settings per agent type
     ``per_type`` maps an agent type of the environment (:func:`mcs.envs.multiagent.agent_type`: ``"scout"``
     for the agents ``"scout_0"``, ``"scout_1"``, ...) to the settings its agents take instead of the
     general ones, ``{"scout": {"gamma": 0.0, "actor_lr": 1e-3}}``; a setting a type's entry leaves out
     is the general field of the same name. The settings are those of :class:`TypeSettings`
-    (:data:`SETTINGS`). The default is the book's environment's (:data:`DEFAULT_PER_TYPE`: users
-    discount 0, UAVs 0.9 and step more slowly); on an environment without those types its entries
-    do nothing, while a changed entry for a type the environment lacks is refused when the trainer
-    meets the environment (:func:`ignored_settings`).
+    (:data:`~mcs.agents.happo.config.SETTINGS`). The default is the book's environment's
+    (:data:`~mcs.agents.happo.config.DEFAULT_PER_TYPE`: users discount 0, UAVs 0.9 and step more slowly); on
+    an environment without those types its entries do nothing, while a changed entry for a type the
+    environment lacks is refused when the trainer meets the environment (:func:`ignored_settings`).
 
     One setting is written ``per_type.<type>.<setting>`` where a configuration is changed by name
     (:meth:`HAPPOConfig.replace`, :meth:`HAPPOConfig.from_dict`, ``mcs.agents.train`` keyword overrides,
     ``python -m mcs train --set happo.per_type.uav.gamma=0.8``): it changes that entry and keeps the
     others. The older flat names of the book's environment, ``gamma_users``, ``gamma_uavs``,
-    ``actor_lr_users`` and ``actor_lr_uavs`` (:data:`OLDER_SPELLINGS`), are read the same way: the
-    result records and the job names of the experiments written before ``per_type`` use them.
+    ``actor_lr_users`` and ``actor_lr_uavs`` (:data:`~mcs.agents.happo.config.OLDER_SPELLINGS`), are read the
+    same way: the result records and the job names of the experiments written before ``per_type`` use them.
 """
 
 from __future__ import annotations
@@ -66,14 +67,14 @@ class TypeSettings:
     gamma: float  # discount of the type's agents (per-agent critics)
 
 
-SETTINGS = tuple(f.name for f in dataclasses.fields(TypeSettings))  # the settings a per_type entry may hold
-# The book's environment's settings per agent type, the default of HAPPOConfig.per_type.
+SETTINGS = tuple(f.name for f in dataclasses.fields(TypeSettings))  #: the settings a per_type entry may hold
+#: The book's environment's settings per agent type, the default of HAPPOConfig.per_type.
 DEFAULT_PER_TYPE = {
     "user": {"actor_lr": 1e-3, "gamma": 0.0},  # a user's action affects only its own slot
     "uav": {"actor_lr": 1e-4, "gamma": 0.9},
 }
-# The older flat names of the book's environment's per-type settings -> (agent type, setting); read
-# wherever a configuration is changed by name, and in the result records written before per_type.
+#: The older flat names of the book's environment's per-type settings -> (agent type, setting); read
+#: wherever a configuration is changed by name, and in the result records written before per_type.
 OLDER_SPELLINGS = {
     "actor_lr_users": ("user", "actor_lr"),
     "actor_lr_uavs": ("uav", "actor_lr"),
@@ -85,8 +86,8 @@ PER_TYPE_PREFIX = "per_type."
 
 def per_type_key(key: str) -> tuple[str, str] | None:
     """``(agent type, setting)`` that the name ``key`` spells, ``per_type.<type>.<setting>`` or one of
-    :data:`OLDER_SPELLINGS`; ``None`` for any other name. ``ValueError`` for a ``per_type.`` name of
-    another shape."""
+    :data:`~mcs.agents.happo.config.OLDER_SPELLINGS`; ``None`` for any other name. ``ValueError`` for a
+    ``per_type.`` name of another shape."""
     if key in OLDER_SPELLINGS:
         return OLDER_SPELLINGS[key]
     if not key.startswith(PER_TYPE_PREFIX):
@@ -212,8 +213,9 @@ class HAPPOConfig:
         }
 
     def with_type_settings(self, agent_type: str, **settings) -> HAPPOConfig:
-        """A copy whose ``per_type`` entry of ``agent_type`` has ``settings`` (:data:`SETTINGS`) changed,
-        the rest of ``per_type`` kept: ``config.with_type_settings("uav", gamma=0.8)``."""
+        """A copy whose ``per_type`` entry of ``agent_type`` has ``settings``
+        (:data:`~mcs.agents.happo.config.SETTINGS`) changed, the rest of ``per_type`` kept:
+        ``config.with_type_settings("uav", gamma=0.8)``."""
         return self.replace(
             **{f"{PER_TYPE_PREFIX}{agent_type}.{name}": value for name, value in settings.items()}
         )
@@ -232,8 +234,8 @@ class HAPPOConfig:
     def replace(self, **changes) -> HAPPOConfig:
         """A copy with ``changes``: fields by name (``per_type`` as a whole mapping), and single
         settings per agent type as ``per_type.<type>.<setting>`` or an older spelling
-        (:data:`OLDER_SPELLINGS`), which change that entry and keep the others. A setting given twice
-        (two spellings, or a whole ``per_type`` that holds it too) is refused."""
+        (:data:`~mcs.agents.happo.config.OLDER_SPELLINGS`), which change that entry and keep the others. A
+        setting given twice (two spellings, or a whole ``per_type`` that holds it too) is refused."""
         fields = {f.name for f in dataclasses.fields(self)}
         entries: dict[tuple[str, str], str] = {}  # (type, setting) -> the name that set it
         plain = {}
@@ -285,8 +287,8 @@ class HAPPOConfig:
     @classmethod
     def from_dict(cls, data: dict) -> HAPPOConfig:
         """Inverse of :meth:`to_dict`; also reads the names :meth:`replace` reads, so a configuration
-        written with the older spellings (:data:`OLDER_SPELLINGS`, in the records of the experiments
-        made before ``per_type``) comes back as the same settings."""
+        written with the older spellings (:data:`~mcs.agents.happo.config.OLDER_SPELLINGS`, in the records of
+        the experiments made before ``per_type``) comes back as the same settings."""
         if not isinstance(data, dict):
             check_known_fields(cls, data)  # names the type it got
         fields = {k: v for k, v in data.items() if per_type_key(k) is None}

@@ -1,5 +1,6 @@
-"""The critics of the HAPPO trainer: ``H`` value networks in one call (:class:`StackedCritics`) and the
-running normalisation of their targets (:class:`ValueNorm`)."""
+"""The critics of the HAPPO trainer: ``H`` value networks in one call
+(:class:`~mcs.agents.happo.critics.StackedCritics`) and the running normalisation of their targets
+(:class:`~mcs.agents.happo.critics.ValueNorm`)."""
 
 from __future__ import annotations
 
@@ -10,12 +11,12 @@ from mcs.agents.networks import INIT_GAINS
 
 
 class StackedCritics(nn.Module):
-    """``H`` independent MLP critics ``state -> hidden... -> 1`` evaluated in one call.
+    """``H`` independent MLP critics ``state -> hidden layers -> 1`` evaluated in one call.
 
     Weights are stacked along a leading head axis: the first layer is one matmul
     ``(B, S) @ (S, H * h)``, the others batched matmuls. Initialisation per head as
-    :class:`mcs.agents.networks.MLP` (orthogonal, gain sqrt(2) for ReLU layers, 1 for the output; zero
-    biases). ``forward(state (B, S)) -> (B, H)``.
+    :class:`mcs.agents.networks.MLP <mcs.agents.networks.layers.MLP>` (orthogonal, gain sqrt(2) for ReLU
+    layers, 1 for the output; zero biases). ``forward(state (B, S)) -> (B, H)``.
     """
 
     def __init__(self, num_heads: int, state_dim: int, hidden: tuple[int, ...] = (64, 64)):

@@ -1,6 +1,6 @@
-"""The HAPPO trainer (:class:`HAPPOTrainer`): rollouts into a buffer, GAE, the sequential update of
-the agent blocks (:class:`AgentBlock`) and the critics' update. The algorithm is described in
-:mod:`mcs.agents.happo`'s docstring."""
+"""The HAPPO trainer (:class:`~mcs.agents.happo.trainer.HAPPOTrainer`): rollouts into a buffer, GAE, the
+sequential update of the agent blocks (:class:`~mcs.agents.happo.trainer.AgentBlock`) and the critics' update.
+The algorithm is described in :mod:`mcs.agents.happo`'s docstring."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The Gaussian policy of one agent (:class:`Actor`) and :func:`make_actor`, which builds one of each kind.
+"""The Gaussian policy of one agent (:class:`~mcs.agents.networks.actor.Actor`) and
+:func:`~mcs.agents.networks.actor.make_actor`, which builds one of each kind.
 
 The mean comes from a trunk and a head (:mod:`mcs.agents.networks.layers`); the standard deviation is one
 learned vector per actor, independent of the state.

@@ -1,4 +1,5 @@
-"""Many actors of one architecture evaluated in one vectorised call (:class:`BatchedActors`, rollouts)."""
+"""Many actors of one architecture evaluated in one vectorised call
+(:class:`~mcs.agents.networks.batched.BatchedActors`, rollouts)."""
 
 from __future__ import annotations
 

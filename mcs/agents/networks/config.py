@@ -1,4 +1,5 @@
-"""The actors' settings (:class:`ActorConfig`) and the parameter counts that size the heads.
+"""The actors' settings (:class:`~mcs.agents.networks.config.ActorConfig`) and the parameter counts that size
+the heads.
 
 :func:`kan_matched_hidden` picks the width of the ``"cnn-kanmatched"`` head so that its parameter
 count matches the KAN head's (:func:`kan_head_num_parameters`).
@@ -31,9 +32,9 @@ from mcs.core.validation import (
     validate,
 )
 
-# The registry of actor kinds: name -> the function that builds its trunk and head,
-# ``build(obs_dim, act_dim, config) -> (trunk, head)``. mcs.agents.networks.actor registers the book's four
-# (mlp, cnn, ckan, cnn-kanmatched) in that order; :func:`register_actor_kind` adds one of a reader's own.
+#: The registry of actor kinds, name -> the function that builds its trunk and head,
+#: ``build(obs_dim, act_dim, config) -> (trunk, head)``. mcs.agents.networks.actor registers the book's four
+#: (mlp, cnn, ckan, cnn-kanmatched) in that order; :func:`register_actor_kind` adds one of a reader's own.
 ACTOR_KINDS: dict[str, Callable[[int, int, ActorConfig], tuple[nn.Module, nn.Module]]] = {}
 ACTOR_KIND = Rule(
     "a registered actor kind (mcs.agents.networks.ACTOR_KINDS)",
@@ -43,8 +44,9 @@ ACTOR_KIND = Rule(
 
 def register_actor_kind(name: str):
     """A decorator that registers ``build(obs_dim, act_dim, config) -> (trunk, head)`` as the actor kind
-    ``name``, so that :func:`mcs.agents.networks.make_actor`, ``HAPPOConfig(actor_kind=name)`` and a saved
-    policy's loading all know it; a name registered already raises ``ValueError``."""
+    ``name``, so that :func:`mcs.agents.networks.make_actor <mcs.agents.networks.actor.make_actor>`,
+    ``HAPPOConfig(actor_kind=name)`` and a saved policy's loading all know it; a name registered already
+    raises ``ValueError``."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"an actor kind's name must be a non-empty str, got {name!r}")
     if name in ACTOR_KINDS:
@@ -113,7 +115,8 @@ def count_parameters(module: nn.Module) -> int:
 def kan_head_num_parameters(
     in_features: int, out_features: int, bottleneck: int = 16, grid_size: int = 5, spline_order: int = 3
 ) -> int:
-    """Parameter count of :class:`KANHead` (bottleneck + LayerNorm + KAN layer)."""
+    """Parameter count of :class:`~mcs.agents.networks.layers.KANHead` (bottleneck + LayerNorm + KAN
+    layer)."""
     return (
         (in_features + 1) * bottleneck
         + 2 * bottleneck

@@ -1,4 +1,5 @@
-"""The building blocks of the actors: :class:`MLP`, the 1-D :class:`CNNTrunk` and the :class:`KANHead`.
+"""The building blocks of the actors: :class:`~mcs.agents.networks.layers.MLP`, the 1-D
+:class:`~mcs.agents.networks.layers.CNNTrunk` and the :class:`~mcs.agents.networks.layers.KANHead`.
 
 Each is initialised as in the HAPPO authors' code (orthogonal weights, zero biases) and counts its
 own parameters.
@@ -15,7 +16,7 @@ from mcs.core.validation import POSITIVE_INT, check, one_of
 
 
 class MLP(nn.Module):
-    """Fully connected network ``in -> hidden... -> out``.
+    """Fully connected network ``in -> hidden layers -> out``.
 
     Orthogonal weights (gain of the activation for hidden layers, ``output_gain`` for the last
     layer), zero biases, as in the HAPPO authors' code.

@@ -25,11 +25,11 @@ Every agent acts on its own observation only, like a trained actor
   starts at 0, as at every reset
   (book: Modelling decisions, 'Chosen constants of the default scenario').
 
-The fixed partition is chosen by :func:`grid_search_partition` on episodes that are never test
-episodes (a training stream by default, the validation episodes in the book's result files): a
-coarse grid, then hill climbs on finer and finer lattices until no neighbour on the 0.025 lattice is better.
-:func:`heuristic_policy` runs it for its ``cfg`` and memoises the result per (cfg, search settings) in-process
-(``GridSearchResult.seconds`` records its cost).
+The fixed partition is chosen by :func:`~mcs.baselines.heuristic.search.grid_search_partition` on episodes
+that are never test episodes (a training stream by default, the validation episodes in the book's result
+files): a coarse grid, then hill climbs on finer and finer lattices until no neighbour on the 0.025 lattice is
+better. :func:`~mcs.baselines.heuristic.search.heuristic_policy` runs it for its ``cfg`` and memoises the
+result per (cfg, search settings) in-process (``GridSearchResult.seconds`` records its cost).
 
 The agents live in :mod:`mcs.baselines.heuristic.policy`, the search in :mod:`mcs.baselines.heuristic.search`;
 this package exports both.

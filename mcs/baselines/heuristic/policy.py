@@ -193,7 +193,7 @@ class HeuristicPolicy:
         """(E, U, 3 + 2K) raw UAV actions: acceleration towards the target, all weights raw 1.0.
 
         Desired velocity: towards the target at the largest speed from which braking at
-        BRAKING_FRACTION a_max still stops there (:meth:`_stoppable_speed`), at most v_max; plus a
+        BRAKING_FRACTION a_max still stops there (``_stoppable_speed``), at most v_max; plus a
         repulsion from UAVs about to come closer than SEPARATION_MARGIN d_min; limited near the walls
         so the UAV can brake before the area's edge; scaled down to fit the energy budget. The
         acceleration reaches it in one slot if a_max allows (the environment rescales longer ones).
@@ -264,7 +264,7 @@ class HeuristicPolicy:
         self, own: np.ndarray, velocity: np.ndarray, desired: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Limit the horizontal velocity towards each wall to what braking at BRAKING_FRACTION a_max
-        stops before it (:meth:`_stoppable_speed`), so the UAV does not leave the area.
+        stops before it (``_stoppable_speed``), so the UAV does not leave the area.
 
         Returns the limited velocity and a (E, U, 3) mask of the axes where the limit binds: their
         acceleration gets priority over the other axes when the norm a_max does not allow both.

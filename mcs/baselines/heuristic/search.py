@@ -29,7 +29,8 @@ class GridSearchResult:
         processed_mbit: its mean processed Mbit per episode on the search episodes.
         values: every evaluated point, ``{(xi1, xi2): processed_mbit_mean}``.
         lattice_step: spacing of the fine lattice; every lattice neighbour of ``xi`` was evaluated.
-        episodes, seed: the search episodes (``evaluate(..., episodes, seed)``).
+        episodes: the number of search episodes (``evaluate(..., episodes, seed)``).
+        seed: the seed of their stream.
         seconds: wall time of the search.
     """
 
