@@ -34,4 +34,5 @@ parts:
       - file: book/errata
       - file: book/reproducibility
       - file: book/execution_status
+      - file: book/api
       - file: book/bibliography
