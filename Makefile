@@ -111,9 +111,11 @@ kernels: $(INSTALLED)
 		env $$forced $(BIN)/pytest $(XDIST_FLAGS) $(NBVAL_FLAGS) notebooks; \
 	done
 
-# The browser check of the built HTML; it needs `make book` first (make test runs them in order).
+# The browser check of the built HTML and the checks of its API reference; it needs `make book` first
+# (make test runs them in order).
 book-check: $(INSTALLED) browser
-	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest -n $(PYTEST_WORKERS) tests/test_book.py -p no:cacheprovider
+	MCS_BOOK_HTML=$(BOOK_HTML) $(BIN)/pytest -n $(PYTEST_WORKERS) tests/test_book.py tests/test_api_reference.py \
+		-p no:cacheprovider
 
 # JupyterLab on notebooks/, for the explorers live (in class): the kernel is .venv's python3 (environment
 # kernels before the user's). LAB_IP/LAB_PORT say where it listens (LAB_IP=0.0.0.0: other machines too);
