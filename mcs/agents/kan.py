@@ -68,7 +68,8 @@ def bspline_basis_cox_de_boor(x: torch.Tensor, grid_size: int = 5, order: int = 
 
     B_{j,0}(x) = 1 if t_j <= x < t_{j+1} else 0 (half-open, so every basis is 0 at and beyond the
     right end of the extended grid), and
-    B_{j,p}(x) = (x - t_j)/(t_{j+p} - t_j) B_{j,p-1}(x) + (t_{j+p+1} - x)/(t_{j+p+1} - t_{j+1}) B_{j+1,p-1}(x).
+    B_{j,p}(x) = (x - t_j)/(t_{j+p} - t_j) B_{j,p-1}(x) +
+    (t_{j+p+1} - x)/(t_{j+p+1} - t_{j+1}) B_{j+1,p-1}(x).
     """
     t = extended_knots(grid_size, order, dtype=x.dtype, device=x.device)
     # Inputs beyond the extended grid are moved to one spacing beyond it: their bases stay exactly 0
@@ -126,8 +127,8 @@ def cubic_bspline_local(x: torch.Tensor, grid_size: int = 5) -> tuple[torch.Tens
     Returns ``(index, values)``: ``index`` (int64, ``x.shape``) is the interval ``j`` of the
     extended grid that holds ``x`` (``t_j <= x < t_{j+1}``, ``j`` in ``0 .. G+5``; clamped there for
     inputs outside the extended grid) and ``values`` (``x.shape + (4,)``) are the bases
-    ``B_{j-3} .. B_j`` at ``x`` (polynomials in :func:`_cubic_pieces`), all zero for inputs outside
-    the extended grid. A basis ``B_{j-3+k}`` whose index falls outside ``0 .. G+2`` (only for
+    ``B_{j-3} .. B_j`` at ``x`` (polynomials in ``_cubic_pieces``), all zero for inputs
+    outside the extended grid. A basis ``B_{j-3+k}`` whose index falls outside ``0 .. G+2`` (only for
     ``j < 3`` or ``j > G+2``, on the extension) is not one of the G+3 bases: callers drop it.
     """
     _check_grid(grid_size, 3)

@@ -4,10 +4,10 @@ A view of ``VectorUAVMCS(num_envs=1)`` so that a single-agent library (e.g. Stab
 can control every user and UAV at once.
 
 Observation space
-    ``Box(low, high, (state_dim,), float32)``: the global state of :meth:`VectorUAVMCS.state` -- all
-    user observations (users in index order, 5 + 3U entries each), all UAV observations
-    (3U + 1 + 3K each), then ``slot / N`` when ``cfg.state_time_feature``. Every entry lies in
-    [0, 1] (the optional relative features in [-1, 1] and [0, diagonal/X]); the bounds are exact
+    ``Box(low, high, (state_dim,), float32)``: the global state of :meth:`VectorUAVMCS.state
+    <mcs.envs.vector_env.VectorUAVMCS.state>` -- all user observations (users in index order, 5 + 3U entries
+    each), all UAV observations (3U + 1 + 3K each), then ``slot / N`` when ``cfg.state_time_feature``. Every
+    entry lies in [0, 1] (the optional relative features in [-1, 1] and [0, diagonal/X]); the bounds are exact
     limits, not guesses.
 
 Action space
@@ -42,11 +42,13 @@ from mcs.envs.render import render_env
 from mcs.envs.vector_env import VIOLATION_NAMES, VectorStep, VectorUAVMCS
 from mcs.model.config import ScenarioConfig
 
+#: The Gymnasium id of :class:`CentralizedEnv` (:func:`register`).
 ENV_ID = "mcs/UAVMCSCentralized-v0"
 
 
 def split_joint_actions(actions: np.ndarray, num_users: int, num_uavs: int) -> tuple[np.ndarray, np.ndarray]:
-    """Joint actions ``(E, K (2 + U) + U (3 + 2K))``, users first, as ``(E, K, 2 + U)`` and ``(E, U, 3 + 2K)``."""
+    """Joint actions ``(E, K (2 + U) + U (3 + 2K))``, users first, as ``(E, K, 2 + U)`` and
+    ``(E, U, 3 + 2K)``."""
     E = actions.shape[0]
     user_size = num_users * (2 + num_uavs)
     return (
@@ -118,7 +120,8 @@ class CentralizedEnv(gym.Env):
 
 
 def register() -> None:
-    """Register :data:`ENV_ID` with Gymnasium (idempotent), so ``gymnasium.make(ENV_ID)`` works."""
+    """Register :data:`~mcs.envs.centralized_env.ENV_ID` with Gymnasium (idempotent), so
+    ``gymnasium.make(ENV_ID)`` works."""
     if ENV_ID not in gym.registry:
         gym.register(id=ENV_ID, entry_point="mcs.envs.centralized_env:CentralizedEnv", max_episode_steps=None)
 

@@ -73,7 +73,7 @@ class MultiAgentStep:
 
     @property
     def done(self) -> np.ndarray:
-        """(E,) bool: the episode ended (terminated or truncated)."""
+        """Whether each episode ended (terminated or truncated), (E,) bool."""
         return self.terminated | self.truncated
 
 
@@ -203,7 +203,8 @@ def agent_type(name: str) -> str:
 
 
 def group_type(group_name: str) -> str:
-    """The agent type of a group from its name (:class:`PettingZooVecEnv`'s ``"agent[3x2]"`` -> ``"agent"``)."""
+    """The agent type of a group from its name (:class:`PettingZooVecEnv`'s ``"agent[3x2]"`` ->
+    ``"agent"``)."""
     return group_name.split("[", 1)[0]
 
 

@@ -3,17 +3,18 @@
 ``python -m mcs reproduce --scheduler local:N`` starts a ``dask.distributed.LocalCluster`` of ``N``
 single-threaded worker processes on this machine; ``--scheduler tcp://host:8786`` sends the jobs to a
 running scheduler (one started with ``dask scheduler``, or by ``dask-jobqueue`` on a SLURM cluster).
-Without the option the embedded process pool of :func:`mcs.experiments.reproduce` runs them.
+Without the option the embedded process pool of :func:`mcs.experiments.reproduce
+<mcs.experiments.reproduction.reproduce>` runs them.
 
-A worker runs one job (:func:`mcs.experiments.run_job`), writes its record, policy and curves into a
-temporary folder of its own and sends the files back as bytes (:func:`job_files`); the client writes
-them into the result folder atomically, the JSON record last, exactly as the local pool does, so the
-folder needs no file system shared with the workers and a reproduction stays resumable. A worker lost in
-the middle of a job costs only that job: the scheduler runs it again on another worker, and the client
+A worker runs one job (:func:`mcs.experiments.run_job <mcs.experiments.run.run_job>`), writes its record,
+policy and curves into a temporary folder of its own and sends the files back as bytes (:func:`job_files`);
+the client writes them into the result folder atomically, the JSON record last, exactly as the local pool
+does, so the folder needs no file system shared with the workers and a reproduction stays resumable. A worker
+lost in the middle of a job costs only that job: the scheduler runs it again on another worker, and the client
 writes the files of each job once, when its result arrives. Where the workers see the result folder
 at the same path (a cluster's shared file system, ``--shared-folder``), a HAPPO job also keeps its
-checkpoint there (:func:`mcs.experiments.run_job`), so the worker that runs it again goes on from
-where the lost one was; the client removes the checkpoint once the job's files are written.
+checkpoint there (:func:`mcs.experiments.run_job <mcs.experiments.run.run_job>`), so the worker that runs it
+again goes on from where the lost one was; the client removes the checkpoint once the job's files are written.
 """
 
 from __future__ import annotations
@@ -91,10 +92,10 @@ def run_jobs(
     checkpoint_every_s: float | None = None,
 ) -> list[str | None]:
     """Run ``jobs`` on the cluster of ``scheduler`` and write each job's files into ``out_dir`` as its
-    result arrives; ``done(name)`` is called after each. The jobs are claimed first (:mod:`mcs.experiments.claims`):
-    those another runner holds are skipped. With ``checkpoint_every_s`` the workers, which must see
-    ``out_dir`` at the same path, checkpoint each HAPPO job there. Returns the names of the jobs run, in
-    the order they finished, and None for each job skipped."""
+    result arrives; ``done(name)`` is called after each. The jobs are claimed first
+    (:mod:`mcs.experiments.claims`): those another runner holds are skipped. With ``checkpoint_every_s`` the
+    workers, which must see ``out_dir`` at the same path, checkpoint each HAPPO job there. Returns the names
+    of the jobs run, in the order they finished, and None for each job skipped."""
     from distributed import as_completed  # deferred: Dask is optional (pip install mcs[cluster])
 
     names, mine = [], [job for job in jobs if claims.claim(out_dir, job.name)]  # the others: another runner's

@@ -1,17 +1,17 @@
-"""One job, trained (if its method learns) and evaluated: :func:`run_job`, configuration and seed in,
-one result record out (its keys: :mod:`mcs.experiments`).
+"""One job, trained (if its method learns) and evaluated: :func:`~mcs.experiments.run.run_job`, configuration
+and seed in, one result record out (its keys: :mod:`mcs.experiments`).
 
 Each job trains on stream ``seed`` (a training seed), and its policy is scored on the budget's
 validation episodes and on its test episodes, the same for every method and seed at a point
 (:mod:`mcs.core.seeds`).
 
-A HAPPO job given a checkpoint file saves its exact training state there (:class:`mcs.agents.train.TrainingRun`)
-at most every ``checkpoint_every_s`` seconds, and a later call with the same file goes on from it, so an
-interrupted job loses at most that much training and ends with the record an uninterrupted job writes.
-The rules are those of ``python -m mcs train`` (:mod:`mcs.agents.resume`), with the commit checked as well: a
-checkpoint saved by other code (another commit), damaged, or written by an earlier version of mcs is
-moved aside to ``NAME.invalid`` with a line that says so, and the job starts again. SB3 PPO's jobs,
-shorter, are not checkpointed (its ``learn`` cannot be continued exactly).
+A HAPPO job given a checkpoint file saves its exact training state there
+(:class:`mcs.agents.train.TrainingRun`) at most every ``checkpoint_every_s`` seconds, and a later call with
+the same file goes on from it, so an interrupted job loses at most that much training and ends with the record
+an uninterrupted job writes. The rules are those of ``python -m mcs train`` (:mod:`mcs.agents.resume`), with
+the commit checked as well: a checkpoint saved by other code (another commit), damaged, or written by an
+earlier version of mcs is moved aside to ``NAME.invalid`` with a line that says so, and the job starts again.
+SB3 PPO's jobs, shorter, are not checkpointed (its ``learn`` cannot be continued exactly).
 """
 
 from __future__ import annotations
@@ -127,13 +127,14 @@ def run_job(
     The policy is scored on the test episodes (``evaluation``) and on the validation episodes
     (``validation``), or on ``splits`` only (a tuning run looks at validation episodes alone). A
     mixed job reads its two source jobs' stored policies from ``out_dir`` (``policy`` is then the
-    record's ``policy`` entry); an analysis job (:attr:`Method.analyse`) evaluates no policy of its
-    own and writes its entries (``bound``, ``oracles``) instead. What a job of each method does is the
-    method's (:mod:`mcs.experiments.methods`). ``commit`` names the code that runs (default: the
-    working tree's commit now); :func:`reproduce` passes the commit of the tree its workers imported.
-    A HAPPO job with a ``checkpoint`` file saves and resumes its training there (module docstring);
-    a resumed job's record has ``resumed`` (the episodes trained before), and its ``wall_s`` and
-    ``cpu_s`` count the earlier sittings up to their last save.
+    record's ``policy`` entry); an analysis job (:attr:`Method.analyse
+    <mcs.experiments.methods.Method.analyse>`) evaluates no policy of its own and writes its entries
+    (``bound``, ``oracles``) instead. What a job of each method does is the method's
+    (:mod:`mcs.experiments.methods`). ``commit`` names the code that runs (default: the working tree's commit
+    now); :func:`~mcs.experiments.reproduction.reproduce` passes the commit of the tree its workers imported.
+    A HAPPO job with a ``checkpoint`` file saves and resumes its training there (module docstring); a resumed
+    job's record has ``resumed`` (the episodes trained before), and its ``wall_s`` and ``cpu_s`` count the
+    earlier sittings up to their last save.
     """
     if not splits or any(name not in SPLITS for name in splits):
         raise ValueError(f"splits must be a non-empty selection of {tuple(SPLITS)}, got {splits!r}")

@@ -5,7 +5,8 @@ line, wide tables wrapped or split into column blocks) in ``text/plain``, so nbv
 numbers in both forms. :func:`interval` and :func:`mean_interval` write a mean with its 95% interval, and
 :func:`docstring` refills a docstring to the page's width (a method's display name is its registered
 label, :func:`mcs.experiments.methods.label`).
-The tables themselves are in :mod:`mcs.reports.report`, :mod:`mcs.reports.sweep_tables` and :mod:`mcs.reports.comparisons`.
+The tables themselves are in :mod:`mcs.reports.report`, :mod:`mcs.reports.sweep_tables` and
+:mod:`mcs.reports.comparisons`.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from mcs.analysis.stats import mean_ci95
 from mcs.core.validation import check_int
 from mcs.reports.plotting import NOT_MEASURED
 
-# The widest printed line that fits the book's page in its monospace font.
+#: The widest printed line that fits the book's page in its monospace font.
 TEXT_WIDTH = 80
 
 PM = "\u00b1"  # the plus-minus sign of every interval in a table
@@ -169,8 +170,8 @@ def interval_to_its_precision(mean: float, half: float) -> str:
     """``"mean ± half"`` with no more digits than the interval supports: the half-width to one significant
     digit (two where that digit is a 1), the mean to the same place, ``"950 ± 40"`` for 950.2 and 35.2.
 
-    :func:`mcs.reports.runs.compare` prints the runs a reader trains this way: a training run carries the last-bit
-    differences of another CPU's kernels through every update, so its tenths differ from machine to
+    :func:`mcs.reports.runs.compare` prints the runs a reader trains this way: a training run carries the
+    last-bit differences of another CPU's kernels through every update, so its tenths differ from machine to
     machine, while digits the interval supports stay put (book: Reproducing the book, "What reproduces
     bitwise, and where"). A NaN half-width (one episode) leaves the mean at one decimal.
     """
@@ -199,7 +200,8 @@ def mean_interval(values, digits: int = 1) -> str:
 
 def docstring(obj, width: int | None = None) -> str:
     """``obj``'s docstring with each paragraph refilled to ``width`` characters (default
-    :data:`TEXT_WIDTH`), so that a chapter can print it inside the page (chapter 9, "The reward curves")."""
+    :data:`~mcs.reports.table.TEXT_WIDTH`), so that a chapter can print it inside the page (chapter 9, "The
+    reward curves")."""
     width = TEXT_WIDTH if width is None else width
     check_int("width", width, 20)
     if not obj.__doc__:

@@ -1,6 +1,6 @@
-"""The HAPPO trainer (:class:`HAPPOTrainer`): rollouts into a buffer, GAE, the sequential update of
-the agent blocks (:class:`AgentBlock`) and the critics' update. The algorithm is described in
-:mod:`mcs.agents.happo`'s docstring."""
+"""The HAPPO trainer (:class:`~mcs.agents.happo.trainer.HAPPOTrainer`): rollouts into a buffer, GAE, the
+sequential update of the agent blocks (:class:`~mcs.agents.happo.trainer.AgentBlock`) and the critics' update.
+The algorithm is described in :mod:`mcs.agents.happo`'s docstring."""
 
 from __future__ import annotations
 
@@ -267,7 +267,7 @@ class HAPPOTrainer:
     def _update_block(
         self, block: AgentBlock, factor: torch.Tensor, advantages: torch.Tensor
     ) -> torch.Tensor:
-        """Clipped-surrogate epochs of one block; returns the block's ratio prod_agents pi_new / pi_old (N,)."""
+        """Clipped-surrogate epochs of one block; returns its ratio prod_agents pi_new / pi_old (N,)."""
         cfg, buf = self.config, self.buffer
         N = self.rollout_length * self.env.num_envs
         group_actors = self.policy.actors[block.group]

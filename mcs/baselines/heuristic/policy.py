@@ -46,7 +46,8 @@ def _limit_norm_each(vectors: np.ndarray, limits: np.ndarray) -> np.ndarray:
 
 
 def xi_to_raw(xi) -> np.ndarray:
-    """Raw action entries a in [-1, 1] that the environment maps to ``xi``: a = 2 (xi - eps)/(1 - 2 eps) - 1."""
+    """Raw action entries a in [-1, 1] that the environment maps to ``xi``:
+    a = 2 (xi - eps)/(1 - 2 eps) - 1."""
     xi = np.asarray(xi, dtype=np.float64)
     return 2.0 * (xi - XI_EPS) / (1.0 - 2.0 * XI_EPS) - 1.0
 
@@ -87,14 +88,15 @@ def uavs_view(cfg: ScenarioConfig, uav_obs) -> tuple[np.ndarray, np.ndarray, np.
 class HeuristicPolicy:
     """Nearest-UAV association, equal splits, centroid-seeking UAVs, one fixed (xi1, xi2).
 
-    ``act`` follows the policy protocol of :mod:`mcs.envs.evaluate` (``deterministic`` is ignored: the policy is
-    deterministic). The policy is stateful across the slots of an episode (the velocity memory of the
+    ``act`` follows the policy protocol of :mod:`mcs.envs.evaluate` (``deterministic`` is ignored: the policy
+    is deterministic). The policy is stateful across the slots of an episode (the velocity memory of the
     module docstring); ``reset(num_envs)`` clears it.
 
     Attributes:
         cfg: the scenario the policy acts in.
         xi: the partition (xi1, xi2).
-        search: the :class:`~mcs.baselines.heuristic.search.GridSearchResult` that chose ``xi``, or ``None`` when it was given.
+        search: the :class:`~mcs.baselines.heuristic.search.GridSearchResult` that chose ``xi``, or ``None``
+            when it was given.
     """
 
     def __init__(self, cfg: ScenarioConfig | None = None, xi=(0.5, 0.4), search=None):
@@ -191,7 +193,7 @@ class HeuristicPolicy:
         """(E, U, 3 + 2K) raw UAV actions: acceleration towards the target, all weights raw 1.0.
 
         Desired velocity: towards the target at the largest speed from which braking at
-        BRAKING_FRACTION a_max still stops there (:meth:`_stoppable_speed`), at most v_max; plus a
+        BRAKING_FRACTION a_max still stops there (``_stoppable_speed``), at most v_max; plus a
         repulsion from UAVs about to come closer than SEPARATION_MARGIN d_min; limited near the walls
         so the UAV can brake before the area's edge; scaled down to fit the energy budget. The
         acceleration reaches it in one slot if a_max allows (the environment rescales longer ones).
@@ -262,7 +264,7 @@ class HeuristicPolicy:
         self, own: np.ndarray, velocity: np.ndarray, desired: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Limit the horizontal velocity towards each wall to what braking at BRAKING_FRACTION a_max
-        stops before it (:meth:`_stoppable_speed`), so the UAV does not leave the area.
+        stops before it (``_stoppable_speed``), so the UAV does not leave the area.
 
         Returns the limited velocity and a (E, U, 3) mask of the axes where the limit binds: their
         acceleration gets priority over the other axes when the norm a_max does not allow both.
