@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 import re
 import tomllib
 from pathlib import Path
 
 from setuptools import find_packages
+
+import mcs
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -44,3 +48,14 @@ def test_the_readme_picture_of_the_wings_is_the_contract_that_make_test_checks()
         p.parent.name for p in (REPO / "mcs").glob("*/__init__.py")
     }
     assert top_level - {"__init__"} == set(listed) | {"__main__"} and len(top_level) <= 12
+
+
+def test_every_name_a_package_exports_exists():
+    names = ["mcs"] + [m.name for m in pkgutil.walk_packages(mcs.__path__, "mcs.") if m.ispkg]
+    missing = {}
+    for name in names:
+        module = importlib.import_module(name)
+        absent = [n for n in getattr(module, "__all__", ()) if not hasattr(module, n)]
+        if absent:
+            missing[name] = absent
+    assert missing == {}

@@ -98,7 +98,6 @@ __all__ = [
     "FIG5_NUM_UAVS",
     "FIG6_UAV_CPU_HZ",
     "FIGURES",
-    "HAPPO_METHODS",
     "LARGE_METHODS",
     "LARGE_NETWORKS",
     "LARGE_STUDY_STATE",
