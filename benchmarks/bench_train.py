@@ -96,7 +96,7 @@ def time_actor_steps(cfg: ScenarioConfig | None = None, rounds: int = 5) -> dict
     actor_config = config.actor_config()
     K, N = cfg.num_users, cfg.num_slots
     layout = ObsLayout.from_config(cfg)
-    features = user_input_features(cfg, config.user_relative_features).get("user")
+    features = user_input_features(cfg, config.actor_relative_features).get("user")
     user_obs = (
         layout.user_obs_dim + (features.extra_dim if features else 0) + (K if config.agent_one_hot else 0)
     )

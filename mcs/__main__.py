@@ -30,7 +30,7 @@ file and each setting that differs, and left as it is. ``--restart`` ignores any
 over and keeps the earlier run's files in ``DIR/set-aside-N``. ``--set key=value`` overrides a
 :class:`~mcs.agents.happo.config.HAPPOConfig` or :class:`~mcs.model.config.ScenarioConfig` field (value parsed
 as JSON, else taken as a string; ``happo.`` / ``scenario.`` prefixes say which, and a name that both
-configurations have, such as ``user_relative_features``, is refused without one); one setting of an
+configurations had would be refused without one: they share none); one setting of an
 agent type is ``happo.per_type.<type>.<setting>``, e.g. ``--set happo.per_type.uav.gamma=0.8``.
 """
 

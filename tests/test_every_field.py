@@ -72,7 +72,7 @@ TRAINER_ALTERNATIVES = {
     "actor_overrides": {"cnn_channels": (2,), "std_init_logit": -1.0},
     "share_actor_types": (),
     "agent_one_hot": True,
-    "user_relative_features": False,
+    "actor_relative_features": False,
     "critic": "shared",
     "critic_hidden": (16, 16),
     "value_norm": False,

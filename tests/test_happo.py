@@ -96,7 +96,7 @@ def test_one_agent_happo_is_ppo():
         entropy_coef=0.01,
         actor_lr=3e-3,
         max_grad_norm=0.5,
-        user_relative_features=False,
+        actor_relative_features=False,
     )
     env = PettingZooVecEnv(lambda: TargetEnv(agents=("alpha",)), num_envs=4, seed=3)
     trainer = HAPPOTrainer(env, config, seed=3)
@@ -149,7 +149,7 @@ def _typed_trainer(**per_type_changes) -> HAPPOTrainer:
         actor_lr=1e-3,
         per_type=per_type,
         share_actor_types=("scout",),
-        user_relative_features=False,
+        actor_relative_features=False,
     )
     return HAPPOTrainer(_typed_env(), config, seed=1)
 
@@ -240,7 +240,7 @@ def test_toy_heterogeneous_agents_reach_the_optimum():
         critic_lr=3e-3,
         num_envs=8,
         rollout_length=20,
-        user_relative_features=False,
+        actor_relative_features=False,
     )
     trainer = HAPPOTrainer(env, config, seed=0)
     for _ in range(50):

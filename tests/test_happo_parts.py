@@ -177,3 +177,9 @@ def test_a_few_iterations_change_every_actor_parameter(config):
     assert all(torch.isfinite(t).all() for t in after.values())
     if not config.normalize_obs:
         assert trainer.policy.obs_norm == {} and trainer.state_norm is None
+
+
+def test_a_configuration_written_under_a_fields_older_name_reads_back_the_same():
+    old = HAPPOConfig(actor_relative_features=False).to_dict()
+    old["user_relative_features"] = old.pop("actor_relative_features")
+    assert HAPPOConfig.from_dict(old) == HAPPOConfig(actor_relative_features=False)

@@ -184,10 +184,10 @@ def test_one_rule_decides_who_computes_the_users_relative_features():
     assert user_input_features(paper, True) == {"user": UserRelativeFeatures(5, 1.0)}
     assert user_input_features(paper, False) == {}
     assert user_input_features(with_features, True) == {}  # the environment computes them
-    with pytest.raises(ValueError, match="HAPPOConfig.user_relative_features=False.*ScenarioConfig"):
+    with pytest.raises(ValueError, match="HAPPOConfig.actor_relative_features=False.*ScenarioConfig"):
         user_input_features(with_features, False)
-    with pytest.raises(ValueError, match="HAPPOConfig.user_relative_features=False"):
-        TrainingRun("mlp-happo", with_features, episodes=1, num_envs=1, user_relative_features=False)
+    with pytest.raises(ValueError, match="HAPPOConfig.actor_relative_features=False"):
+        TrainingRun("mlp-happo", with_features, episodes=1, num_envs=1, actor_relative_features=False)
 
 
 @pytest.mark.parametrize("scenario_flag", [False, True])

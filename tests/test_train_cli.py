@@ -1,5 +1,6 @@
 """``python -m mcs train``: outputs, and resuming an interrupted run gives the uninterrupted result."""
 
+import dataclasses
 import json
 import os
 import re
@@ -13,9 +14,11 @@ import numpy as np
 import pytest
 
 from mcs.__main__ import build_parser
+from mcs.agents.happo import HAPPOConfig
 from mcs.agents.policy import load_policy
 from mcs.agents.train import PAPER_EPISODES
 from mcs.envs.vector_env import VectorUAVMCS
+from mcs.experiments import overrides
 from mcs.experiments.overrides import parse_overrides
 from mcs.model.config import ScenarioConfig
 
@@ -198,16 +201,25 @@ def test_parse_overrides():
     ):
         parse_overrides(["share_actor_types=user"])
     assert parse_overrides(['share_actor_types=["user"]'])[0] == {"share_actor_types": ["user"]}
-    # a name that both configurations have must say which one it means
-    with pytest.raises(
-        ValueError,
-        match=r"--set user_relative_features: both a HAPPOConfig and a ScenarioConfig "
-        r"field; write happo.user_relative_features=\.\.\.",
-    ):
-        parse_overrides(["user_relative_features=false"])
-    assert parse_overrides(
-        ["happo.user_relative_features=false", "scenario.user_relative_features=true"]
-    ) == ({"user_relative_features": False}, {"user_relative_features": True})
+    # the users' actors' relative features and the environment's have a name each
+    assert parse_overrides(["actor_relative_features=false", "user_relative_features=true"]) == (
+        {"actor_relative_features": False},
+        {"user_relative_features": True},
+    )
+
+
+def test_the_configurations_share_no_field_name_and_one_they_shared_would_need_its_prefix(monkeypatch):
+    happo = {f.name for f in dataclasses.fields(HAPPOConfig)}
+    assert happo & {f.name for f in dataclasses.fields(ScenarioConfig)} == set()
+
+    @dataclasses.dataclass
+    class Shared:
+        actor_lr: float = 1.0
+
+    monkeypatch.setattr(overrides, "ScenarioConfig", Shared)
+    with pytest.raises(ValueError, match=r"--set actor_lr: both a HAPPOConfig and a ScenarioConfig field"):
+        parse_overrides(["actor_lr=0.1"])
+    assert parse_overrides(["scenario.actor_lr=0.1"]) == ({}, {"actor_lr": 0.1})
 
 
 def test_parse_overrides_of_the_settings_per_agent_type():

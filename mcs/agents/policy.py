@@ -120,7 +120,7 @@ def user_input_features(
 ) -> dict[str, UserRelativeFeatures]:
     """The input features of the users' actors for ``scenario``: the one rule joining the two flags.
 
-    ``actors_see_relative`` (``HAPPOConfig.user_relative_features``) says whether the users' actors see
+    ``actors_see_relative`` (``HAPPOConfig.actor_relative_features``) says whether the users' actors see
     the relative features; ``scenario.user_relative_features`` whether the environment's observation
     already carries them. The features are computed once: by the environment when it carries them
     (no input feature, ``{}``), otherwise by the policy (``{"user": UserRelativeFeatures}``).
@@ -129,7 +129,7 @@ def user_input_features(
     """
     if scenario.user_relative_features and not actors_see_relative:
         raise ValueError(
-            "HAPPOConfig.user_relative_features=False asks for users' actors without the relative "
+            "HAPPOConfig.actor_relative_features=False asks for users' actors without the relative "
             "features, but ScenarioConfig.user_relative_features=True puts them in the observation; "
             "set one of the two to match the other"
         )

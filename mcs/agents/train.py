@@ -136,7 +136,7 @@ class TrainingRun:
         self.wall_s = 0.0
 
     def _new_trainer(self) -> HAPPOTrainer:
-        features = user_input_features(self.scenario, self.config.user_relative_features)
+        features = user_input_features(self.scenario, self.config.actor_relative_features)
         env = UAVMCSVecEnv(self.scenario, num_envs=self.config.num_envs, seed=self.seed)
         return HAPPOTrainer(env, self.config, seed=self.seed, features=features, meta=self.describe())
 

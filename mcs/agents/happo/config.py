@@ -73,6 +73,8 @@ DEFAULT_PER_TYPE = {
     "user": {"actor_lr": 1e-3, "gamma": 0.0},  # a user's action affects only its own slot
     "uav": {"actor_lr": 1e-4, "gamma": 0.9},
 }
+#: The fields' older names, as the committed records' ``trainer_config`` spell them -> their names now.
+OLDER_NAMES = {"user_relative_features": "actor_relative_features"}
 #: The older flat names of the book's environment's per-type settings -> (agent type, setting); read
 #: wherever a configuration is changed by name, and in the result records written before per_type.
 OLDER_SPELLINGS = {
@@ -119,8 +121,8 @@ class HAPPOConfig:
     agent_one_hot: bool = flag(False)  # a shared network also sees the agent's one-hot index
     # users' actors see (dx, dy, distance) to each UAV: the policy computes them, unless the scenario's
     # observation already carries them (ScenarioConfig.user_relative_features); False with such a scenario
-    # is refused (mcs.agents.policy.user_input_features)
-    user_relative_features: bool = flag(True)
+    # is refused (mcs.agents.policy.user_input_features). Called user_relative_features before (OLDER_NAMES)
+    actor_relative_features: bool = flag(True)
     # --- critics
     # "per_agent": V_i(s) on each agent's reward; "shared": V(s) on the team reward
     critic: str = choice("per_agent", CRITIC_MODES)
@@ -176,7 +178,7 @@ class HAPPOConfig:
         preset = dict(
             actor_overrides=dict(ACTOR_SIZES),
             share_actor_types=(),
-            user_relative_features=False,
+            actor_relative_features=False,
             critic="shared",
             critic_hidden=(128, 128),
             normalize_obs=False,
@@ -288,9 +290,11 @@ class HAPPOConfig:
     def from_dict(cls, data: dict) -> HAPPOConfig:
         """Inverse of :meth:`to_dict`; also reads the names :meth:`replace` reads, so a configuration
         written with the older spellings (:data:`~mcs.agents.happo.config.OLDER_SPELLINGS`, in the records of
-        the experiments made before ``per_type``) comes back as the same settings."""
+        the experiments made before ``per_type``) comes back as the same settings, and the older names of
+        fields (:data:`~mcs.agents.happo.config.OLDER_NAMES`)."""
         if not isinstance(data, dict):
             check_known_fields(cls, data)  # names the type it got
+        data = {OLDER_NAMES.get(k, k): v for k, v in data.items()}
         fields = {k: v for k, v in data.items() if per_type_key(k) is None}
         check_known_fields(cls, fields)
         return cls(**fields).replace(**{k: v for k, v in data.items() if k not in fields})
