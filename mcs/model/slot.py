@@ -224,7 +224,7 @@ def user_chain(
 
 
 def draw_fading(rng: np.random.Generator, net) -> np.ndarray:
-    """(E, K) the slot's fading power gains |g_hat|^2: the first draw of a step."""
+    """(E, K) the slot's fading power gains ``|g_hat|^2``: the first draw of a step."""
     return rician_power_gain(rng, (net.index.num_envs, net.index.num_users), net.cfg)
 
 
