@@ -262,8 +262,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sb3_parser(subparsers)
     _add_sb3_tune_parser(subparsers)
     from benchmarks.bench_train import add_train_parser
+    from benchmarks.machine import add_machine_parser
 
     add_train_parser(subparsers)
+    add_machine_parser(subparsers)
     return parser
 
 
