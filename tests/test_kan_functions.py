@@ -101,7 +101,7 @@ def test_plot_kan_edges_draws_one_line_per_input():
 
 def test_linearisation_study_scores_the_lines_on_the_test_episodes(tmp_path):
     from mcs.envs.evaluate import evaluate
-    from mcs.experiments.records import policy_entry
+    from mcs.experiments.methods import store_policy
     from mcs.reports.kan_functions import linearisation_study
 
     config = HAPPOConfig(actor_kind="ckan", num_envs=2)
@@ -113,7 +113,7 @@ def test_linearisation_study_scores_the_lines_on_the_test_episodes(tmp_path):
         "budget_spec": {"eval_episodes": 2},
         "seeds": {"validation": [10_000], "test": [20_000]},
         "evaluation": evaluate(policy, TINY, episodes=2, seed=20_000),
-        "policy": policy_entry(policy, tmp_path, "tiny"),
+        "policy": store_policy(policy, tmp_path, "tiny"),
     }
     (row,) = linearisation_study([record], tmp_path)
     inputs = layer_inputs(policy, "user", TINY, episodes=2, seed=10_000)

@@ -43,6 +43,7 @@ import torch
 
 from mcs.agents.train import CHECKPOINT_FORMAT, EARLIER_FORMATS, RunMismatch, TrainingRun
 from mcs.core.atomic import save_torch_atomic
+from mcs.core.validation import check, integer_at_least, number_rule, optional
 
 # What to do about a sound checkpoint of another run (the only case :func:`resume` refuses).
 WAY_ON = "rerun with --restart to start over (the old files are kept aside), or train into another folder"
@@ -180,12 +181,8 @@ def train_with_checkpoints(
     iteration it cut may be half done: the last checkpoint stands. Each save stores ``commit`` and
     ``extra()``; ``after_step(run)`` runs after each iteration, ``after_save(run)`` after each save.
     """
-    if every_iterations is not None and (
-        isinstance(every_iterations, bool) or not isinstance(every_iterations, int) or every_iterations < 1
-    ):
-        raise ValueError(f"every_iterations must be an int >= 1 or None, got {every_iterations!r}")
-    if every_s is not None and not every_s >= 0:
-        raise ValueError(f"every_s must be a number >= 0 or None, got {every_s!r}")
+    check("every_iterations", every_iterations, optional(integer_at_least(1)))
+    check("every_s", every_s, optional(number_rule(0.0)))
 
     def save() -> None:
         save_checkpoint(path, run, commit, extra() if extra is not None else None)

@@ -16,9 +16,9 @@ environments from ``PCG64(s)``, and an evaluation batch of seed ``b`` is
 
 from __future__ import annotations
 
-from numbers import Integral
-
 import numpy as np
+
+from mcs.core.validation import is_int, is_integer
 
 TRAINING_SEEDS = range(0, 10_000)
 VALIDATION_SEEDS = range(10_000, 20_000)
@@ -35,7 +35,7 @@ def check_seeds(kind: str, seeds) -> list[int]:
     allowed = SEED_RANGES[kind]
     seeds = list(seeds)
     for seed in seeds:
-        if isinstance(seed, bool) or not isinstance(seed, Integral) or seed not in allowed:
+        if not is_integer(seed) or seed not in allowed:
             raise ValueError(
                 f"{kind} seed must be an integer in [{allowed.start}, {allowed.stop}), got {seed!r}"
             )
@@ -64,9 +64,7 @@ def restore_generator(state: dict):
     try:
         inner = state["state"]
         fields = (inner["state"], inner["inc"], state["has_uint32"], state["uinteger"])
-        valid = state["bit_generator"] == "PCG64" and all(
-            isinstance(v, int) and not isinstance(v, bool) for v in fields
-        )
+        valid = state["bit_generator"] == "PCG64" and all(is_int(v) for v in fields)
     except (KeyError, TypeError):
         valid = False
     if not valid:

@@ -76,7 +76,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcs.core.seeds import generator_state, restore_generator
-from mcs.core.validation import check_int
+from mcs.core.validation import Rule, check, check_int, is_int
 from mcs.envs.observation import ObservationBuilder
 from mcs.model.config import ScenarioConfig
 from mcs.model.mobility import gauss_markov_stationary_speed
@@ -259,10 +259,10 @@ class VectorUAVMCS:
             arrays = state["arrays"]
         except (KeyError, TypeError) as exc:
             raise ValueError(f"not an environment state (no {exc})") from exc
-        if not isinstance(slot, int) or not 0 <= slot <= self.cfg.num_slots:
-            raise ValueError(
-                f"environment state: slot must be an int in [0, {self.cfg.num_slots}], got {slot!r}"
-            )
+        slots = Rule(
+            f"an int in [0, {self.cfg.num_slots}]", lambda v: is_int(v) and 0 <= v <= self.cfg.num_slots
+        )
+        check("environment state: slot", slot, slots)
         expected = {} if needs_reset else self._state_shapes()
         if set(arrays) != set(expected):
             raise ValueError(f"environment state: arrays {sorted(arrays)}, expected {sorted(expected)}")

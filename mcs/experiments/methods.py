@@ -16,16 +16,17 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 
-class Trained(NamedTuple):
+@dataclass(frozen=True)
+class Trained:
     """What a method's ``train`` returns: the policy to score, its curves, the trainer's configuration,
     the episodes trained in earlier sittings (None when it started afresh) and what the record stores
     (``None``: the policy itself; or a ``policy`` entry already made, as a mixed policy's)."""
 
     policy: Any
-    curves: dict = {}
+    curves: dict = field(default_factory=dict)  # a dict of its own each (no shared default)
     trainer_config: dict | None = None
     resumed: int | None = None
     stored: Any = None

@@ -54,12 +54,6 @@ def read_curves(path: Path | str) -> dict[str, np.ndarray]:
         return {key: data[key] for key in data.files}
 
 
-def policy_entry(policy, out_dir: Path | str, name: str) -> dict:
-    """Store ``policy`` for the record of job ``name``; returns the record's ``policy`` entry (its kind's
-    :attr:`mcs.experiments.methods.PolicyKind.store`)."""
-    return store_policy(policy, out_dir, name)
-
-
 def write_record(out_dir: Path | str, record: dict, curves: dict | None = None, policy=None) -> Path:
     """Write the curves and the policy of ``record`` beside it, then the record (atomically, last)."""
     out_dir = Path(out_dir)
@@ -69,7 +63,7 @@ def write_record(out_dir: Path | str, record: dict, curves: dict | None = None, 
         record["curves_file"] = name + CURVES_SUFFIX
         write_curves(out_dir / record["curves_file"], curves)
     if policy is not None:
-        record["policy"] = policy_entry(policy, out_dir, name)
+        record["policy"] = store_policy(policy, out_dir, name)
     path = record_path(out_dir, name)
     write_json_atomic(path, record)
     return path

@@ -157,29 +157,23 @@ def run_job(
     else:
         trained = method.train(context)
         results = _scores(method, context, trained.policy, splits)
-    clock, curves, trainer_config, resumed = (
-        context.clock,
-        trained.curves,
-        trained.trainer_config,
-        trained.resumed,
-    )
     record = {
         "job": job.name,
         "commit": commit,
         "config": cfg.to_dict(),
         "scenario": dict(job.scenario),
         "trainer": dict(job.trainer),
-        "trainer_config": trainer_config,
+        "trainer_config": trained.trainer_config,
         "seed": job.seed,
         "seeds": _seeds(method, job, spec, splits),
         "budget": spec.name,
         "budget_spec": dataclasses.asdict(spec),
         "method": job.method,
         # this job's processes only (cpu_s is less affected by other load)
-        **{key: round(value, 3) for key, value in clock.spent().items()},
+        **{key: round(value, 3) for key, value in context.clock.spent().items()},
         "machine": machine_info(),
         **results,
     }
-    if resumed is not None:
-        record["resumed"] = {"episodes": resumed}
-    return record, curves, trained.policy if trained.stored is None else trained.stored
+    if trained.resumed is not None:
+        record["resumed"] = {"episodes": trained.resumed}
+    return record, trained.curves, trained.policy if trained.stored is None else trained.stored

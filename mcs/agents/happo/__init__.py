@@ -53,7 +53,6 @@ The episode end
     ``gamma V(s_N)`` for tasks whose time limit is not part of the state).
 """
 
-from mcs.agents.happo.checkpoint import load_trainer_state, trainer_state
 from mcs.agents.happo.config import (
     ACTOR_SIZES,
     CRITIC_MODES,
@@ -83,7 +82,5 @@ __all__ = [
     "TypeSettings",
     "ValueNorm",
     "ignored_settings",
-    "load_trainer_state",
     "per_type_key",
-    "trainer_state",
 ]

@@ -4,24 +4,14 @@
 optimisers, normalisers, random generators, the environments' state and the episode bookkeeping into a dict of
 named tensors, ints, floats, strings and lists (no pickled objects), which ``torch.save`` writes and
 ``torch.load(weights_only=True)`` reads back; :meth:`~mcs.agents.happo.trainer.HAPPOTrainer.load_state_dict`
-is its inverse. :func:`trainer_state` and :func:`load_trainer_state` call them; :func:`to_tensors` and
-:func:`to_arrays` convert the numpy arrays of an environment's state to tensors and back.
+is its inverse. :func:`to_tensors` and :func:`to_arrays` convert the numpy arrays of an environment's
+state to tensors and back.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
-
-
-def trainer_state(trainer) -> dict:
-    """``trainer.state_dict()`` (:class:`~mcs.agents.happo.trainer.HAPPOTrainer`)."""
-    return trainer.state_dict()
-
-
-def load_trainer_state(trainer, state: dict) -> None:
-    """``trainer.load_state_dict(state)``: the inverse of :func:`trainer_state`."""
-    trainer.load_state_dict(state)
 
 
 def to_tensors(tree):
