@@ -263,9 +263,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sb3_tune_parser(subparsers)
     from benchmarks.bench_train import add_train_parser
     from benchmarks.machine import add_machine_parser
+    from benchmarks.speed import add_speed_parser
 
     add_train_parser(subparsers)
     add_machine_parser(subparsers)
+    add_speed_parser(subparsers)
     return parser
 
 

@@ -26,11 +26,13 @@ Two implementations of the bases:
   (and the book's formula). Too slow for the hot path: k rounds over all G + 2k intervals.
 * The closed form for cubic splines on a uniform grid: the interval index ``j`` and the local
   coordinate ``t`` of each input give its 4 nonzero bases as the uniform cubic B-spline polynomials
-  (:func:`cubic_bspline_local`). The layer either scatters them into the dense basis tensor and does
-  one matmul with the coefficients (``basis="dense"``, the default, with a hand-written backward) or
-  gathers the 4 matching coefficient vectors per input (``basis="gather"``). Dense is the default
-  because the gathered (N, in, 4, out) tensor is larger than the (N, in, G+3) basis tensor as soon as
-  out > 2; ``benchmarks.networks_bench`` measures both (its report gives the ratio).
+  (:func:`cubic_bspline_local`, the book's equation). The layer's default (``basis="dense"``, with a
+  hand-written backward) writes the same polynomials about each basis' centre, so the dense
+  (N, G+3, in) basis tensor is a few element-wise operations on the distances to the centres, with
+  no scatter, and meets the coefficients in one matmul; ``basis="gather"`` gathers the 4 matching
+  coefficient vectors per input instead. Dense is the default because the gathered (N, in, 4, out)
+  tensor is larger than the basis tensor as soon as out > 2; ``benchmarks.networks_bench`` measures
+  both (its report gives the ratio).
   ``basis="cox-de-boor"`` runs the recursion in the layer, for the same measurement.
 """
 
@@ -154,22 +156,31 @@ def _dense_cubic_bases(z: torch.Tensor, grid_size: int, derivative: bool):
     """The layer's fast path: z (N, in) -> bases (N, (G+3)*in) basis-major, and optionally their
     derivatives (N, G+3, in).
 
-    The 4 pieces of each input are scattered into a zero tensor (N, G+11, in) whose slot ``m + 4``
-    holds basis m; slots 0..3 and G+7..G+10 catch the pieces of basis indices outside 0..G+2 and of
-    inputs outside the extended grid (j = -1 or G+6), so no mask is needed, and are dropped. The
-    basis-major layout keeps every op on contiguous blocks (the tensors' last dimension is the
-    input, not the 4 pieces); the result is a strided view that matmul reads directly.
+    On a uniform grid every basis is one shifted copy of the cardinal cubic B-spline: with
+    ``u = (x + 1)/h + 3`` (the position in grid spacings from the first extended knot) basis m is
+    b(u - m - 2), where ``b(d) = (relu(2 - |d|)^3 - 4 relu(1 - |d|)^3) / 6`` (the pieces
+    2/3 - d^2 + |d|^3/2 for |d| < 1 and (2 - |d|)^3/6 for 1 <= |d| < 2 of ``_cubic_pieces``, written
+    about the basis' centre) and ``b'(d) = sign(d) (4 relu(1 - |d|)^2 - relu(2 - |d|)^2) / 2``. So the
+    dense tensor is a handful of element-wise operations on the distances ``u - centre``: no interval
+    index, no scatter, and every basis is exactly 0 (with derivative 0) beyond the extended grid. The
+    basis-major layout (the tensors' last dimension is the input) keeps every operation on contiguous
+    blocks; the result is a view that matmul reads directly.
     """
     n, width = z.shape
     num_bases = grid_size + 3
-    index, pieces, slopes = _cubic_pieces(z, grid_size, derivative)
-    slots = index.long().unsqueeze(1) + torch.arange(1, 5, device=z.device).view(1, 4, 1)  # (N, 4, in)
-    padded = torch.zeros((n, grid_size + 11, width), dtype=z.dtype, device=z.device)
-    bases = padded.scatter(1, slots, torch.stack(pieces, dim=1))[:, 4 : 4 + num_bases].reshape(n, -1)
+    inv_h = grid_size / (GRID_HIGH - GRID_LOW)
+    centres = torch.arange(2.0, num_bases + 2.0, dtype=z.dtype, device=z.device).view(1, -1, 1)
+    u = z * inv_h + (3.0 - GRID_LOW * inv_h)
+    distance = u.unsqueeze(1) - centres  # (N, G+3, in): d = u - m - 2
+    r = distance.abs()
+    outer = (2.0 - r).relu_()
+    inner = (1.0 - r).relu_()
+    outer_sq, inner_sq = outer * outer, inner * inner
+    bases = torch.addcmul(outer_sq * outer, inner_sq, inner, value=-4.0).mul_(1.0 / 6.0)
     if not derivative:
-        return bases, None
-    dbases = padded.scatter(1, slots, torch.stack(slopes, dim=1))[:, 4 : 4 + num_bases]
-    return bases, dbases
+        return bases.view(n, -1), None
+    dbases = outer_sq.sub_(inner_sq, alpha=4.0).mul_(distance.sign_()).mul_(-0.5 * inv_h)  # b'(d) du/dx
+    return bases.view(n, -1), dbases
 
 
 def _silu_derivative(z: torch.Tensor) -> torch.Tensor:
@@ -226,7 +237,7 @@ class KANLayer(nn.Module):
     ``init_scale`` multiplies the initial weights (base weights uniform in +-1/sqrt(in), spline
     coefficients normal with std 0.1/sqrt(in)); the actor heads pass 0.01 so the first policy is
     close to its mean. ``basis`` picks how the closed-form cubic bases meet the coefficients
-    ("dense": scatter into the basis tensor + one matmul, hand-written backward; "gather": gather
+    ("dense": the dense basis tensor in closed form + one matmul, hand-written backward; "gather": gather
     the 4 coefficient vectors of each input, autograd; "cox-de-boor": the reference recursion and
     autograd, for measurements). Orders other than 3 always use the Cox-de Boor recursion.
     """

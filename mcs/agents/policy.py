@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mcs.agents.networks import ActorConfig, BatchedActors, make_actor
+from mcs.agents.networks import ActorConfig, BatchedActors, gaussian_log_prob, make_actor
 from mcs.core.atomic import save_torch_atomic
 from mcs.envs.multiagent import AgentGroup
 from mcs.model.config import ScenarioConfig
@@ -224,11 +224,6 @@ class GroupActors(nn.Module):
         return log_prob.reshape(B, n_sel), entropy.reshape(B, n_sel)
 
 
-def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
-    """log N(actions; mean, std^2) summed over the last dimension (as ``Normal.log_prob(..).sum(-1)``)."""
-    return torch.distributions.Normal(mean, std.expand_as(mean)).log_prob(actions).sum(-1)
-
-
 class HAPPOPolicy:
     """Decentralised policy of all agent groups (see the module docstring).
 
@@ -282,7 +277,7 @@ class HAPPOPolicy:
         else:
             noise = torch.randn(mean.shape, generator=generator or self.generator)
             actions = mean + std * noise
-        return actions, gaussian_log_prob(actions, mean, std)
+        return actions, gaussian_log_prob(actions, mean, std.log())
 
     def act_groups(self, obs: dict[str, np.ndarray], deterministic: bool = True) -> dict[str, np.ndarray]:
         """Group name -> actions (E, n, act_dim) float32 for ``obs`` (group name -> (E, n, obs_dim))."""

@@ -9,6 +9,9 @@ Grouping is what lets the trainer evaluate all agents of a group in one batched 
     ``groups`` (tuple of :class:`AgentGroup`), ``num_envs``, ``state_dim``, ``episode_length``
     (steps of every episode when fixed, else ``None``), ``metric_kinds`` (name -> ``"sum"`` or
     ``"mean"``: how a per-step metric becomes an episode number for the learning curves);
+    ``state_sources`` ((state_dim,) int, or ``None``: nothing known): entries of the state with one
+    number are copies of one quantity, equal in every state, so a critic may read each quantity once
+    (:class:`mcs.agents.happo.critics.StackedCritics`);
     ``reset(seed) -> (obs, state)`` and ``step(actions) -> MultiAgentStep``, with ``obs`` and
     ``actions`` dicts keyed by group name; ``state_dict() / load_state_dict()`` for exact checkpoints
     (named numpy arrays, ints and strings, no pickled objects; an adapter that cannot say its state so
@@ -85,6 +88,7 @@ class MultiAgentVecEnv(abc.ABC):
     state_dim: int
     episode_length: int | None = None
     metric_kinds: dict[str, str] = {}
+    state_sources: np.ndarray | None = None  # the quantity each state entry copies; None: unknown
 
     @abc.abstractmethod
     def reset(self, seed: int | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -151,6 +155,7 @@ class UAVMCSVecEnv(MultiAgentVecEnv):
             ),
         )
         self.state_dim = self.env.state_dim
+        self.state_sources = self.env.state_sources
         self.episode_length = self.cfg.num_slots
         self._agents_per_env = float(K + U)
 
@@ -330,7 +335,8 @@ class PettingZooVecEnv(MultiAgentVecEnv):
         rewards = {g.name: np.zeros((E, g.size)) for g in self.groups}
         terminated = np.zeros(E, dtype=bool)
         truncated = np.zeros(E, dtype=bool)
-        final_states = []
+        states = np.empty((E, self.state_dim), dtype=np.float32)
+        final_states = np.empty((E, self.state_dim), dtype=np.float32)
         for i, env in enumerate(self.envs):
             obs, reward, term, trunc, _ = env.step(per_env[i])
             for group in self.groups:
@@ -338,16 +344,19 @@ class PettingZooVecEnv(MultiAgentVecEnv):
             terminated[i] = any(bool(v) for v in term.values())
             truncated[i] = not terminated[i] and (any(bool(v) for v in trunc.values()) or not env.agents)
             self._obs[i] = {**self._obs[i], **obs}
-            final_states.append(self._state_of(i))
+            # one state() per step (it can cost as much as all the observations): the next state, and
+            # the final one where the episode ended and the environment is reset
+            states[i] = final_states[i] = self._state_of(i)
             if terminated[i] or truncated[i]:
                 self._reset_one(i, int(self.rng.integers(2**31)))
+                states[i] = self._state_of(i)
         return MultiAgentStep(
             obs=self._obs_arrays(),
-            state=self._states(),
+            state=states,
             rewards=rewards,
             terminated=terminated,
             truncated=truncated,
-            final_state=np.stack(final_states),
+            final_state=final_states,
             metrics={},
         )
 

@@ -92,6 +92,18 @@ class ObservationBuilder:
         """Entries of one environment's source row."""
         return self._source_dim
 
+    def state_sources(self) -> np.ndarray:
+        """(state_dim,) int: for every entry of the state, the entry of the source row it copies (the
+        slot fraction, which is in no observation, gets ``source_dim``). Entries with one number hold
+        the same value in every state: the users' observations all carry the UAVs' positions, the
+        UAVs' all carry the users', so the state's 6 K U + ... entries hold far fewer quantities. The
+        state is built by :meth:`mcs.model.layout.ObsLayout.state` from index maps passed through it
+        in place of observations, so this cannot drift from the state itself.
+        """
+        maps = self._user_map[None].astype(np.float32), self._uav_map[None].astype(np.float32)
+        assert self._source_dim < 2**24  # indices are exact in float32
+        return self.layout.state(*maps, float(self._source_dim))[0].astype(np.intp)
+
     def _user_block(self, source: np.ndarray) -> np.ndarray:
         """(E, K, 5) view of the users' own entries in the source row."""
         K = self.layout.num_users

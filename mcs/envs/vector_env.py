@@ -162,6 +162,8 @@ class VectorUAVMCS:
             layout.uav_obs_dim,
             layout.state_dim,
         )
+        #: (state_dim,) int: the quantity each state entry copies (ObservationBuilder.state_sources)
+        self.state_sources = self._observations.state_sources()
         for name in (
             "user_obs_low",
             "user_obs_high",

@@ -44,7 +44,10 @@ Critics (``critic``)
     on that agent's reward with its agent type's discount. All of them run in one call with stacked
     weights; each is clipped and normalised on its own, exactly as separate networks would be.
     ``"shared"`` (the HAPPO authors' code): one ``V(s)`` on the team reward (the mean reward of all
-    agents), discount ``gamma``; every agent gets the same advantage.
+    agents), discount ``gamma``; every agent gets the same advantage. Where the environment says which
+    entries of the state copy one quantity (``state_sources``; the crowdsensing network's 781 entries
+    hold 121), the critics take each quantity once and compute the same values and gradients at a
+    fraction of the work (:class:`~mcs.agents.happo.critics.StackedCritics`).
 
 The episode end
     The crowdsensing episode has a fixed horizon of N slots and the slot index is part of the state

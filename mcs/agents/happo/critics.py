@@ -4,10 +4,20 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
 from mcs.agents.networks import INIT_GAINS
+
+
+def distinct_entries(state_sources) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, copies)`` of a state whose entries copy ``state_sources`` (see
+    :class:`~mcs.envs.multiagent.MultiAgentVecEnv`): ``first`` (S',) the entry of the state where each
+    distinct quantity first appears, ``copies`` (S,) for each entry of the state the quantity it holds,
+    so that ``state[:, first][:, copies] == state``."""
+    _, first, copies = np.unique(np.asarray(state_sources), return_index=True, return_inverse=True)
+    return first, copies.reshape(-1)
 
 
 class StackedCritics(nn.Module):
@@ -17,12 +27,31 @@ class StackedCritics(nn.Module):
     ``(B, S) @ (S, H * h)``, the others batched matmuls. Initialisation per head as
     :class:`mcs.agents.networks.MLP <mcs.agents.networks.layers.MLP>` (orthogonal, gain sqrt(2) for ReLU
     layers, 1 for the output; zero biases). ``forward(state (B, S)) -> (B, H)``.
+
+    With ``copies`` (S,) (:func:`distinct_entries`), many entries of the state are copies of one
+    quantity, and ``forward`` takes the S' distinct quantities ``(B, S')`` instead: the first layer's
+    rows of the entries that copy one quantity are summed into one row (``index_add``), so
+    ``distinct @ W'`` is ``state @ W`` with the same weights, gradients and Adam steps (autograd sends
+    each row of ``W`` the gradient of its sum), at S'/S of the work. On the crowdsensing network the
+    781 entries of the state hold 121 quantities.
     """
 
-    def __init__(self, num_heads: int, state_dim: int, hidden: tuple[int, ...] = (64, 64)):
+    def __init__(
+        self,
+        num_heads: int,
+        state_dim: int,
+        hidden: tuple[int, ...] = (64, 64),
+        copies: np.ndarray | None = None,
+    ):
         super().__init__()
         self.num_heads = H = num_heads
         self.state_dim = state_dim
+        if copies is not None and np.shape(copies) != (state_dim,):
+            raise ValueError(f"StackedCritics copies: expected shape ({state_dim},), got {np.shape(copies)}")
+        self.num_inputs = state_dim if copies is None else int(np.max(copies)) + 1
+        self.register_buffer(
+            "copies", None if copies is None else torch.as_tensor(copies, dtype=torch.long), persistent=False
+        )
         sizes = (state_dim, *hidden, 1)
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
@@ -35,9 +64,16 @@ class StackedCritics(nn.Module):
             self.biases.append(nn.Parameter(torch.zeros(H, sizes[i + 1])))
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:
+        if state.dim() != 2 or state.shape[1] != self.num_inputs:
+            raise ValueError(
+                f"StackedCritics state: expected shape (B, {self.num_inputs}), got {tuple(state.shape)}"
+            )
         B, H = state.shape[0], self.num_heads
         w0, b0 = self.weights[0], self.biases[0]
-        x = state @ w0.permute(1, 0, 2).reshape(self.state_dim, -1) + b0.reshape(-1)  # (B, H * h0)
+        w0 = w0.permute(1, 0, 2).reshape(self.state_dim, -1)  # (S, H * h0)
+        if self.copies is not None:  # the rows of the copies of one quantity summed: (S', H * h0)
+            w0 = w0.new_zeros(self.num_inputs, w0.shape[1]).index_add(0, self.copies, w0)
+        x = state @ w0 + b0.reshape(-1)  # (B, H * h0)
         x = torch.relu(x).reshape(B, H, -1).transpose(0, 1)  # (H, B, h0)
         last = len(self.weights) - 1
         for i in range(1, last + 1):

@@ -15,10 +15,17 @@ from torch import nn
 from mcs.agents.buffer import RolloutBuffer, compute_gae
 from mcs.agents.happo.checkpoint import to_arrays, to_tensors
 from mcs.agents.happo.config import HAPPOConfig, ignored_settings
-from mcs.agents.happo.critics import StackedCritics, ValueNorm
+from mcs.agents.happo.critics import StackedCritics, ValueNorm, distinct_entries
 from mcs.agents.policy import GroupActors, HAPPOPolicy, RunningMeanStd
+from mcs.core.allocator import keep_freed_memory
 from mcs.core.seeds import generator_state, restore_generator
 from mcs.envs.multiagent import MultiAgentVecEnv, group_type
+
+
+def adam(parameters, lr: float, eps: float) -> torch.optim.Optimizer:
+    """Adam as the trainer uses it: PyTorch's fused kernel, one pass over all the parameters of a step
+    instead of several element-wise operations per parameter tensor (the same update rule)."""
+    return torch.optim.Adam(parameters, lr=lr, eps=eps, fused=True)
 
 
 @dataclass
@@ -61,6 +68,7 @@ class HAPPOTrainer:
         features: dict | None = None,
         meta: dict | None = None,
     ):
+        keep_freed_memory()  # big tensors reuse freed heap pages instead of faulting in new ones
         self.env = env
         self.config = config
         self.seed = seed
@@ -69,6 +77,11 @@ class HAPPOTrainer:
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.generator = torch.Generator().manual_seed(seed)
         self.features = dict(features or {})
+        # the critics read each quantity of the state once (StackedCritics); all of it where unknown
+        self._state_first, self._state_copies = (
+            distinct_entries(env.state_sources) if env.state_sources is not None else (None, None)
+        )
+        self.critic_input_dim = env.state_dim if self._state_first is None else len(self._state_first)
         input_dims = {
             g.name: g.obs_dim + (self.features[g.name].extra_dim if g.name in self.features else 0)
             for g in self.groups
@@ -80,7 +93,7 @@ class HAPPOTrainer:
             tuple(dataclasses.replace(g, obs_dim=input_dims[g.name]) for g in self.groups),
             env.num_envs,
             self.rollout_length,
-            env.state_dim,
+            self.critic_input_dim,
         )
         self.iteration = 0
         self.curves: dict[str, list[float]] = {f"{g.name}_reward": [] for g in self.groups}
@@ -125,10 +138,10 @@ class HAPPOTrainer:
                 for g in self.groups
             }
             num_heads = self.env.num_agents if config.critic == "per_agent" else 1
-            self.critic = StackedCritics(num_heads, self.env.state_dim, config.critic_hidden)
-        self.critic_optimizer = torch.optim.Adam(
-            self.critic.parameters(), lr=config.critic_lr, eps=config.adam_eps
-        )
+            self.critic = StackedCritics(
+                num_heads, self.env.state_dim, config.critic_hidden, copies=self._state_copies
+            )
+        self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr, config.adam_eps)
         self.value_norm = ValueNorm(num_heads, config.value_norm_beta) if config.value_norm else None
         return actors
 
@@ -143,7 +156,7 @@ class HAPPOTrainer:
             else {}
         )
         self.state_norm = (
-            RunningMeanStd(self.env.state_dim, config.obs_clip) if config.normalize_obs else None
+            RunningMeanStd(self.critic_input_dim, config.obs_clip) if config.normalize_obs else None
         )
         self.policy = HAPPOPolicy(
             self.groups, actors, obs_norm, self.features, dict(meta or {}), seed=self.seed
@@ -165,7 +178,7 @@ class HAPPOTrainer:
             spans = [slice(0, g.size)] if group_actors.shared else [slice(j, j + 1) for j in range(g.size)]
             for span in spans:
                 network = group_actors.block_network(span)
-                optimizer = torch.optim.Adam(network.parameters(), lr=own.actor_lr, eps=config.adam_eps)
+                optimizer = adam(network.parameters(), own.actor_lr, config.adam_eps)
                 self.blocks.append(AgentBlock(g.name, span, heads[span], optimizer))
             gammas += [own.gamma] * g.size
             offset += g.size
@@ -182,6 +195,9 @@ class HAPPOTrainer:
         return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
 
     def _prepare_state(self, state: np.ndarray, update_stats: bool) -> torch.Tensor:
+        """The critics' input: the state's distinct quantities (all of it where unknown), normalised."""
+        if self._state_first is not None:
+            state = state[:, self._state_first]
         if self.state_norm is not None:
             if update_stats:
                 self.state_norm.update(state)

@@ -30,7 +30,7 @@ counts), :mod:`~mcs.agents.networks.layers` (the trunk and the heads), :mod:`~mc
 """
 
 from mcs.agents.kan import KANLayer, bspline_basis, bspline_basis_closed_form
-from mcs.agents.networks.actor import Actor, make_actor
+from mcs.agents.networks.actor import Actor, gaussian_log_prob, make_actor
 from mcs.agents.networks.batched import BatchedActors
 from mcs.agents.networks.config import (
     ACTIVATIONS,
@@ -59,6 +59,7 @@ __all__ = [
     "MLP",
     "bspline_basis",
     "bspline_basis_closed_form",
+    "gaussian_log_prob",
     "count_parameters",
     "kan_head_num_parameters",
     "kan_matched_hidden",

@@ -23,6 +23,21 @@ from mcs.agents.networks.config import (
 from mcs.agents.networks.layers import MLP, CNNTrunk, KANHead
 from mcs.core.validation import POSITIVE_INT, check
 
+HALF_LOG_TWO_PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """log N(actions; mean, diag(exp(log_std))^2) summed over the last (action) dimension.
+
+    ``sum_d [-(a_d - mu_d)^2 / (2 sigma_d^2) - log sigma_d - log(2 pi)/2]``, the value of
+    ``Normal(mean, std).log_prob(actions).sum(-1)`` written out: ``log_std`` (act_dim,) or
+    (n, act_dim) is state-independent, so its terms are summed once instead of per sample, and no
+    distribution object (with its argument checks) is built in the update's inner loop.
+    """
+    scaled = (actions - mean) * torch.exp(-log_std)
+    constant = log_std.sum(-1) + mean.shape[-1] * HALF_LOG_TWO_PI
+    return -0.5 * scaled.pow(2).sum(-1) - constant
+
 
 def _check_last_dim(owner: str, name: str, x: torch.Tensor, expected: int) -> None:
     if x.dim() < 1 or x.shape[-1] != expected:
@@ -72,13 +87,13 @@ class Actor(nn.Module):
     def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """log pi(actions | obs), summed over action dimensions: (B,)."""
         _check_last_dim(f"{self.kind} actor", "actions", actions, self.act_dim)
-        return self.distribution(obs).log_prob(actions).sum(-1)
+        return gaussian_log_prob(actions, self(obs), self.log_std())
 
     def evaluate_actions(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(log_prob (B,), entropy (B,)) with one forward pass (the PPO update)."""
         _check_last_dim(f"{self.kind} actor", "actions", actions, self.act_dim)
-        dist = self.distribution(obs)
-        return dist.log_prob(actions).sum(-1), dist.entropy().sum(-1)
+        log_prob = gaussian_log_prob(actions, self(obs), self.log_std())
+        return log_prob, self.entropy().expand(log_prob.shape)
 
     def entropy(self, obs: torch.Tensor | None = None) -> torch.Tensor:
         """Entropy summed over action dimensions; the std is state-independent, so it is a scalar,

@@ -8,7 +8,7 @@ import copy
 import torch
 from torch.func import functional_call, stack_module_state, vmap
 
-from mcs.agents.networks.actor import Actor
+from mcs.agents.networks.actor import Actor, gaussian_log_prob
 
 
 class BatchedActors:
@@ -84,8 +84,7 @@ class BatchedActors:
             raise ValueError(
                 f"BatchedActors actions: expected shape {tuple(mean.shape)}, got {tuple(actions.shape)}"
             )
-        std = self.std().unsqueeze(1).expand_as(mean)
-        return torch.distributions.Normal(mean, std).log_prob(actions).sum(-1)
+        return gaussian_log_prob(actions, mean, self.std().log().unsqueeze(1))
 
     @torch.no_grad()
     def sample(
@@ -93,11 +92,10 @@ class BatchedActors:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(actions (A, B, act_dim), log_probs (A, B)); ``deterministic`` returns the means."""
         mean = self.forward(obs)
-        std = self.std().unsqueeze(1).expand_as(mean)
+        std = self.std().unsqueeze(1)  # (A, 1, act_dim), broadcast over the batch
         if deterministic:
             actions = mean
         else:
             noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
             actions = mean + std * noise
-        log_probs = torch.distributions.Normal(mean, std).log_prob(actions).sum(-1)
-        return actions, log_probs
+        return actions, gaussian_log_prob(actions, mean, std.log())

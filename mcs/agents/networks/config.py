@@ -80,7 +80,7 @@ class ActorConfig:
     kan_spline_order: int = checked(NON_NEGATIVE_INT, 3)  # cubic; G + 3 bases per input
     kan_basis: str = choice(
         "dense", KAN_BASIS_MODES
-    )  # KANLayer fast path: "dense" (scatter + matmul) or "gather"
+    )  # KANLayer fast path: "dense" (closed-form bases + matmul) or "gather"
     activation: str = choice("relu", tuple(ACTIVATIONS))  # hidden activation of the CNN trunk and the MLPs
     output_init_scale: float = positive(0.01)  # gain of the last layer (near zero: first policy ~ its mean)
     std_scale: float = positive(0.5)  # std = std_scale * sigmoid(theta)

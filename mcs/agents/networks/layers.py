@@ -63,6 +63,13 @@ class CNNTrunk(nn.Module):
     Conv1d layers with ``channels`` outputs, kernel ``kernel_size``, "same" padding and the
     activation after each; the output is flattened to ``out_features = channels[-1] * obs_dim``.
     Parameters: sum over layers of c_out * (c_in * kernel_size + 1).
+
+    The first layer (one input channel) is computed as one matrix product with its banded
+    (obs_dim, c_out * obs_dim) matrix, built from the layer's weights in every call
+    (:meth:`banded_first_layer`): the same sums as the convolution, which at these sizes (1 input
+    channel, 3 taps) a matrix product does several times faster, backward included. Later layers
+    (several input channels) run as ``nn.Conv1d``. The modules and their parameters are the
+    ``nn.Conv1d`` layers' either way, so saved weights load unchanged.
     """
 
     def __init__(
@@ -86,10 +93,25 @@ class CNNTrunk(nn.Module):
             c_in = c_out
         self.convs = nn.Sequential(*layers)
         self.out_features = channels[-1] * obs_dim
+        # taps[k, i, o] = 1 where input position i meets tap k of the kernel centred on output o
+        offsets = torch.arange(obs_dim).view(-1, 1) - torch.arange(obs_dim).view(1, -1) + kernel_size // 2
+        taps = (offsets.unsqueeze(0) == torch.arange(kernel_size).view(-1, 1, 1)).float()
+        self.register_buffer("taps", taps, persistent=False)
+
+    def banded_first_layer(self) -> torch.Tensor:
+        """The first convolution as a matrix W (obs_dim, c_out * obs_dim), output channel-major:
+        ``x @ W + b`` equals ``conv(x)`` flattened; the zero padding is the band's missing corners."""
+        weight = self.convs[0].weight[:, 0, :]  # (c_out, kernel_size)
+        return torch.einsum("ck,kio->ico", weight, self.taps.to(weight.dtype)).reshape(self.obs_dim, -1)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """``obs`` (N, obs_dim) -> (N, out_features)."""
-        return self.convs(obs.unsqueeze(-2)).flatten(-2)
+        first, activation = self.convs[0], self.convs[1]
+        bias = first.bias.repeat_interleave(self.obs_dim)
+        x = activation(torch.addmm(bias, obs, self.banded_first_layer()))  # (N, c_out * obs_dim)
+        if len(self.convs) == 2:
+            return x
+        return self.convs[2:](x.view(obs.shape[0], first.out_channels, self.obs_dim)).flatten(-2)
 
     def num_parameters(self) -> int:
         return count_parameters(self)
