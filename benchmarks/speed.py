@@ -1,9 +1,10 @@
 """The trainer before and after its speed work, side by side in one run: ``python -m benchmarks.bench speed``.
 
-The code of the commit before the speed work (:data:`BASELINE`, or ``--old COMMIT``) is unpacked with
-``git archive`` into a temporary folder, and every measurement runs once on it and once on this
-working tree, each in a fresh process on one thread (``benchmarks/speed_worker.py``), old and new in
-turn (the order swapped every other repeat, so a drift of the machine falls on both). Parts:
+The code of the commit before the speed work (:data:`BASELINE`, or ``--old COMMIT``) and of the new
+commit (``--new``, ``HEAD`` by default) are unpacked with ``git archive`` into a temporary folder, and
+every measurement runs once on each, in a fresh process on one thread (``benchmarks/speed_worker.py``),
+old and new in turn (the order swapped every other repeat, so a drift of the machine falls on both).
+Parts:
 
 - ``train``: one HAPPO run on the crowdsensing network at the figures' budget (8000 episodes) for
   CKAN, CNN and MLP actors: wall seconds, the median of ``--repeats`` runs each;
@@ -95,12 +96,12 @@ def plan(parts, repeats: int, seeds, episodes: int) -> list[tuple[str, str, dict
     return todo
 
 
-def run_all(parts, repeats: int, seeds, episodes: int, runs: Path, old: str) -> None:
-    """Make every measurement of :func:`plan` that ``runs`` does not hold yet."""
+def run_all(parts, repeats: int, seeds, episodes: int, runs: Path, commits: dict[str, str]) -> None:
+    """Make every measurement of :func:`plan` that ``runs`` does not hold yet, on the trees of
+    ``commits`` (side -> full commit)."""
     runs.mkdir(parents=True, exist_ok=True)
-    old_commit = resolve(old)
     with tempfile.TemporaryDirectory(prefix="mcs-speed-") as tmp:
-        trees = {"old": unpack(old_commit, Path(tmp) / "old"), "new": REPO}
+        trees = {side: unpack(commit, Path(tmp) / side) for side, commit in commits.items()}
         for name, task, args, side in plan(parts, repeats, seeds, episodes):
             path = runs / f"{name}.json"
             if path.exists():
@@ -111,7 +112,7 @@ def run_all(parts, repeats: int, seeds, episodes: int, runs: Path, old: str) -> 
                 path,
                 {
                     "side": side,
-                    "commit": old_commit if side == "old" else "working tree",
+                    "commit": commits[side],
                     "task": task,
                     "args": args,
                     "result": result,
@@ -212,19 +213,21 @@ def bench_speed(
     runs: Path | None = None,
     out: Path | None = DEFAULT_OUT,
     old: str = BASELINE,
+    new: str = "HEAD",
 ) -> dict:
     """Make the measurements still missing from ``runs``, then print and write the report."""
     from mcs.experiments import write_report
 
     out = DEFAULT_OUT if out is None else Path(out)
     runs = out.with_name(out.stem + "_runs") if runs is None else Path(runs)
-    run_all(parts, repeats, seeds, episodes, runs, old)
+    commits = {"old": resolve(old), "new": resolve(new)}
+    run_all(parts, repeats, seeds, episodes, runs, commits)
     data, lines = assemble(runs)
     print("\n".join(lines))
     write_report(
         out,
         {
-            "baseline": resolve(old),
+            "commits": commits,
             "settings": {"repeats": repeats, "episodes": episodes, "learn_seeds": list(seeds)},
             **data,
         },
@@ -242,10 +245,11 @@ def add_speed_parser(subparsers) -> None:
     )
     parser.add_argument("--episodes", type=int, default=TRAIN_EPISODES, help="episodes of each training run")
     parser.add_argument("--old", default=BASELINE, help="the commit on the old side")
+    parser.add_argument("--new", default="HEAD", help="the commit on the new side")
     parser.add_argument("--runs", type=Path, default=None, help="folder of the measurements (resumable)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON report (and .txt beside it)")
     parser.set_defaults(
         func=lambda a: bench_speed(
-            tuple(a.parts), a.repeats, tuple(a.seeds), a.episodes, a.runs, a.out, a.old
+            tuple(a.parts), a.repeats, tuple(a.seeds), a.episodes, a.runs, a.out, a.old, a.new
         )
     )
