@@ -12,7 +12,10 @@ Parts:
   (the ``mpe2`` package, continuous actions, 20 environments, MLP 128 x 128, one thread);
 - ``learn``: the same trained to 0.86 M environment-steps for each of ``--seeds``, on both trees: the
   team reward at 0.44 M and 0.86 M steps (the learning must be no worse);
-- ``machine``: how close an update comes to the machine (``benchmarks.machine``) on both trees.
+- ``machine``: how close an update comes to the machine (``benchmarks.machine``) on both trees;
+- ``levers``: on the new tree, one forward and backward pass of the CKAN users' actor at the update's
+  batch without and with the allocator's setting (:mod:`mcs.core.allocator`), and under
+  ``torch.compile``, which the trainer does not use (the report says why).
 
 Each measurement is written, as it finishes, to its own JSON file in ``--runs`` (atomically), and a
 measurement whose file exists is not made again: an interrupted benchmark resumes where it stopped,
@@ -36,7 +39,13 @@ REPO = Path(__file__).resolve().parent.parent
 WORKER = Path(__file__).resolve().parent / "speed_worker.py"
 #: The last commit before the speed work: the old side of every ratio.
 BASELINE = "b545a7a"
-PARTS = ("train", "mpe", "learn", "machine")
+PARTS = ("train", "mpe", "learn", "machine", "levers")
+#: The levers measured alone (name -> the worker's actor_pass arguments), on the new side.
+LEVERS = {
+    "eager, freed memory returned": {"keep_memory": False, "compiled": False},
+    "eager, freed memory kept": {"keep_memory": True, "compiled": False},
+    "torch.compile, freed memory kept": {"keep_memory": True, "compiled": True},
+}
 TRAIN_ALGOS = ("ckan-happo", "cnn-happo", "mlp-happo")
 TRAIN_EPISODES = 8000
 MPE_ITERATIONS, MPE_WARMUP = 40, 3
@@ -89,6 +98,9 @@ def plan(parts, repeats: int, seeds, episodes: int) -> list[tuple[str, str, dict
             todo += [(f"mpe-r{repeat}-{s}", "mpe_time", args, s) for s in sides]
     if "machine" in parts:
         todo += [(f"machine-{s}", "machine", {"algos": list(TRAIN_ALGOS)}, s) for s in SIDES]
+    if "levers" in parts:
+        for number, args in enumerate(LEVERS.values()):
+            todo.append((f"levers-{number}-new", "actor_pass", args, "new"))
     if "learn" in parts:
         for seed in seeds:
             args = {"steps": LEARN_STEPS, "marks": list(LEARN_MARKS), "seed": seed}
@@ -202,6 +214,23 @@ def assemble(runs: Path) -> tuple[dict, list[str]]:
                     for part, p in row["parts"].items()
                 )
                 lines.append(f"    {row['algo']:<11} update {row['update_s']:.3f} s: {parts}")
+        for side in SIDES:
+            for algo, operations in machine[side].get("top_operations", {}).items():
+                shown = ", ".join(f"{op['name']} {100 * op['share']:.0f}%" for op in operations[:6])
+                lines.append(f"  {side} {algo}, the update's own CPU time by operation: {shown}")
+    levers = {r["name"]: r for r in found if r["task"] == "actor_pass"}
+    if levers:
+        data["levers"] = {}
+        lines.append(
+            "The CKAN users' actor, one forward and backward pass at the update's batch (new side, seconds):"
+        )
+        for number, (label, args) in enumerate(LEVERS.items()):
+            run = levers.get(f"levers-{number}-new")
+            if run is None:
+                continue
+            result = run["result"]
+            data["levers"][label] = {**args, **result}
+            lines.append(f"  {label:<34} {result['pass_s']:.4f} (first pass {result['first_pass_s']:.2f})")
     return data, lines
 
 

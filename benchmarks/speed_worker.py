@@ -8,8 +8,13 @@ runs on the code of any commit that has the names it uses (``mcs.agents.train.tr
 - ``train``: one HAPPO run on the crowdsensing network (``algo``, ``episodes``, ``seed``), one thread;
 - ``mpe_time``: seconds per iteration of HAPPO on MPE ``simple_spread_v3`` at HARL's preset
   (:func:`mpe_trainer`), ``iterations`` timed after ``warmup``;
-- ``mpe_learn``: the same trained to ``steps`` environment-steps, the team reward at each of ``marks``;
-- ``machine``: :func:`benchmarks.machine.profile_update` of each of ``algos`` and the machine's peak.
+- ``mpe_learn``: the same trained to ``steps`` environment-steps, the team reward (the sum over the
+  agents of their episode returns) at each of ``marks``;
+- ``machine``: :func:`benchmarks.machine.profile_update` of each of ``algos``, the machine's peak, and
+  the operations that take most of an update's time (:func:`top_operations`);
+- ``actor_pass``: one forward and backward pass of the CKAN users' actor at the update's batch, with
+  and without :func:`mcs.core.allocator.keep_freed_memory` (``keep_memory``), and eager or under
+  ``torch.compile`` (``compiled``; the compile's seconds reported apart): two levers measured alone.
 """
 
 from __future__ import annotations
@@ -121,7 +126,9 @@ def mpe_learn_task(steps: int, marks: list[int], seed: int) -> dict:
     for _ in range(iterations):
         trainer.train_iteration()
     wall = time.perf_counter() - start
-    rewards = trainer.curves["agent_reward"]  # one entry per episode, MPE_NUM_ENVS per iteration
+    # the team reward of each episode, MPE_NUM_ENVS per iteration: the sum over the agents of their
+    # episode returns (HARL's), from the curve's mean over the agents
+    rewards = [MPE_AGENTS * value for value in trainer.curves["agent_reward"]]
 
     def at(mark: int) -> float:
         end = (mark // per_iteration) * MPE_NUM_ENVS
@@ -133,20 +140,97 @@ def mpe_learn_task(steps: int, marks: list[int], seed: int) -> dict:
     return {
         "wall_s": wall,
         "env_steps_per_s": iterations * per_iteration / wall,
+        "team_reward_first_iteration": float(sum(rewards[:MPE_NUM_ENVS]) / MPE_NUM_ENVS),  # before learning
         "team_reward_at": {str(mark): at(mark) for mark in marks},
         "curve_every_steps": every // MPE_NUM_ENVS * per_iteration,
         "curve": curve,
     }
 
 
+def top_operations(algo: str, count: int = 8, num_envs: int = 32) -> list[dict]:
+    """The ``count`` operations of one profiled update that take the most of its own CPU time
+    (``torch.profiler``'s self time), after two warm-up iterations at the figures' settings."""
+    from torch.profiler import ProfilerActivity, profile
+
+    from mcs.agents.train import PAPER_EPISODES, TrainingRun
+
+    _one_thread()
+    trainer = TrainingRun(algo, episodes=PAPER_EPISODES, seed=0, num_envs=num_envs).trainer
+    for _ in range(2):
+        trainer.train_iteration()
+    trainer.collect()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        trainer.update()
+    events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+    total = sum(e.self_cpu_time_total for e in events)
+    return [
+        {
+            "name": e.key,
+            "self_s": e.self_cpu_time_total / 1e6,
+            "share": e.self_cpu_time_total / total,
+            "calls": e.count,
+        }
+        for e in events[:count]
+    ]
+
+
 def machine_task(algos: list[str]) -> dict:
     from benchmarks.machine import machine_peak, profile_update
 
     _one_thread()
-    return {"peak_gflop_per_s": machine_peak() / 1e9, "rows": [profile_update(algo) for algo in algos]}
+    return {
+        "peak_gflop_per_s": machine_peak() / 1e9,
+        "rows": [profile_update(algo) for algo in algos],
+        "top_operations": {algo: top_operations(algo) for algo in algos},
+    }
 
 
-TASKS = {"train": train_task, "mpe_time": mpe_time_task, "mpe_learn": mpe_learn_task, "machine": machine_task}
+#: The users' actor at the figures' sizes: 20 observed + 15 relative numbers, 7 actions, 12,800 rows
+#: (20 slots x 32 environments x 20 users) in one update batch.
+USER_INPUTS, USER_ACTIONS, UPDATE_ROWS = 35, 7, 12_800
+
+
+def actor_pass_task(keep_memory: bool, compiled: bool, repeats: int = 20) -> dict:
+    import statistics
+
+    import torch
+
+    from mcs.agents.happo.config import TUNED_ACTOR
+    from mcs.agents.networks import ActorConfig, make_actor
+
+    _one_thread()
+    if keep_memory:
+        from mcs.core.allocator import keep_freed_memory
+
+        keep_freed_memory()
+    torch.manual_seed(0)
+    actor = make_actor("ckan", USER_INPUTS, USER_ACTIONS, ActorConfig(**TUNED_ACTOR))
+    obs, actions = torch.randn(UPDATE_ROWS, USER_INPUTS), torch.randn(UPDATE_ROWS, USER_ACTIONS)
+
+    def loss(o, a):
+        log_prob, entropy = actor.evaluate_actions(o, a)
+        return -log_prob.mean() - 0.01 * entropy.mean()
+
+    objective = torch.compile(loss) if compiled else loss
+    start = time.perf_counter()
+    objective(obs, actions).backward()  # the first pass (the compile, when compiled)
+    first = time.perf_counter() - start
+    times = []
+    for _ in range(repeats):
+        actor.zero_grad(set_to_none=True)
+        start = time.perf_counter()
+        objective(obs, actions).backward()
+        times.append(time.perf_counter() - start)
+    return {"pass_s": statistics.median(times), "first_pass_s": first}
+
+
+TASKS = {
+    "train": train_task,
+    "mpe_time": mpe_time_task,
+    "mpe_learn": mpe_learn_task,
+    "machine": machine_task,
+    "actor_pass": actor_pass_task,
+}
 
 
 def main(argv: list[str]) -> None:

@@ -194,7 +194,7 @@ RECOMPUTING = {
     "reproduce",
 }
 READING = {"load_results", "read_record", "load_record_policy", "load_report"}
-JUDGING = {"compare_evaluation", "compare_retraining", "reevaluation_check"}
+JUDGING = {"compare_evaluation", "compare_retraining", "reevaluation_check", "prediction_interval"}
 COMMITTED = {"RUNS_DIR", "DEFAULT_RESULTS_DIR", "CHECKS"}
 
 

@@ -16,8 +16,12 @@ from mcs.agents.happo import HAPPOConfig, HAPPOTrainer
 from mcs.agents.happo.critics import StackedCritics, distinct_entries
 from mcs.agents.happo.trainer import adam
 from mcs.agents.networks import CNNTrunk, gaussian_log_prob
+from mcs.agents.train import train
 from mcs.core.allocator import keep_freed_memory
+from mcs.core.kernels import ARITHMETIC, prediction_interval
 from mcs.envs.multiagent import UAVMCSVecEnv
+from mcs.experiments import RUNS_DIR
+from mcs.experiments.records import read_record
 from mcs.model.config import ScenarioConfig
 
 
@@ -157,3 +161,28 @@ def test_the_networks_state_holds_its_distinct_quantities_and_the_critics_read_e
     assert (paper.state_dim, len(distinct_entries(paper.state_sources)[0])) == (781, 121)
     trainer = HAPPOTrainer(paper, HAPPOConfig(num_envs=1))
     assert trainer.buffer.states.shape[-1] == trainer.critic.num_inputs == 121
+
+
+#: The windows of the learning curve compared (episodes): the second half of each of the first two
+#: sets of 10 iterations after the first 10.
+WINDOWS = ((320, 640), (640, 960))
+
+
+def test_a_short_training_run_learns_as_the_committed_runs_of_the_earlier_arithmetic_did():
+    """The faster trainer trains CKAN-HAPPO for 960 episodes of seeds 0 and 1; the committed records of the
+    same job (the paper's scenario, the default trainer, seeds 0-4, made at an earlier commit with the
+    earlier arithmetic, mcs.core.kernels.ARITHMETIC) give the seed-to-seed spread of the same episodes.
+    Each window's processed data must lie in the 95% prediction interval of a new seed from those 5
+    (mcs.core.kernels.prediction_interval, the rule a retraining on other kernels is held to)."""
+    committed = [
+        read_record(RUNS_DIR / f"paper__ckan-happo__default__f9065f__seed{seed}.json") for seed in range(5)
+    ]
+    assert all(HAPPOConfig.from_dict(r["trainer_config"]) == HAPPOConfig() for r in committed)
+    assert all(r["machine"].get("kernels", {}).get("arithmetic", 1) != ARITHMETIC for r in committed)
+    for seed in (0, 1):
+        mbit = train("ckan-happo", episodes=WINDOWS[-1][1], seed=seed).curves["processed_mbit"]
+        for start, end in WINDOWS:
+            low, high = prediction_interval(
+                [float(r["curves"]["processed_mbit"][start:end].mean()) for r in committed]
+            )
+            assert low <= float(mbit[start:end].mean()) <= high, (seed, start, end, low, high)

@@ -37,6 +37,13 @@ from mcs.core.machine import FORCED_ENVIRONMENTS, cpu_flags, forced_kernels
 #: (book/results/kernel_drift.json). 1e-6 leaves a margin of 20 over that and is still a hundred times
 #: below the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
 REEVALUATION_RTOL = 1e-6
+#: The version of this package's own arithmetic: the order in which the trainer's networks take their
+#: sums (a convolution as a matrix product, the critics' copies of one quantity summed first, ...). The
+#: trainer's speed work changed it from 1 to 2 with the same computation in exact arithmetic, so a
+#: record made at an earlier commit reproduces within the tolerance or the seed spread here, not
+#: bitwise (the reproducibility page, "Which commit made which records"). Records name it in
+#: ``machine["kernels"]["arithmetic"]``; one without it was made by version 1.
+ARITHMETIC = 2
 #: What :func:`kernel_difference` says of a record made before records named their kernels.
 UNKNOWN = "the record does not name its kernels (it was made before records did)"
 _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as rerun says it
@@ -48,6 +55,7 @@ _PHRASES = {  # key of machine (or of machine["kernels"]) -> what differs, as re
     "threads": "another number of threads",
     "forced": "other forced kernels",
     "torch": "another PyTorch",
+    "arithmetic": "another version of mcs's arithmetic",
     "numpy": "another NumPy",
 }
 
@@ -71,7 +79,8 @@ def numpy_dispatch() -> list[str]:
 def kernel_info() -> dict:
     """What decides the kernels of this process: PyTorch's CPU capability, NumPy's dispatched loops, the
     CPU flags that matter (:data:`mcs.core.machine.KERNEL_CPU_FLAGS`), the MKL and oneDNN versions inside
-    torch, torch's thread count and the forcing variables set (:data:`mcs.core.machine.FORCING_VARIABLES`)."""
+    torch, torch's thread count, the forcing variables set (:data:`mcs.core.machine.FORCING_VARIABLES`) and
+    the version of the package's own arithmetic (:data:`ARITHMETIC`)."""
     return {
         "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "numpy_dispatch": numpy_dispatch(),
@@ -79,6 +88,7 @@ def kernel_info() -> dict:
         **_library_versions(),
         "threads": torch.get_num_threads(),
         "forced": forced_kernels(),
+        "arithmetic": ARITHMETIC,
     }
 
 
@@ -99,7 +109,11 @@ def kernel_difference(recorded: dict, here: dict) -> str:
     if "kernels" not in recorded:
         return UNKNOWN
     pairs = [(key, recorded.get(key), here.get(key)) for key in ("torch", "numpy")]
-    pairs += [(key, recorded["kernels"].get(key), here["kernels"].get(key)) for key in here["kernels"]]
+    earlier = {"arithmetic": 1}  # what a record made before a key existed had
+    pairs += [
+        (key, recorded["kernels"].get(key, earlier.get(key)), here["kernels"].get(key))
+        for key in here["kernels"]
+    ]
     return "; ".join(
         f"{_PHRASES[key]} ({_shown(now)} here, {_shown(then)} in the record)"
         for key, then, now in pairs
