@@ -144,6 +144,7 @@ def assemble(runs: Path) -> tuple[dict, list[str]]:
     if train:
         lines.append("One HAPPO run at the figures' budget on one thread (wall seconds, median of the runs):")
         lines.append(f"  {'actor':<12}{'old':>9}{'new':>9}{'old/new':>9}   runs")
+        learned_lines = []
         for algo in TRAIN_ALGOS:
             walls = {
                 s: [r["result"]["wall_s"] for r in train if r["args"]["algo"] == algo and r["side"] == s]
@@ -152,11 +153,33 @@ def assemble(runs: Path) -> tuple[dict, list[str]]:
             if not all(walls.values()):
                 continue
             old_s, new_s = _median(walls["old"]), _median(walls["new"])
-            data["train"][algo] = {"old_s": old_s, "new_s": new_s, "ratio": old_s / new_s, "runs": walls}
+            learned = {  # the processed data of the run's last tenth of episodes (one seed, so one value)
+                s: sorted(
+                    {
+                        r["result"]["last_tenth_processed_mbit"]
+                        for r in train
+                        if r["args"]["algo"] == algo and r["side"] == s
+                    }
+                )
+                for s in SIDES
+            }
+            data["train"][algo] = {
+                "old_s": old_s,
+                "new_s": new_s,
+                "ratio": old_s / new_s,
+                "runs": walls,
+                "last_tenth_mbit": learned,
+            }
             lines.append(
                 f"  {algo:<12}{old_s:>9.1f}{new_s:>9.1f}{old_s / new_s:>8.2f}x   "
                 f"{len(walls['old'])} + {len(walls['new'])}"
             )
+            learned_lines.append(
+                f"  {algo:<12} old {', '.join(f'{v:.2f}' for v in learned['old'])}, "
+                f"new {', '.join(f'{v:.2f}' for v in learned['new'])}"
+            )
+        lines.append("Processed Mbit per episode over each run's last 800 training episodes (seed 0):")
+        lines += learned_lines
     mpe = [r for r in found if r["task"] == "mpe_time"]
     if mpe:
         per = {s: [r["result"] for r in mpe if r["side"] == s] for s in SIDES}
@@ -164,7 +187,7 @@ def assemble(runs: Path) -> tuple[dict, list[str]]:
             row = {
                 s: {
                     k: _median(x[k] for x in per[s])
-                    for k in ("s_per_iteration", "env_steps_per_s", "rollout_s", "update_s")
+                    for k in ("s_per_iteration", "env_steps_per_s", "rollout_s", "update_s", "env_step_s")
                 }
                 for s in SIDES
             }
@@ -177,12 +200,16 @@ def assemble(runs: Path) -> tuple[dict, list[str]]:
                 r = row[s]
                 lines.append(
                     f"  {s:<4} {r['s_per_iteration']:.3f} s ({r['env_steps_per_s']:,.0f} env-steps/s; "
-                    f"rollout {r['rollout_s']:.3f} s, update {r['update_s']:.3f} s)"
+                    f"rollout {r['rollout_s']:.3f} s, of it the environments' step {r['env_step_s']:.3f} s; "
+                    f"update {r['update_s']:.3f} s)"
                 )
             lines.append(f"  old/new {ratio:.2f}x")
     learn = [r for r in found if r["task"] == "mpe_learn"]
     if learn:
-        lines.append("Team reward on MPE at equal steps (mean episode return of the last 200 episodes):")
+        lines.append(
+            "Team reward on MPE at equal steps (the sum over the 3 agents of their episode returns, "
+            "mean of the last 200 episodes):"
+        )
         for mark in (str(m) for m in LEARN_MARKS):
             per = {
                 s: {r["args"]["seed"]: r["result"]["team_reward_at"][mark] for r in learn if r["side"] == s}

@@ -104,6 +104,16 @@ def mpe_time_task(iterations: int, warmup: int, seed: int) -> dict:
     trainer = mpe_trainer(seed)
     for _ in range(warmup):
         trainer.train_iteration()
+    step, in_env = trainer.env.step, [0.0]
+
+    def timed_step(actions):  # the environments' own step (PettingZoo, mpe2 and the adapter), timed apart
+        start = time.perf_counter()
+        try:
+            return step(actions)
+        finally:
+            in_env[0] += time.perf_counter() - start
+
+    trainer.env.step = timed_step
     start = time.perf_counter()
     for _ in range(iterations):
         trainer.train_iteration()
@@ -115,6 +125,7 @@ def mpe_time_task(iterations: int, warmup: int, seed: int) -> dict:
         "env_steps_per_s": steps / wall,
         "rollout_s": sum(t["rollout_s"] for t in timed) / iterations,
         "update_s": sum(t["update_s"] for t in timed) / iterations,
+        "env_step_s": in_env[0] / iterations,
     }
 
 
@@ -211,6 +222,11 @@ def actor_pass_task(keep_memory: bool, compiled: bool, repeats: int = 20) -> dic
         log_prob, entropy = actor.evaluate_actions(o, a)
         return -log_prob.mean() - 0.01 * entropy.mean()
 
+    if compiled:  # a cold compile: inductor's cache in a fresh folder, not what earlier runs left
+        import os
+        import tempfile
+
+        os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="mcs-inductor-")
     objective = torch.compile(loss) if compiled else loss
     start = time.perf_counter()
     objective(obs, actions).backward()  # the first pass (the compile, when compiled)

@@ -32,7 +32,13 @@ def test_the_report_reads_its_ratios_and_its_learning_from_the_run_files(tmp_pat
 
     for repeat, (old, new) in enumerate([(120.0, 60.0), (130.0, 62.0), (200.0, 70.0)]):
         for side, wall in (("old", old), ("new", new)):
-            run(f"train-ckan-happo-r{repeat}-{side}", "train", side, {"algo": "ckan-happo"}, {"wall_s": wall})
+            run(
+                f"train-ckan-happo-r{repeat}-{side}",
+                "train",
+                side,
+                {"algo": "ckan-happo"},
+                {"wall_s": wall, "last_tenth_processed_mbit": 1000.0 + wall},
+            )
     for seed, (old, new) in enumerate([(-30.0, -29.0), (-31.0, -31.5)]):
         for side, value in (("old", old), ("new", new)):
             args = {"seed": seed}
@@ -42,6 +48,7 @@ def test_the_report_reads_its_ratios_and_its_learning_from_the_run_files(tmp_pat
     ckan = data["train"]["ckan-happo"]
     assert (ckan["old_s"], ckan["new_s"]) == (130.0, 62.0)  # medians, not means
     assert ckan["ratio"] == pytest.approx(130.0 / 62.0)
+    assert ckan["last_tenth_mbit"] == {"old": [1120.0, 1130.0, 1200.0], "new": [1060.0, 1062.0, 1070.0]}
     assert data["learn"]["860000"]["seeds"] == [0, 1]
     assert data["learn"]["860000"]["new"] == {0: -29.0, 1: -31.5}
     assert any("2.10x" in line for line in lines)

@@ -1,13 +1,14 @@
 """Keep freed memory in the process: :func:`keep_freed_memory` (the trainer calls it).
 
-An update allocates and frees tensors of a few MB hundreds of times per iteration. glibc's
-``malloc`` serves blocks above its mmap threshold (128 KiB at first) with fresh pages from the
-kernel and gives them back on ``free``, so every such tensor first pays a page fault for each of
-its 4 KiB pages, with the kernel zeroing each one: on the CKAN users' actor this took about a third
-of the update's time (``book/results/bench_speed.txt``). Raising the mmap threshold and the trim
-threshold to 1 GiB lets freed blocks stay on the heap and be reused, at the price of a process that
-keeps its peak heap (a few hundred MB for the trainer) until it ends. Numbers are unchanged: only
-where memory comes from changes.
+An update allocates and frees tensors of a few MB many times per iteration. glibc's
+``malloc`` serves large blocks with fresh pages from the kernel and gives them back when they are
+freed (``munmap``, or by trimming the top of its heap), so such a tensor pays a page fault for each of
+its 4 KiB pages, with the kernel zeroing each one, every time. Raising the mmap threshold and the trim
+threshold to 1 GiB keeps freed blocks on the heap for the next tensor, at the price of a process that
+keeps its largest heap until it ends. One forward and backward pass of the CKAN users' actor at the
+update's batch took 0.082 s without this setting and 0.035 s with it (``book/results/bench_speed.txt``,
+its levers; book: Reproducing the book, "The trainer before and after its speed work"). The numbers
+computed are unchanged: only where their memory comes from changes.
 
 Only glibc has ``mallopt``; elsewhere (macOS, musl) :func:`keep_freed_memory` does nothing and
 returns False.

@@ -41,7 +41,7 @@ REEVALUATION_RTOL = 1e-6
 #: sums (a convolution as a matrix product, the critics' copies of one quantity summed first, ...). The
 #: trainer's speed work changed it from 1 to 2 with the same computation in exact arithmetic, so a
 #: record made at an earlier commit reproduces within the tolerance or the seed spread here, not
-#: bitwise (the reproducibility page, "Which commit made which records"). Records name it in
+#: bitwise (book: Reproducing the book, "Which commit made them"). Records name it in
 #: ``machine["kernels"]["arithmetic"]``; one without it was made by version 1.
 ARITHMETIC = 2
 #: What :func:`kernel_difference` says of a record made before records named their kernels.
