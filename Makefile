@@ -102,8 +102,7 @@ nbval: $(INSTALLED)
 # so that a run on any CPU checks the comparisons of mcs.core.kernels on kernels other than its own. A level
 # that runs the kernels make unit and make nbval ran (avx2 on a CPU without AVX-512) is left to them.
 KERNEL_LEVELS ?= avx2 default
-KERNEL_TESTS := tests/test_kernels.py tests/test_committed_results.py tests/test_reproduce.py \
-	tests/test_speed_paths.py
+KERNEL_TESTS := tests/test_kernels.py tests/test_committed_results.py tests/test_reproduce.py tests/test_speed_paths.py
 kernels: $(INSTALLED)
 	@for level in $(KERNEL_LEVELS); do \
 		forced="$$($(PYTHON) -m mcs kernels --force $$level --only-if-other)"; \

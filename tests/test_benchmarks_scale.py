@@ -38,8 +38,10 @@ def test_the_critics_part_and_size_are_those_of_the_trainer():
     trainer = TrainingRun("ckan-happo", cfg, episodes=32, num_envs=32).trainer
     size = critic_size(cfg)
     assert size == {
-        "state_dim": trainer.buffer.states.shape[-1],
+        "state_dim": trainer.critic.state_dim,
         "critic_parameters": trainer.critic.num_parameters(),
     }
     # every agent's critic reads the whole state: K + U heads of state_dim inputs, then the hidden layers
     assert trainer.critic.num_heads == 8 and size["critic_parameters"] > 8 * size["state_dim"] * 32
+    # and is computed on the state's distinct quantities, which the buffer holds
+    assert trainer.buffer.states.shape[-1] == trainer.critic.num_inputs < size["state_dim"]

@@ -37,7 +37,7 @@ from mcs.core.machine import FORCED_ENVIRONMENTS, cpu_flags, forced_kernels
 #: (book/results/kernel_drift.json). 1e-6 leaves a margin of 20 over that and is still a hundred times
 #: below the smallest difference the book reads (0.1 Mbit of about 1000 Mbit per episode).
 REEVALUATION_RTOL = 1e-6
-#: The version of this package's own arithmetic: the order in which the trainer's networks take their
+#: The version of this package's own arithmetic, the order in which the trainer's networks take their
 #: sums (a convolution as a matrix product, the critics' copies of one quantity summed first, ...). The
 #: trainer's speed work changed it from 1 to 2 with the same computation in exact arithmetic, so a
 #: record made at an earlier commit reproduces within the tolerance or the seed spread here, not

@@ -162,7 +162,7 @@ class VectorUAVMCS:
             layout.uav_obs_dim,
             layout.state_dim,
         )
-        #: (state_dim,) int: the quantity each state entry copies (ObservationBuilder.state_sources)
+        #: For each state entry, the quantity it copies, (state_dim,) int (ObservationBuilder.state_sources)
         self.state_sources = self._observations.state_sources()
         for name in (
             "user_obs_low",
