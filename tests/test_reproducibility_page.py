@@ -371,3 +371,55 @@ def test_the_policies_left_out_are_the_large_networks_and_would_overflow_the_bud
     assert f"about {size / 1e6:.0f} MB for the fifteen policies" in flat and len(left_out) == 15
     committed = sum(p.stat().st_size for p in Path(DEFAULT_RESULTS_DIR).rglob("*") if p.is_file())
     assert committed + size > 150e6, "the large network's policies would fit: commit them"
+
+
+def test_the_speed_section_is_the_committed_old_against_new_report(page, flat):
+    report = json.loads((DEFAULT_RESULTS_DIR / "bench_speed.json").read_text())
+    assert report["commits"]["old"].startswith("b545a7a") and report["commits"]["new"].startswith("142f909")
+    assert "(`b545a7a`)" in flat and "(`142f909`)" in flat
+    labels = {"ckan-happo": "CKAN-HAPPO", "cnn-happo": "CNN-HAPPO", "mlp-happo": "MLP-HAPPO"}
+    for algo, row in report["train"].items():
+        assert (
+            f"| {labels[algo]} | {row['old_s']:.1f} s | {row['new_s']:.1f} s | {row['ratio']:.2f} |" in page
+        )
+        assert len(row["runs"]["old"]) == len(row["runs"]["new"]) == 3
+    old_ckan = report["train"]["ckan-happo"]["runs"]["old"]
+    assert f"the old CKAN-HAPPO run took {min(old_ckan):.0f}-{max(old_ckan):.0f} s there" in flat
+    learned = {a: r["last_tenth_mbit"] for a, r in report["train"].items()}
+    ckan_learned = learned["ckan-happo"]
+    assert f"CKAN-HAPPO {ckan_learned['old'][0]:.2f} (old) and {ckan_learned['new'][0]:.2f} Mbit" in flat
+    mpe = report["mpe"]
+    assert (
+        f"takes {mpe['old']['s_per_iteration']:.3f} s per iteration of 500 steps before and "
+        f"{mpe['new']['s_per_iteration']:.3f} s after ({mpe['ratio']:.2f} times as fast"
+    ) in flat
+    assert f"is {mpe['old']['env_step_s']:.3f} and {mpe['new']['env_step_s']:.3f} s of it" in flat
+    assert f"{100 * mpe['new']['env_step_s'] / mpe['new']['s_per_iteration']:.0f}% of an iteration" in flat
+    bound = mpe["new"]["s_per_iteration"] / mpe["new"]["env_step_s"]
+    assert f"at most {bound:.2f} times as fast" in flat
+    levers = report["levers"]
+    assert f"{levers['eager, freed memory returned']['pass_s']:.4f} s with memory returned" in flat
+    assert f"{levers['eager, freed memory kept']['pass_s']:.4f} s with it kept" in flat
+    compiled = levers["torch.compile, freed memory kept"]
+    assert f"takes {compiled['pass_s']:.4f} s instead of" in flat
+    assert f"first pass of {compiled['first_pass_s']:.1f} s" in flat
+    for mark, words in (("440000", "At 0.44 M steps"), ("860000", "at 0.86 M steps")):
+        learn = report["learn"][mark]
+        seeds = learn["seeds"]
+        old = sum(learn["old"][str(s)] for s in seeds) / len(seeds)
+        new = sum(learn["new"][str(s)] for s in seeds) / len(seeds)
+        differences = ", ".join(f"{learn['new'][str(s)] - learn['old'][str(s)]:+.2f}" for s in seeds)
+        assert f"{old:.2f}" in flat and f"{new:.2f}" in flat, words
+        assert differences in flat, (words, differences)
+    machine = report["machine"]
+    ckan = {
+        side: next(r for r in machine[side]["rows"] if r["algo"] == "ckan-happo") for side in ("old", "new")
+    }
+    share = {side: 100 * ckan[side]["parts"]["actors"]["share"] for side in ckan}
+    peak = {side: machine[side]["peak_gflop_per_s"] for side in ckan}
+    rate = {side: 100 * ckan[side]["parts"]["actors"]["gflop_per_s"] / peak[side] for side in ckan}
+    assert (
+        f"the CKAN actors took {share['old']:.0f}% of an update at {rate['old']:.0f}% of the float32 peak"
+        in flat
+    )
+    assert f"the actors take {share['new']:.0f}% at {rate['new']:.0f}%" in flat

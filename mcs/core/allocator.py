@@ -1,4 +1,4 @@
-"""Keep freed memory in the process: :func:`keep_freed_memory` (the trainer calls it).
+"""Keep freed memory in the process: :func:`~mcs.core.allocator.keep_freed_memory` (the trainer calls it).
 
 An update allocates and frees tensors of a few MB many times per iteration. glibc's
 ``malloc`` serves large blocks with fresh pages from the kernel and gives them back when they are
@@ -10,8 +10,8 @@ update's batch took 0.082 s without this setting and 0.035 s with it (``book/res
 its levers; book: Reproducing the book, "The trainer before and after its speed work"). The numbers
 computed are unchanged: only where their memory comes from changes.
 
-Only glibc has ``mallopt``; elsewhere (macOS, musl) :func:`keep_freed_memory` does nothing and
-returns False.
+Only glibc has ``mallopt``; elsewhere (macOS, musl) :func:`~mcs.core.allocator.keep_freed_memory` does
+nothing and returns False.
 """
 
 from __future__ import annotations
