@@ -377,6 +377,25 @@ def test_reproduce_sets_an_incomplete_record_aside_and_runs_its_job_again(smoke_
 # --------------------------------------------------------------------------- one runner per job
 
 
+def test_a_claim_appears_whole_and_leaves_no_temporary(tmp_path, monkeypatch):
+    """A claim is written to a temporary and linked to its name: a runner killed before the link leaves
+    no claim (only a hidden temporary, never read), so the job is free at once, not after a grace time."""
+    assert claims.claim(tmp_path, "job")
+    assert claims.holder(claims.claim_path(tmp_path, "job"))["pid"] == os.getpid()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["job.claim"]
+    claims.release(tmp_path, "job")
+
+    def killed(*args):  # the runner dies between writing its temporary and linking it
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(claims.os, "link", killed)
+    with pytest.raises(KeyboardInterrupt):
+        claims.claim(tmp_path, "other")
+    monkeypatch.undo()
+    assert not claims.claim_path(tmp_path, "other").exists()
+    assert claims.claim(tmp_path, "other")  # free at once
+
+
 def test_a_claim_is_exclusive_until_its_process_is_gone_or_it_is_too_old(tmp_path):
     assert claims.claim(tmp_path, "job") and not claims.claim(tmp_path, "job")  # held by a live process
     path = claims.claim_path(tmp_path, "job")

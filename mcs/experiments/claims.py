@@ -2,14 +2,15 @@
 something goes wrong').
 
 Before a runner of ``python -m mcs reproduce`` trains a job it creates ``NAME.claim`` in the result
-folder with ``O_CREAT | O_EXCL`` (atomic on a local file system and on NFS from version 3 on, so also in
-a cluster's home directory), holding its host, process id and start time. Another runner that finds the
-claim skips the job, unless the claim is stale: its process is gone (on the same host) or it is older
-than :data:`~mcs.experiments.claims.CLAIM_TIMEOUT_S` (any host); a stale claim is taken over. The claim is
-removed when the job's record is written, or when its run fails. A stale claim is taken over by renaming it
-aside (atomic, so of several runners that find it stale at the same instant exactly one succeeds) and then
-claiming the job like a free one; a runner that finds it has renamed a fresh claim instead (created in
-the instant between) puts it back.
+folder, holding its host, process id and start time: written in full to a file of its own, then
+hard-linked to the claim's name, which fails where the name exists (atomic on a local file system and on
+NFS, so also in a cluster's home directory; a claim is never seen half-written). Another runner that
+finds the claim skips the job, unless the claim is stale: its process is gone (on the same host) or it is
+older than :data:`~mcs.experiments.claims.CLAIM_TIMEOUT_S` (any host); a stale claim is taken over. The
+claim is removed when the job's record is written, or when its run fails. A stale claim is taken over by
+renaming it aside (atomic, so of several runners that find it stale at the same instant exactly one
+succeeds) and then claiming the job like a free one; a runner that finds it has renamed a fresh claim
+instead (created in the instant between) puts it back.
 """
 
 from __future__ import annotations
@@ -68,26 +69,35 @@ def is_stale(path: Path, now: float | None = None) -> bool:
 
 
 def claim(out_dir: Path | str, name: str) -> bool:
-    """Claim the job ``name`` in ``out_dir`` for this process; False when a live runner holds it."""
+    """Claim the job ``name`` in ``out_dir`` for this process; False when a live runner holds it.
+
+    The claim is written in full to a file of this process's own first, then hard-linked to the claim's
+    name (``link`` fails where the name exists, as ``O_EXCL`` does, on NFS too): a claim is never seen
+    half-written, so a runner killed while claiming leaves either no claim or a whole one, whose dead
+    process the next runner recognises."""
     path = claim_path(out_dir, name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    for _ in range(2):  # a stale claim is removed once, then claimed like a free one
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            if not _take_over(path):
-                return False
-            continue
-        except OSError as exc:  # a read-only folder
-            raise _cannot_claim(name, path, exc) from exc
-        try:
-            with os.fdopen(fd, "w") as handle:
-                json.dump({"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}, handle)
-        except OSError as exc:  # a full folder: leave no half-written claim behind
-            path.unlink(missing_ok=True)
-            raise _cannot_claim(name, path, exc) from exc
-        return True
-    return False
+    # a hidden temporary, as mcs.core.atomic writes them (one a killed runner leaves is never read)
+    own = path.with_name(f".{path.name}.{socket.gethostname()}.{os.getpid()}.tmp")
+    try:
+        own.write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "since": time.time()}))
+    except OSError as exc:  # a read-only or full folder: leave nothing behind
+        own.unlink(missing_ok=True)
+        raise _cannot_claim(name, path, exc) from exc
+    try:
+        for _ in range(2):  # a stale claim is removed once, then claimed like a free one
+            try:
+                os.link(own, path)
+            except FileExistsError:
+                if not _take_over(path):
+                    return False
+                continue
+            except OSError as exc:
+                raise _cannot_claim(name, path, exc) from exc
+            return True
+        return False
+    finally:
+        own.unlink(missing_ok=True)
 
 
 def _take_over(path: Path) -> bool:
