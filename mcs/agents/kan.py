@@ -89,20 +89,24 @@ def bspline_basis_cox_de_boor(x: torch.Tensor, grid_size: int = 5, order: int = 
 bspline_basis = bspline_basis_cox_de_boor  # the general-order basis under its short name
 
 
-def _cubic_pieces(x: torch.Tensor, grid_size: int, derivative: bool = False):
+def _grid_position(x: torch.Tensor, grid_size: int) -> tuple[torch.Tensor, float]:
+    """``(u, 1/h)``: ``u = (x + 1)/h + 3``, the position of ``x`` in grid spacings from the first
+    extended knot t_0, and the inverse spacing (d u / d x)."""
+    inv_h = grid_size / (GRID_HIGH - GRID_LOW)
+    return x * inv_h + (3.0 - GRID_LOW * inv_h), inv_h
+
+
+def _cubic_pieces(x: torch.Tensor, grid_size: int):
     """Interval index (float, clamped to -1 .. G+6) and the 4 local cubic pieces at ``x``.
 
-    ``u = (x + 1)/h + 3`` is the position in interval units from the first extended knot t_0; the
-    interval is ``j = floor(u)`` and the local coordinate ``t = u - j`` is in [0, 1). With
-    ``s = 1 - t`` the nonzero bases B_{j-3} .. B_j are the uniform cubic B-spline pieces
-    s^3/6, 2/3 - t^2 + t^3/2, 2/3 - s^2 + s^3/2, t^3/6 (they sum to 1).
+    With ``u`` of :func:`_grid_position` the interval is ``j = floor(u)`` and the local coordinate
+    ``t = u - j`` is in [0, 1). With ``s = 1 - t`` the nonzero bases B_{j-3} .. B_j are the uniform
+    cubic B-spline pieces s^3/6, 2/3 - t^2 + t^3/2, 2/3 - s^2 + s^3/2, t^3/6 (they sum to 1).
     An input left of the extended grid gets j = -1, right of it j = G+6, so its four pieces belong
     to basis indices outside 0 .. G+2 (callers drop or mask them); t is clamped to [0, 1], which
-    keeps every piece finite for any input. With ``derivative`` also returns the 4 derivatives
-    d/dx = (d/dt) / h.
+    keeps every piece finite for any input.
     """
-    inv_h = grid_size / (GRID_HIGH - GRID_LOW)
-    u = x * inv_h + (3.0 - GRID_LOW * inv_h)
+    u, _ = _grid_position(x, grid_size)
     index = torch.floor(u.detach()).clamp(-1.0, grid_size + 6.0)
     t = (u - index).clamp(0.0, 1.0)
     s = 1.0 - t
@@ -110,17 +114,7 @@ def _cubic_pieces(x: torch.Tensor, grid_size: int, derivative: bool = False):
     s2 = s * s
     b0 = s2 * s * (1.0 / 6.0)
     b3 = t2 * t * (1.0 / 6.0)
-    pieces = [b0, (2.0 / 3.0) - t2 + 3.0 * b3, (2.0 / 3.0) - s2 + 3.0 * b0, b3]
-    if not derivative:
-        return index, pieces, None
-    # d/dt: -s^2/2, 3t^2/2 - 2t, 2s - 3s^2/2, t^2/2
-    slopes = [
-        (-0.5 * inv_h) * s2,
-        (1.5 * t2 - 2.0 * t) * inv_h,
-        (2.0 * s - 1.5 * s2) * inv_h,
-        (0.5 * inv_h) * t2,
-    ]
-    return index, pieces, slopes
+    return index, [b0, (2.0 / 3.0) - t2 + 3.0 * b3, (2.0 / 3.0) - s2 + 3.0 * b0, b3]
 
 
 def cubic_bspline_local(x: torch.Tensor, grid_size: int = 5) -> tuple[torch.Tensor, torch.Tensor]:
@@ -134,7 +128,7 @@ def cubic_bspline_local(x: torch.Tensor, grid_size: int = 5) -> tuple[torch.Tens
     ``j < 3`` or ``j > G+2``, on the extension) is not one of the G+3 bases: callers drop it.
     """
     _check_grid(grid_size, 3)
-    index, pieces, _ = _cubic_pieces(x, grid_size)
+    index, pieces = _cubic_pieces(x, grid_size)
     inside = (index >= 0) & (index <= grid_size + 5)
     values = torch.stack(pieces, dim=-1) * inside.unsqueeze(-1).to(x.dtype)
     return index.clamp(0, grid_size + 5).long(), values
@@ -157,7 +151,7 @@ def _dense_cubic_bases(z: torch.Tensor, grid_size: int, derivative: bool):
     derivatives (N, G+3, in).
 
     On a uniform grid every basis is one shifted copy of the cardinal cubic B-spline: with
-    ``u = (x + 1)/h + 3`` (the position in grid spacings from the first extended knot) basis m is
+    ``u`` of :func:`_grid_position` (the position in grid spacings from the first extended knot) basis m is
     b(u - m - 2), where ``b(d) = (relu(2 - |d|)^3 - 4 relu(1 - |d|)^3) / 6`` (the pieces
     2/3 - d^2 + |d|^3/2 for |d| < 1 and (2 - |d|)^3/6 for 1 <= |d| < 2 of ``_cubic_pieces``, written
     about the basis' centre) and ``b'(d) = sign(d) (4 relu(1 - |d|)^2 - relu(2 - |d|)^2) / 2``. So the
@@ -166,11 +160,10 @@ def _dense_cubic_bases(z: torch.Tensor, grid_size: int, derivative: bool):
     basis-major layout (the tensors' last dimension is the input) keeps every operation on contiguous
     blocks; the result is a view that matmul reads directly.
     """
-    n, width = z.shape
+    n = z.shape[0]
     num_bases = grid_size + 3
-    inv_h = grid_size / (GRID_HIGH - GRID_LOW)
     centres = torch.arange(2.0, num_bases + 2.0, dtype=z.dtype, device=z.device).view(1, -1, 1)
-    u = z * inv_h + (3.0 - GRID_LOW * inv_h)
+    u, inv_h = _grid_position(z, grid_size)
     distance = u.unsqueeze(1) - centres  # (N, G+3, in): d = u - m - 2
     r = distance.abs()
     outer = (2.0 - r).relu_()

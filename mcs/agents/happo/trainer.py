@@ -78,22 +78,21 @@ class HAPPOTrainer:
         self.generator = torch.Generator().manual_seed(seed)
         self.features = dict(features or {})
         # the critics read each quantity of the state once (StackedCritics); all of it where unknown
-        self._state_first, self._state_copies = (
+        self._state_first, state_copies = (
             distinct_entries(env.state_sources) if env.state_sources is not None else (None, None)
         )
-        self.critic_input_dim = env.state_dim if self._state_first is None else len(self._state_first)
         input_dims = {
             g.name: g.obs_dim + (self.features[g.name].extra_dim if g.name in self.features else 0)
             for g in self.groups
         }
-        actors = self._build_networks(input_dims)
+        actors = self._build_networks(input_dims, state_copies)
         self._build_policy(actors, input_dims, meta)
         self._build_blocks(actors)
         self.buffer = RolloutBuffer(
             tuple(dataclasses.replace(g, obs_dim=input_dims[g.name]) for g in self.groups),
             env.num_envs,
             self.rollout_length,
-            self.critic_input_dim,
+            self.critic.num_inputs,
         )
         self.iteration = 0
         self.curves: dict[str, list[float]] = {f"{g.name}_reward": [] for g in self.groups}
@@ -120,8 +119,9 @@ class HAPPOTrainer:
             raise ValueError(f"features for unknown agent group(s) {unknown}")
         return T
 
-    def _build_networks(self, input_dims: dict[str, int]) -> dict[str, GroupActors]:
-        """The actors of every group and the critics (``self.critic``), initialised from ``seed``."""
+    def _build_networks(self, input_dims: dict[str, int], state_copies) -> dict[str, GroupActors]:
+        """The actors of every group and the critics (``self.critic``, on the state's distinct quantities
+        where ``state_copies`` says which entries copy which), initialised from ``seed``."""
         config = self.config
         actor_config = config.actor_config()
         with torch.random.fork_rng():
@@ -139,7 +139,7 @@ class HAPPOTrainer:
             }
             num_heads = self.env.num_agents if config.critic == "per_agent" else 1
             self.critic = StackedCritics(
-                num_heads, self.env.state_dim, config.critic_hidden, copies=self._state_copies
+                num_heads, self.env.state_dim, config.critic_hidden, copies=state_copies
             )
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr, config.adam_eps)
         self.value_norm = ValueNorm(num_heads, config.value_norm_beta) if config.value_norm else None
@@ -156,7 +156,7 @@ class HAPPOTrainer:
             else {}
         )
         self.state_norm = (
-            RunningMeanStd(self.critic_input_dim, config.obs_clip) if config.normalize_obs else None
+            RunningMeanStd(self.critic.num_inputs, config.obs_clip) if config.normalize_obs else None
         )
         self.policy = HAPPOPolicy(
             self.groups, actors, obs_norm, self.features, dict(meta or {}), seed=self.seed
